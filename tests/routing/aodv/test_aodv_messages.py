@@ -139,10 +139,10 @@ def test_extensions_follow_the_message_as_type_length_data() -> None:
     msg = Rrep(1, 2, 3, 4, extensions=(Extension(200, b"\x01\x02\x03"), Extension(5, b"z")))
     raw = encode(msg)
     assert raw[20:] == b"\xc8\x03\x01\x02\x03\x05\x01z"
-    with pytest.raises(ValueError, match="allowed 1..255"):
-        Extension(5, b"")
-    with pytest.raises(InvalidField, match="length 0"):
-        decode(raw[:20] + b"\x05\x00")
+    with pytest.raises(ValueError, match="allowed 0..255"):
+        Extension(5, bytes(256))
+    # §9: Length 0 is a length (no data bytes)
+    assert decode(raw[:20] + b"\x05\x00").extensions == (Extension(5, b""),)
 
 
 def test_over_long_bytes_are_rejected() -> None:

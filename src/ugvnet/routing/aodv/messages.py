@@ -1,4 +1,4 @@
-"""AODV control messages in the RFC 3561 wire format (§5, §7, §8).
+"""AODV control messages in the RFC 3561 wire format (§5, §9).
 
 Every message is a frozen dataclass; :func:`encode` turns it into the exact bytes of the
 RFC (big-endian, network order) and :func:`decode` parses bytes back, rejecting anything
@@ -16,20 +16,21 @@ Layouts (byte offsets; one row = 4 bytes)::
 
     RREP-ACK (type 4, 2 bytes): type|reserved
 
-Extensions (§7) may follow any message: ``type (1 byte) | length (1 byte) | data``, where
-length counts the data bytes only. They are exposed as ``extensions: tuple[Extension,
-...]`` so that protocols built on AODV (AODV-LocPred) can carry their own data while
-Wireshark still dissects the message (it shows extensions after RREQs and RREPs and
-ignores those after RERR and RREP-ACK). Lengths are 1-255 here: Wireshark reports a zero
-length as malformed. Per §7, types 1-127 are skippable by nodes that do not know them;
-types 128-255 must not be skipped, so protocol add-ons should use 1-127 (type 1 is the
-RFC's Hello Interval extension, §8). Type 0 is unassigned and rejected on decode: a run
-of zero bytes after a message is garbage, not an extension.
+Extensions (§9) may follow any message: ``type (1 byte) | length (1 byte) | data``, where
+length counts the data bytes only (0 to 255; §9 allows 0, although Wireshark 4.0 reports a
+zero-length extension as malformed, so nothing in ugvnet sends one). They are exposed as
+``extensions: tuple[Extension, ...]`` so that protocols built on AODV (AODV-LocPred) can
+carry their own data while Wireshark still dissects the message. The codec decodes every
+type; what to do with a type the receiver does not know is the router's decision (§9:
+types 128-255 "may NOT be skipped", so protocol add-ons use 1-127; type 1 is the RFC's
+Hello Interval extension, §9.1). Type 0 is unassigned and rejected on decode: a run of
+zero bytes after a message is garbage, not an extension.
 
 A Hello (§6.9) is an RREP broadcast with IP TTL 1 whose destination is the sender, with
-hop count 0 and lifetime ``ALLOWED_HELLO_LOSS * HELLO_INTERVAL``; we also set the
-originator field to the sender (the RFC leaves it unspecified; ns-3 does the same), which
-lets a receiver tell a Hello from a one-hop RREP by content alone (:func:`is_hello`).
+hop count 0 and lifetime ``ALLOWED_HELLO_LOSS * HELLO_INTERVAL``; we set the originator
+field to the sender (the RFC leaves it unspecified; ns-3 does the same). Receivers also
+accept the originator 0.0.0.0 (:data:`UNSPECIFIED`, INET's choice), so a receiver tells a
+Hello from a one-hop RREP by content alone (:func:`is_hello`).
 
 Addresses inside messages are node indices (``int``); on the wire node ``i`` is the IPv4
 address ``10.0.x.y`` with ``x.y`` the 16-bit number ``i + 1`` (:func:`node_to_ipv4`), so
@@ -51,6 +52,8 @@ _LIMITED_BROADCAST = 0xFFFFFFFF
 #: Largest node index that has an address in 10.0.0.0/16 (10.0.255.254).
 MAX_NODE_INDEX = 0xFFFF - 2
 SEQ_MAX = 0xFFFFFFFF
+#: The address 0.0.0.0, accepted only as the originator of an RREP (a Hello from INET).
+UNSPECIFIED = -2
 
 
 def node_to_ipv4_int(node: int) -> int:
@@ -138,16 +141,15 @@ class MessageType(IntEnum):
     RREP_ACK = 4
 
 
-#: Extension type of the RFC's Hello Interval extension (§8): 4-byte interval in ms.
+#: Extension type of the RFC's Hello Interval extension (§9.1): 4-byte interval in ms.
 HELLO_INTERVAL_EXTENSION = 1
 
 
 @dataclass(frozen=True, slots=True)
 class Extension:
-    """One RFC 3561 §7 extension: ``type`` (1-255) and 1 to 255 bytes of ``data``.
+    """One RFC 3561 §9 extension: ``type`` (1-255) and 0 to 255 bytes of ``data``.
 
-    Empty data is refused although the RFC's length field could say 0: Wireshark's AODV
-    dissector reports a zero-length extension as malformed ("Invalid option length").
+    Types 128-255 must not be skipped by a receiver that does not know them (§9).
     """
 
     type: int
@@ -156,8 +158,14 @@ class Extension:
     def __post_init__(self) -> None:
         if not 1 <= self.type <= 255:
             raise ValueError(f"extension type {self.type} outside 1..255")
-        if not 1 <= len(self.data) <= 255:
-            raise ValueError(f"extension data of {len(self.data)} bytes; allowed 1..255")
+        if len(self.data) > 255:
+            raise ValueError(f"extension data of {len(self.data)} bytes; allowed 0..255")
+
+    @property
+    def skippable(self) -> bool:
+        """Whether a receiver that does not know this type may ignore it (§9: types
+        128-255 "may NOT be skipped")."""
+        return self.type < 128
 
 
 Extensions = tuple[Extension, ...]
@@ -289,7 +297,7 @@ def _encode(msg: Message) -> bytes:
             msg.hop_count,
             _field_ip(msg.dest),
             msg.dest_seq,
-            _field_ip(msg.orig),
+            0 if msg.orig == UNSPECIFIED else _field_ip(msg.orig),
             msg.lifetime_ms,
         )
     elif isinstance(msg, Rerr):
@@ -316,11 +324,6 @@ def _decode_extensions(payload: bytes, offset: int, what: str) -> Extensions:
             raise TrailingBytes(
                 f"{what}: byte {offset} has extension type 0 (unassigned): "
                 f"{n - offset} trailing bytes are not extensions"
-            )
-        if length == 0:
-            raise InvalidField(
-                f"{what}: extension type {ext_type} at byte {offset} has length 0 "
-                "(at least 1 data byte required)"
             )
         end = offset + 2 + length
         if end > n:
@@ -372,7 +375,7 @@ def decode(payload: bytes) -> Message:
         return Rrep(
             _field_node(dst, "destination"),
             dseq,
-            _field_node(org, "originator"),
+            UNSPECIFIED if org == 0 else _field_node(org, "originator"),
             life,
             hops,
             bool(flags & _RREP_R),
@@ -437,7 +440,11 @@ def make_hello(address: int, seq: int, lifetime_ms: int, extensions: Extensions 
 
 
 def is_hello(msg: Message, sender: int) -> bool:
-    """Whether ``msg`` received from ``sender`` is a Hello (see module docstring)."""
+    """Whether ``msg`` received from ``sender`` is a Hello (see module docstring): an RREP
+    with hop count 0 about its sender, originator the sender or 0.0.0.0."""
     return (
-        isinstance(msg, Rrep) and msg.hop_count == 0 and msg.dest == sender and msg.orig == sender
+        isinstance(msg, Rrep)
+        and msg.hop_count == 0
+        and msg.dest == sender
+        and (msg.orig == sender or msg.orig == UNSPECIFIED)
     )

@@ -45,6 +45,23 @@ class AodvParams(StrictModel):
         feedback a failed RREP transmission already blacklists the next hop.
     ``delete_period_k``
         K in DELETE_PERIOD = K * max(ACTIVE_ROUTE_TIMEOUT, HELLO_INTERVAL) (§10, K = 5).
+    ``local_repair``
+        Repair a link break locally (§6.12) when the destination is at most MAX_REPAIR_TTL
+        hops away; off by default, as in ns-3. MIN_REPAIR_TTL is the last known hop count
+        to the destination (§10 note), LOCAL_ADD_TTL is ``local_add_ttl``.
+
+    §10 choices (docs/aodv.md, "Constants" has the reasons):
+
+    ``ttl_start``
+        None (default) resolves to 2 when Hellos are used and 1 otherwise: the §10 note
+        "TTL_START should be set to at least 2 if Hello messages are used".
+    ``my_route_timeout_s``
+        None (default) resolves to max(2 * ACTIVE_ROUTE_TIMEOUT, 2 * PATH_DISCOVERY_TIME)
+        (11.2 s): the table's 2 * ACTIVE_ROUTE_TIMEOUT (6 s) breaks the §10 rule "MY_ROUTE_TIMEOUT
+        MUST be at least 2 * PATH_DISCOVERY_TIME"; a value set explicitly must obey it.
+    ``active_route_timeout_s``
+        3 s, the table's value (and ns-3's), although §10 says it SHOULD be at least 10 s
+        with link-layer breakage indications.
     """
 
     active_route_timeout_s: float = Field(3.0, gt=0)
@@ -57,7 +74,8 @@ class AodvParams(StrictModel):
     rreq_retries: int = Field(2, ge=0)
     rreq_ratelimit: int = Field(10, ge=1)
     timeout_buffer: int = Field(2, ge=0)
-    ttl_start: int = Field(1, ge=1, le=255)
+    ttl_start: int | None = Field(None, ge=1, le=255)
+    my_route_timeout_s: float | None = Field(None, gt=0)
     ttl_increment: int = Field(2, ge=1, le=255)
     ttl_threshold: int = Field(7, ge=1, le=255)
     delete_period_k: float = Field(5.0, gt=0)
@@ -69,10 +87,26 @@ class AodvParams(StrictModel):
     gratuitous_rrep: bool = True
     destination_only: bool = False
     rrep_ack_required: bool = False
+    local_repair: bool = False
 
     @model_validator(mode="after")
     def _consistent(self) -> AodvParams:
-        if self.ttl_threshold < self.ttl_start:
+        # Resolve the None defaults once (the model is frozen, so they cannot drift later).
+        if self.ttl_start is None:
+            object.__setattr__(self, "ttl_start", 1 if self.hello_mode == "off" else 2)
+        pdt2 = 2 * self.path_discovery_time_s
+        if self.my_route_timeout_s is None:
+            object.__setattr__(
+                self, "my_route_timeout_s", max(2 * self.active_route_timeout_s, pdt2)
+            )
+        elif self.my_route_timeout_s < pdt2 - 1e-12:
+            # §10: "The configured value for MY_ROUTE_TIMEOUT MUST be at least 2 *
+            # PATH_DISCOVERY_TIME."
+            raise ValueError(
+                f"my_route_timeout_s ({self.my_route_timeout_s}) must be at least "
+                f"2 * PATH_DISCOVERY_TIME ({pdt2:g} s with these parameters)"
+            )
+        if self.ttl_threshold < self.ttl_start:  # type: ignore[operator]
             raise ValueError(
                 f"ttl_threshold ({self.ttl_threshold}) must be >= ttl_start ({self.ttl_start})"
             )
@@ -110,11 +144,6 @@ class AodvParams(StrictModel):
         return 2 * self.node_traversal_time_s * (ttl + self.timeout_buffer)
 
     @property
-    def my_route_timeout_s(self) -> float:
-        """MY_ROUTE_TIMEOUT = 2 * ACTIVE_ROUTE_TIMEOUT (6 s): lifetime in a destination's RREP."""
-        return 2 * self.active_route_timeout_s
-
-    @property
     def delete_period_s(self) -> float:
         """DELETE_PERIOD = K * max(ACTIVE_ROUTE_TIMEOUT, HELLO_INTERVAL) (15 s, §10 note)."""
         return self.delete_period_k * max(self.active_route_timeout_s, self.hello_interval_s)
@@ -137,8 +166,8 @@ class AodvParams(StrictModel):
 
     @property
     def max_repair_ttl(self) -> int:
-        """MAX_REPAIR_TTL = 0.3 * NET_DIAMETER, rounded down (10). Local repair is not
-        implemented; the value is provided for completeness."""
+        """MAX_REPAIR_TTL = 0.3 * NET_DIAMETER, rounded down (10): the farthest destination
+        (hops) that local repair (§6.12) is tried for."""
         return int(0.3 * self.net_diameter)
 
     @property
@@ -146,26 +175,43 @@ class AodvParams(StrictModel):
         """Lifetime carried in a Hello: ALLOWED_HELLO_LOSS * HELLO_INTERVAL (2 s, §6.9)."""
         return self.allowed_hello_loss * self.hello_interval_s
 
-    def ring_ttls(self) -> list[int]:
-        """The IP TTLs of one fresh discovery's RREQs in order (§6.4): TTL_START, then
-        +TTL_INCREMENT while below TTL_THRESHOLD (as in ns-3, the last ring may overshoot
-        it), then NET_DIAMETER for the first try at full range and each of the
-        RREQ_RETRIES retries. Defaults: [1, 3, 5, 7, 35, 35, 35]."""
-        ttls: list[int] = []
-        ttl = self.ttl_start
-        while ttl < self.net_diameter:
-            ttls.append(ttl)
-            if ttl >= self.ttl_threshold:
-                break
-            ttl += self.ttl_increment
-        return ttls + [self.net_diameter] * (1 + self.rreq_retries)
+    # ------------------------------------------------------------------ ring search (§6.4)
+    def first_ring_ttl(self, last_hop_count: int | None) -> int:
+        """IP TTL of a discovery's first RREQ: TTL_START for an unknown destination, the
+        last known hop count + TTL_INCREMENT for a lost route (§6.4), at most NET_DIAMETER."""
+        ttl = self.ttl_start if last_hop_count is None else last_hop_count + self.ttl_increment
+        return min(ttl, self.net_diameter)  # type: ignore[type-var]
 
-    def rreq_waits_s(self) -> list[float]:
-        """How long the originator waits for an RREP after each RREQ of :meth:`ring_ttls`:
-        RING_TRAVERSAL_TIME for the ring attempts, then NET_TRAVERSAL_TIME doubled for
-        each retry at NET_DIAMETER (binary exponential backoff, §6.3).
-        Defaults: [0.24, 0.40, 0.56, 0.72, 2.8, 5.6, 11.2]."""
-        ring = [t for t in self.ring_ttls() if t < self.net_diameter]
-        waits = [self.ring_traversal_time_s(t) for t in ring]
-        waits += [self.net_traversal_time_s * 2**k for k in range(1 + self.rreq_retries)]
-        return waits
+    def next_ring_ttl(self, ttl: int) -> int:
+        """IP TTL after a ring attempt with ``ttl`` timed out: + TTL_INCREMENT while that
+        does not pass TTL_THRESHOLD, NET_DIAMETER beyond it (§6.4)."""
+        nxt = ttl + self.ttl_increment
+        return self.net_diameter if nxt > self.ttl_threshold else min(nxt, self.net_diameter)
+
+    def rreq_wait_s(self, ttl: int, full_range_attempt: int) -> float:
+        """How long the originator waits for an RREP after an RREQ with IP TTL ``ttl``:
+        RING_TRAVERSAL_TIME below NET_DIAMETER (§6.4); at NET_DIAMETER NET_TRAVERSAL_TIME
+        doubled per earlier attempt at full range (``full_range_attempt`` 0, 1, ...; binary
+        exponential backoff, §6.3)."""
+        if ttl < self.net_diameter:
+            return self.ring_traversal_time_s(ttl)
+        return self.net_traversal_time_s * 2**full_range_attempt
+
+    def ring_ttls(self, last_hop_count: int | None = None) -> list[int]:
+        """The IP TTLs of one discovery's RREQs in order, by :meth:`first_ring_ttl` and
+        :meth:`next_ring_ttl`, then RREQ_RETRIES more at NET_DIAMETER (the router follows
+        the same two methods). Defaults with Hellos: [2, 4, 6, 35, 35, 35]; after a lost
+        4-hop route: [6, 35, 35, 35]."""
+        ttls = [self.first_ring_ttl(last_hop_count)]
+        while ttls[-1] < self.net_diameter:
+            ttls.append(self.next_ring_ttl(ttls[-1]))
+        return ttls + [self.net_diameter] * self.rreq_retries
+
+    def rreq_waits_s(self, last_hop_count: int | None = None) -> list[float]:
+        """The wait after each RREQ of :meth:`ring_ttls` (:meth:`rreq_wait_s`). Defaults
+        with Hellos: [0.32, 0.48, 0.64, 2.8, 5.6, 11.2]."""
+        ttls = self.ring_ttls(last_hop_count)
+        rings = [t for t in ttls if t < self.net_diameter]
+        return [self.rreq_wait_s(t, 0) for t in rings] + [
+            self.rreq_wait_s(self.net_diameter, k) for k in range(len(ttls) - len(rings))
+        ]

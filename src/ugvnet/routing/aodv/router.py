@@ -24,12 +24,14 @@ these fields alone.
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from collections.abc import Hashable
 from dataclasses import dataclass, replace
 from typing import TypeVar
 
 from ugvnet.routing.aodv.messages import (
+    HELLO_INTERVAL_EXTENSION,
     Extensions,
     Message,
     MessageError,
@@ -107,6 +109,10 @@ STAT_NAMES = (
     "data_delivered",
     "data_buffered",  # packets that waited for a discovery
     "control_malformed",  # received control payloads that failed to decode
+    "control_unknown_extension",  # discarded: an unknown extension of type >= 128 (§9)
+    "local_repairs",  # local repairs started (§6.12)
+    "local_repair_failures",  # local repairs that found no route in time
+    "reboot_rerr_sent",  # RERRs broadcast for data received while waiting after reboot
 )
 
 
@@ -121,12 +127,14 @@ class Discovery:
 
     ``ttl`` is the IP TTL of the last RREQ sent; ``retries`` counts RREQs sent with TTL
     NET_DIAMETER after the first one; ``deferred`` is true while the next RREQ waits for
-    the RREQ rate limit.
+    the RREQ rate limit. ``repair_hops`` is set for a local repair (§6.12): the hop count
+    of the route that broke.
     """
 
     ttl: int
     retries: int = -1
     deferred: bool = False
+    repair_hops: int | None = None
 
 
 class AodvRouter(Router):
@@ -157,13 +165,16 @@ class AodvRouter(Router):
         self.rreq_cache = RreqCache(p.path_discovery_time_s)
         self.discoveries: dict[int, Discovery] = {}
         self.blacklist: dict[int, float] = {}  # neighbour -> blacklisted until (s)
-        self._buffer: dict[int, deque[tuple[DataPacket, float]]] = {}
+        # destination -> (packet, deadline s, neighbour it came from or None at the source)
+        self._buffer: dict[int, deque[tuple[DataPacket, float, int | None]]] = {}
         self._buffered = 0
         self._rreq_times: deque[float] = deque()
         self._rerr_times: deque[float] = deque()
         self._rate_waiting: deque[int] = deque()  # destinations whose RREQ waits
         self._last_broadcast_s = float("-inf")
         self._acks_pending: set[int] = set()
+        self._reboot_until_s: float | None = None  # §6.13 waiting phase ends (None: over)
+        self._known_extensions = frozenset(self.known_extension_types())
         # derived constants, computed once (hot paths)
         self._art = p.active_route_timeout_s
         self._hello_lifetime_s = p.hello_lifetime_s
@@ -175,11 +186,25 @@ class AodvRouter(Router):
         self._fast_duplicates = type(self).on_duplicate_rreq is AodvRouter.on_duplicate_rreq
 
     # ================================================================== driver API
-    def start(self, now: float) -> list[Action]:
-        """Arm the periodic Hello timer (unless Hellos are off)."""
-        if self.params.hello_mode == "off":
-            return []
-        return [SetTimer(("hello",), now)]
+    def start(self, now: float, after_reboot: bool = False) -> list[Action]:
+        """Arm the periodic Hello timer (unless Hellos are off).
+
+        ``after_reboot``: the node lost its state in a reboot (§6.13). For DELETE_PERIOD
+        it sends no RREQ, RREP or Hello and forwards no control packet (it still learns
+        routes from them); data for other nodes is dropped with a broadcast RERR and
+        restarts the wait; its own data waits in the buffer until the wait ends.
+        """
+        actions: list[Action] = []
+        if after_reboot:
+            self._reboot_until_s = now + self._delete_period_s
+            actions.append(SetTimer(("reboot",), self._reboot_until_s))
+        if self.params.hello_mode != "off":
+            actions.append(SetTimer(("hello",), now))
+        return actions
+
+    def waiting_after_reboot(self, now: float) -> bool:
+        """Whether the §6.13 waiting phase is still on at ``now``."""
+        return self._reboot_until_s is not None and now < self._reboot_until_s
 
     def handle(self, now: float, event: Event) -> list[Action]:
         """Process one event at ``now`` (seconds) and return the actions to carry out."""
@@ -259,11 +284,23 @@ class AodvRouter(Router):
         """
         if came_from is None:
             return self.buffer_for_discovery(now, packet)
+        disc = self.discoveries.get(packet.dst)
+        if disc is not None and disc.repair_hops is not None:  # §6.12: buffer while repairing
+            return self._buffer_packet(now, packet, came_from)
         actions: list[Action] = []
         entry = self.routes.get(packet.dst, now)
         if broken_next_hop is None:
-            seq = entry.dest_seq if entry is not None and entry.valid_seq else 0
-            actions += self._send_rerr(now, [(packet.dst, seq)], {came_from})
+            if entry is not None:
+                # §6.11: "If a data packet is received for an invalid route, the Lifetime
+                # field is updated to current time plus DELETE_PERIOD."
+                entry.lifetime_s = now + self._delete_period_s
+            if self._rerr_allowed(now):
+                if entry is not None and entry.valid_seq:  # §6.11 rule 1, case (ii)
+                    entry.dest_seq = seq_increment(entry.dest_seq)
+                seq = entry.dest_seq if entry is not None and entry.valid_seq else 0
+                actions += self._send_rerr(now, [(packet.dst, seq)], {came_from})
+            else:
+                self.stats["rerr_rate_limited"] += 1
         had_route = broken_next_hop is not None or entry is not None
         actions.append(Drop(packet, DropReason.LINK_BREAK if had_route else DropReason.NO_ROUTE))
         return actions
@@ -275,6 +312,24 @@ class AodvRouter(Router):
         Default: nothing more.
         """
         return []
+
+    def known_extension_types(self) -> set[int]:
+        """Extension types this router understands. A received message carrying another
+        type >= 128 is discarded, since §9 says such types "may NOT be skipped"; unknown
+        types below 128 are skipped. Default: the Hello Interval extension (type 1). A
+        subclass adds its own types to the parent's set."""
+        return {HELLO_INTERVAL_EXTENSION}
+
+    def on_rerr(self, now: float, rerr: Rerr, sender: int) -> list[Action]:
+        """A RERR from ``sender`` arrived, before AODV processes it (§6.11 case iii).
+        Default: nothing."""
+        return []
+
+    def report_link_break(self, now: float, neighbour: int) -> bool:
+        """Whether to send the RERR of §6.11 case (i) for the routes through the lost
+        ``neighbour`` now. Default (RFC): yes. A subclass that keeps forwarding without
+        those routes may stay silent (the routes are invalidated either way)."""
+        return True
 
     def on_neighbour_lost(self, now: float, neighbour: int) -> list[Action]:
         """``neighbour`` was declared lost (Hello loss or link-layer feedback), just
@@ -320,8 +375,8 @@ class AodvRouter(Router):
         p = self.params
         hop = rreq.hop_count + 1
         rev = self.routes.get(rreq.orig, now)
+        min_life = now + 2 * self._net_traversal_s - 2 * hop * self._ntt
         if self.should_update_route(now, rev, rreq.orig_seq, hop, sender, rreq):
-            min_life = now + 2 * self._net_traversal_s - 2 * hop * self._ntt
             if rev is None:
                 rev = RouteEntry(
                     rreq.orig, rreq.orig_seq, True, RouteState.VALID, hop, sender, min_life
@@ -336,7 +391,17 @@ class AodvRouter(Router):
                 rev.state = RouteState.VALID
                 rev.next_hop = sender
                 rev.hop_count = hop
+        elif rev is not None:
+            # §6.5: "Whenever a RREQ message is received, the Lifetime of the reverse route
+            # entry ... is set to be the maximum of (ExistingLifetime, MinimalLifetime)".
+            rev.lifetime_s = max(rev.lifetime_s, min_life)
         actions = self._route_available(now, rreq.orig)
+        if self.waiting_after_reboot(now):
+            # §6.13: learn, but neither answer nor forward; a request for us carries the
+            # largest sequence number seen for us, which becomes ours.
+            if rreq.dest == self.address and not rreq.unknown_seq:
+                self.seq = seq_max(self.seq, rreq.dest_seq)
+            return actions
         rev = self.routes.valid(rreq.orig, now)
         if rev is None:  # stale copy and no usable reverse route: cannot answer
             return actions
@@ -352,7 +417,7 @@ class AodvRouter(Router):
                 hop_count=0,
             )
             self.stats["rrep_sent"] += 1
-            actions += self._send_rrep(now, rrep, rev.next_hop, None)
+            actions += self._send_rrep(now, rrep, rev.next_hop, None, rev.hop_count)
             return actions
 
         fwd = self.routes.valid(rreq.dest, now)
@@ -360,17 +425,18 @@ class AodvRouter(Router):
             fwd is not None
             and not rreq.destination_only
             and fwd.valid_seq
+            and fwd.next_hop != sender  # the answer would point the sender at itself
             and (rreq.unknown_seq or seq_diff(fwd.dest_seq, rreq.dest_seq) >= 0)
         ):  # §6.6.2: an intermediate node answers from a fresh-enough route
             fwd.precursors.add(rev.next_hop)
             rev.precursors.add(fwd.next_hop)
             rrep = _rrep_from_route(now, fwd, rreq.dest, rreq.orig)
             self.stats["rrep_sent"] += 1
-            actions += self._send_rrep(now, rrep, rev.next_hop, None)
+            actions += self._send_rrep(now, rrep, rev.next_hop, None, rev.hop_count)
             if rreq.gratuitous:  # §6.6.3: tell the destination the way to the originator
                 grat = _rrep_from_route(now, rev, rreq.orig, rreq.dest)
                 self.stats["rrep_gratuitous_sent"] += 1
-                actions += self._send_rrep(now, grat, fwd.next_hop, None)
+                actions += self._send_rrep(now, grat, fwd.next_hop, None, fwd.hop_count)
             return actions
 
         if ttl > 1 and hop <= 255:  # §6.5: re-broadcast with TTL - 1
@@ -435,29 +501,35 @@ class AodvRouter(Router):
                 Drop(packet, DropReason.BUFFER_OVERFLOW),
                 *self.start_discovery(now, packet.dst),
             ]
+        return self._buffer_packet(now, packet, None) + self.start_discovery(now, packet.dst)
+
+    def _buffer_packet(self, now: float, packet: DataPacket, came_from: int | None) -> list[Action]:
+        """Queue ``packet`` (FIFO, §6.3) until a route to its destination appears."""
+        if self._buffered >= self.params.buffer_packets:
+            return [Drop(packet, DropReason.BUFFER_OVERFLOW)]
         queue = self._buffer.get(packet.dst)
         actions: list[Action] = []
-        deadline = now + p.buffer_timeout_s
+        deadline = now + self.params.buffer_timeout_s
         if queue is None:
             queue = self._buffer[packet.dst] = deque()
             actions.append(SetTimer(("buffer", packet.dst), deadline))
-        queue.append((packet, deadline))
+        queue.append((packet, deadline, came_from))
         self._buffered += 1
         self.stats["data_buffered"] += 1
-        actions += self.start_discovery(now, packet.dst)
         return actions
 
     def start_discovery(self, now: float, dest: int) -> list[Action]:
-        """Start a route discovery for ``dest`` unless one is running (§6.3)."""
-        if dest in self.discoveries:
+        """Start a route discovery for ``dest`` unless one is running (§6.3). During the
+        §6.13 wait after a reboot nothing starts; the buffered destinations are discovered
+        when the wait ends."""
+        if dest in self.discoveries or self.waiting_after_reboot(now):
             return []
         self.stats["route_discoveries"] += 1
         p = self.params
-        ttl = p.ttl_start
         entry = self.routes.get(dest, now)
-        if entry is not None and entry.state is not RouteState.VALID and ttl < p.net_diameter:
-            # §6.4: a route lost earlier starts the ring at its last hop count + TTL_INCREMENT
-            ttl = max(ttl, min(entry.hop_count + p.ttl_increment, p.net_diameter))
+        # §6.4: a route lost earlier starts the ring at its last hop count + TTL_INCREMENT
+        lost = entry is not None and entry.state is not RouteState.VALID
+        ttl = p.first_ring_ttl(entry.hop_count if lost else None)  # type: ignore[union-attr]
         disc = Discovery(ttl=ttl, retries=0 if ttl >= p.net_diameter else -1)
         self.discoveries[dest] = disc
         return self._send_rreq(now, dest, disc)
@@ -480,12 +552,17 @@ class AodvRouter(Router):
             self.stats["control_malformed"] += 1
             return []
         self.neighbour_table.refresh(sender, now, self._hello_lifetime_s)
+        if msg.extensions and any(
+            not e.skippable and e.type not in self._known_extensions for e in msg.extensions
+        ):  # §9: "Extensions with types between 128 and 255 may NOT be skipped."
+            self.stats["control_unknown_extension"] += 1
+            return []
         if isinstance(msg, Rreq):
             return self._recv_rreq(now, msg, sender, event.ttl)
         if isinstance(msg, Rrep):
             if is_hello(msg, sender):
                 return self._recv_hello(now, msg, sender)
-            return self._recv_rrep(now, msg, sender)
+            return self._recv_rrep(now, msg, sender, event.ttl)
         if isinstance(msg, Rerr):
             return self._recv_rerr(now, msg, sender)
         return self._recv_rrep_ack(now, msg, sender)
@@ -501,10 +578,31 @@ class AodvRouter(Router):
                     entry.active_until_s = until
             self.stats["data_delivered"] += 1
             return [Deliver(packet)]
+        if self.waiting_after_reboot(now):
+            return self._reboot_data(now, packet)
         if packet.ttl <= 1:
             return [Drop(packet, DropReason.TTL_EXPIRED)]
         packet.ttl -= 1
         return self._route_data(now, packet, sender)
+
+    def _reboot_data(self, now: float, packet: DataPacket) -> list[Action]:
+        """§6.13: data for another node during the wait: broadcast a RERR for its
+        destination (§6.11) and restart the wait."""
+        assert self._reboot_until_s is not None
+        self._reboot_until_s = now + self._delete_period_s
+        actions: list[Action] = [SetTimer(("reboot",), self._reboot_until_s)]
+        entry = self.routes.get(packet.dst, now)
+        seq = entry.dest_seq if entry is not None and entry.valid_seq else 0
+        if self._rerr_allowed(now):
+            self._rerr_times.append(now)
+            self.stats["rerr_sent"] += 1
+            self.stats["reboot_rerr_sent"] += 1
+            self._last_broadcast_s = now
+            actions.append(SendControl(encode(Rerr(((packet.dst, seq),))), BROADCAST, 1))
+        else:
+            self.stats["rerr_rate_limited"] += 1
+        actions.append(Drop(packet, DropReason.NO_ROUTE))
+        return actions
 
     def _on_app_send(self, now: float, packet: DataPacket) -> list[Action]:
         if packet.dst == self.address:
@@ -537,8 +635,8 @@ class AodvRouter(Router):
                 msg = None
             if isinstance(msg, Rrep) and not is_hello(msg, self.address):
                 actions += self._blacklist(now, neighbour)  # §6.8: the RREP did not get through
-        actions += self._lose_neighbour(now, neighbour)
         packet = event.packet
+        came_from: int | None = None
         if packet is not None:
             # undo the header update of the failed transmission before re-routing
             if packet.visited and packet.visited[-1] == self.address:
@@ -549,6 +647,11 @@ class AodvRouter(Router):
                 if packet.src == self.address
                 else (packet.visited[-1] if packet.visited else None)
             )
+        repair = self._repairable(now, packet, came_from, neighbour)
+        actions += self._lose_neighbour(now, neighbour, repair)
+        if packet is not None and repair is not None:
+            return actions + self._start_repair(now, packet, came_from, repair)
+        if packet is not None:
             entry = self.routes.valid(packet.dst, now)
             if entry is not None:  # another valid route exists (e.g. learnt meanwhile)
                 actions += self.send_data(now, packet, entry.next_hop, came_from)
@@ -568,6 +671,8 @@ class AodvRouter(Router):
             return self._buffer_timer(now, key[1])  # type: ignore[index]
         if tag == "rreq_rate":
             return self._rate_timer(now)
+        if tag == "reboot":
+            return self._reboot_timer(now)
         if tag == "rrep_ack":
             neighbour = key[1]  # type: ignore[index]
             if neighbour in self._acks_pending:  # §6.8: no RREP-ACK in NEXT_HOP_WAIT
@@ -597,6 +702,8 @@ class AodvRouter(Router):
         self._rreq_times.append(now)
         self.seq = seq_increment(self.seq)  # §6.1: before originating a discovery
         self.rreq_id = seq_increment(self.rreq_id)
+        # §6.4: an entry waiting for an RREP keeps its sequence number and hop count
+        self.routes.hold(dest, now + 2 * self._net_traversal_s, now)
         entry = self.routes.get(dest, now)
         known = entry is not None and entry.valid_seq
         rreq = Rreq(
@@ -606,18 +713,16 @@ class AodvRouter(Router):
             orig=self.address,
             orig_seq=self.seq,
             hop_count=0,
-            gratuitous=p.gratuitous_rrep,
-            destination_only=p.destination_only,
+            gratuitous=p.gratuitous_rrep and disc.repair_hops is None,
+            destination_only=p.destination_only and disc.repair_hops is None,
             unknown_seq=not known,
         )
         rreq = _with_extensions(rreq, self.outgoing_rreq_extensions(now, rreq, None))
         self.rreq_cache.add(self.address, self.rreq_id, now)
         self.stats["rreq_sent"] += 1
         self._last_broadcast_s = now
-        if disc.ttl >= p.net_diameter:  # §6.3: binary exponential backoff at full range
-            wait = self._net_traversal_s * 2 ** max(disc.retries, 0)
-        else:  # §6.4: expanding ring
-            wait = p.ring_traversal_time_s(disc.ttl)
+        # §6.4 expanding ring, §6.3 binary exponential backoff at full range
+        wait = p.rreq_wait_s(disc.ttl, max(disc.retries, 0))
         return [
             SendControl(encode(rreq), BROADCAST, disc.ttl),
             SetTimer(("discovery", dest), now + wait),
@@ -641,6 +746,8 @@ class AodvRouter(Router):
             return []
         if self.routes.valid(dest, now) is not None:
             return self._route_available(now, dest)
+        if disc.repair_hops is not None:
+            return self._repair_failed(now, dest)
         p = self.params
         if disc.ttl >= p.net_diameter:
             if disc.retries >= p.rreq_retries:  # §6.3: give up
@@ -648,13 +755,69 @@ class AodvRouter(Router):
                 self.stats["route_discovery_failures"] += 1
                 return self._flush_buffer(now, dest, DropReason.NO_ROUTE)
             disc.retries += 1
-        elif disc.ttl >= p.ttl_threshold:
-            disc.ttl, disc.retries = p.net_diameter, 0
-        else:
-            disc.ttl = min(disc.ttl + p.ttl_increment, p.net_diameter)
+        else:  # §6.4: next ring, NET_DIAMETER once past TTL_THRESHOLD
+            disc.ttl = p.next_ring_ttl(disc.ttl)
             if disc.ttl >= p.net_diameter:
                 disc.retries = 0
         return self._send_rreq(now, dest, disc)
+
+    # ================================================================== local repair (§6.12)
+    def _repairable(
+        self, now: float, packet: DataPacket | None, came_from: int | None, neighbour: int
+    ) -> int | None:
+        """The destination to repair locally after the link to ``neighbour`` failed under
+        ``packet``, or None: only with ``local_repair``, at an intermediate node, for a
+        valid route through that neighbour at most MAX_REPAIR_TTL hops long."""
+        if not self.params.local_repair or packet is None or came_from is None:
+            return None
+        if self.waiting_after_reboot(now) or packet.dst in self.discoveries:
+            return None
+        entry = self.routes.valid(packet.dst, now)
+        if entry is None or entry.next_hop != neighbour:
+            return None
+        return packet.dst if entry.hop_count <= self.params.max_repair_ttl else None
+
+    def _start_repair(
+        self, now: float, packet: DataPacket, came_from: int | None, dest: int
+    ) -> list[Action]:
+        """Buffer ``packet`` and broadcast the repair RREQ with IP TTL
+        max(MIN_REPAIR_TTL, 0.5 * #hops) + LOCAL_ADD_TTL, MIN_REPAIR_TTL the last known hop
+        count and #hops the distance back to the packet's source (rounded up)."""
+        p = self.params
+        entry = self.routes.get(dest, now)
+        assert entry is not None  # just invalidated by _lose_neighbour, not deleted
+        entry.state = RouteState.REPAIRING
+        to_src = self.routes.valid(packet.src, now)
+        hops_back = to_src.hop_count if to_src is not None else max(packet.hops, 1)
+        ttl = max(entry.hop_count, math.ceil(0.5 * hops_back)) + p.local_add_ttl
+        disc = Discovery(ttl=min(ttl, p.net_diameter), repair_hops=entry.hop_count)
+        self.discoveries[dest] = disc
+        self.stats["local_repairs"] += 1
+        return self._buffer_packet(now, packet, came_from) + self._send_rreq(now, dest, disc)
+
+    def _repair_failed(self, now: float, dest: int) -> list[Action]:
+        """No route within the repair's wait: §6.11 case (i) for ``dest`` after all."""
+        del self.discoveries[dest]
+        self.stats["local_repair_failures"] += 1
+        actions: list[Action] = []
+        entry = self.routes.get(dest, now)
+        if entry is not None and not entry.is_valid(now):
+            entry.state = RouteState.INVALID
+            entry.lifetime_s = now + self._delete_period_s
+            actions += self._rerr_for_entries(now, [entry])
+        return actions + self._flush_buffer(now, dest, DropReason.LINK_BREAK)
+
+    # ================================================================== reboot (§6.13)
+    def _reboot_timer(self, now: float) -> list[Action]:
+        """The wait may be over (a stale timer fires early when the wait was restarted):
+        then discover the destinations whose data waited."""
+        if self._reboot_until_s is None or now < self._reboot_until_s:
+            return []
+        self._reboot_until_s = None
+        actions: list[Action] = []
+        for dest in sorted(self._buffer):
+            actions += self.start_discovery(now, dest)
+        return actions
 
     def _rreq_prelude(self, now: float, sender: int) -> bool:
         """Common start of RREQ reception; False if ``sender`` is blacklisted (§6.8)."""
@@ -679,8 +842,11 @@ class AodvRouter(Router):
 
     # ================================================================== RREP (§6.6-6.8)
     def _send_rrep(
-        self, now: float, rrep: Rrep, next_hop: int, received_from: int | None
+        self, now: float, rrep: Rrep, next_hop: int, received_from: int | None, hops: int
     ) -> list[Action]:
+        """Unicast ``rrep`` to ``next_hop`` with IP TTL ``hops``, the distance to the node
+        it is for: implementations that forward an RREP as an IP packet (ns-3 drops one it
+        must forward with TTL < 2) then pass it all the way."""
         actions: list[Action] = []
         if self.params.rrep_ack_required:
             rrep = replace(rrep, ack_required=True)
@@ -689,10 +855,10 @@ class AodvRouter(Router):
         rrep = _with_extensions(
             rrep, self.outgoing_rrep_extensions(now, rrep, received_from, next_hop)
         )
-        actions.append(SendControl(encode(rrep), next_hop, 1, jitter=False))
+        actions.append(SendControl(encode(rrep), next_hop, max(1, min(hops, 255)), jitter=False))
         return actions
 
-    def _recv_rrep(self, now: float, rrep: Rrep, sender: int) -> list[Action]:
+    def _recv_rrep(self, now: float, rrep: Rrep, sender: int, ttl: int) -> list[Action]:
         self.stats["rrep_received"] += 1
         actions: list[Action] = []
         if rrep.ack_required:  # §6.8
@@ -703,10 +869,15 @@ class AodvRouter(Router):
             return actions
         hop = rrep.hop_count + 1
         fwd = self.routes.get(rrep.dest, now)
-        if not self.should_update_route(now, fwd, rrep.dest_seq, hop, sender, rrep):
-            return actions
         lifetime = now + rrep.lifetime_ms / 1000.0
-        if fwd is None:
+        if not self.should_update_route(now, fwd, rrep.dest_seq, hop, sender, rrep):
+            if not _confirms(fwd, rrep.dest_seq, hop, sender, now):
+                return actions
+            # §6.7 forwards an RREP only for a route "created or updated"; this one is the
+            # route we hold already (typically a Hello route to the RREP's destination):
+            # refresh it and forward, or a D-flag discovery never completes.
+            fwd.lifetime_s = max(fwd.lifetime_s, lifetime)  # type: ignore[union-attr]
+        elif fwd is None:
             fwd = RouteEntry(
                 rrep.dest, rrep.dest_seq, True, RouteState.VALID, hop, sender, lifetime
             )
@@ -715,7 +886,7 @@ class AodvRouter(Router):
             fwd.dest_seq, fwd.valid_seq, fwd.state = rrep.dest_seq, True, RouteState.VALID
             fwd.next_hop, fwd.hop_count, fwd.lifetime_s = sender, hop, lifetime
         fwd.active_until_s = now + self._art
-        if rrep.orig == self.address:
+        if rrep.orig == self.address or self.waiting_after_reboot(now):  # §6.13: no forwarding
             return actions + self._route_available(now, rrep.dest)
         rev = self.routes.valid(rrep.orig, now)
         if rev is None:  # the reverse route expired: the RREP cannot go on
@@ -730,7 +901,7 @@ class AodvRouter(Router):
         rev.active_until_s = now + self._art
         out = replace(rrep, hop_count=hop, ack_required=False)
         self.stats["rrep_forwarded"] += 1
-        actions += self._send_rrep(now, out, rev.next_hop, sender)
+        actions += self._send_rrep(now, out, rev.next_hop, sender, rev.hop_count)
         actions += self._route_available(now, rrep.dest)
         return actions
 
@@ -750,6 +921,8 @@ class AodvRouter(Router):
     def _hello_timer(self, now: float) -> list[Action]:
         p = self.params
         actions: list[Action] = [SetTimer(("hello",), now + p.hello_interval_s)]
+        if self.waiting_after_reboot(now):
+            return actions
         if p.hello_mode == "active-routes" and not self.routes.any_active(now):
             return actions
         if p.hello_suppressed_by_broadcast and now - self._last_broadcast_s < p.hello_interval_s:
@@ -776,22 +949,13 @@ class AodvRouter(Router):
             self.routes.put(
                 RouteEntry(sender, hello.dest_seq, True, RouteState.VALID, 1, sender, until)
             )
-        elif not entry.is_valid(now) or entry.next_hop != sender:
-            if offers_fresher_route(entry, hello.dest_seq, 1, now) or not entry.is_valid(now):
-                entry.dest_seq = (
-                    hello.dest_seq
-                    if not entry.valid_seq
-                    else seq_max(entry.dest_seq, hello.dest_seq)
-                )
-                entry.valid_seq, entry.state = True, RouteState.VALID
-                entry.next_hop, entry.hop_count = sender, 1
-                entry.lifetime_s = max(entry.lifetime_s, until) if entry.is_valid(now) else until
         else:
-            entry.dest_seq = (
-                hello.dest_seq if not entry.valid_seq else seq_max(entry.dest_seq, hello.dest_seq)
-            )
-            entry.valid_seq, entry.hop_count = True, 1
-            entry.lifetime_s = max(entry.lifetime_s, until)
+            # §6.9: an active route to the neighbour, which "MUST subsequently contain the
+            # latest Destination Sequence Number from the Hello message" (even a lower one).
+            usable = entry.is_valid(now)
+            entry.dest_seq, entry.valid_seq = hello.dest_seq, True
+            entry.state, entry.next_hop, entry.hop_count = RouteState.VALID, sender, 1
+            entry.lifetime_s = max(entry.lifetime_s, until) if usable else until
         actions += self._route_available(now, sender)
         actions += self.on_hello(now, sender, hello)
         return actions
@@ -806,68 +970,96 @@ class AodvRouter(Router):
         return self._lose_neighbour(now, neighbour)
 
     # ================================================================== link breaks, RERR
-    def _lose_neighbour(self, now: float, neighbour: int) -> list[Action]:
-        """The link to ``neighbour`` is gone: forget it, invalidate the routes through
-        it and tell their precursors (§6.11 case i)."""
+    def _lose_neighbour(
+        self, now: float, neighbour: int, repair_dest: int | None = None
+    ) -> list[Action]:
+        """The link to ``neighbour`` is gone: forget it (also as a precursor), invalidate
+        the routes through it and tell their precursors (§6.11 case i), except for
+        ``repair_dest``, which the caller repairs locally (§6.12)."""
         known = neighbour in self.neighbour_table
         self.neighbour_table.remove(neighbour)
         actions = self.on_neighbour_lost(now, neighbour)
         if known:
             actions.append(CancelTimer(("neighbour", neighbour)))
+        self.routes.remove_precursor(neighbour)
         broken = self.routes.valid_via(neighbour, now)
-        unreachable: list[tuple[int, int]] = []
-        notify: set[int] = set()
         for entry in broken:
             if entry.valid_seq:
                 entry.dest_seq = seq_increment(entry.dest_seq)
             entry.state = RouteState.INVALID
             entry.lifetime_s = now + self._delete_period_s
-            if entry.precursors:
-                unreachable.append((entry.dest, entry.dest_seq))
-                notify |= entry.precursors
-                entry.precursors = set()
-        notify.discard(neighbour)
-        if unreachable and notify:
-            actions += self._send_rerr(now, unreachable, notify)
+        report = [e for e in broken if e.dest != repair_dest and e.precursors]
+        if report and self.report_link_break(now, neighbour):
+            actions += self._rerr_for_entries(now, report)
         return actions
 
     def _recv_rerr(self, now: float, rerr: Rerr, sender: int) -> list[Action]:
         self.stats["rerr_received"] += 1
-        if rerr.no_delete:  # local repair under way downstream: keep the routes
-            return []
-        unreachable: list[tuple[int, int]] = []
-        notify: set[int] = set()
+        actions = self.on_rerr(now, rerr, sender)
+        affected: list[RouteEntry] = []
         for dest, seq in rerr.unreachable:
             entry = self.routes.valid(dest, now)
             if entry is None or entry.next_hop != sender:
                 continue
-            entry.dest_seq, entry.valid_seq = seq, True  # §6.11 (iii): copied from the RERR
+            affected.append(entry)
+            if rerr.no_delete:  # §6.12: a repair downstream; the route MUST NOT be deleted
+                continue
+            # §6.11 (iii): the number is copied from the RERR, unless that would make it
+            # older (§6.1: stale information MUST be discarded)
+            entry.dest_seq = seq_max(entry.dest_seq, seq) if entry.valid_seq else seq
+            entry.valid_seq = True
             entry.state = RouteState.INVALID
             entry.lifetime_s = now + self._delete_period_s
-            if entry.precursors:
-                unreachable.append((dest, seq))
-                notify |= entry.precursors
-                entry.precursors = set()
-        notify.discard(sender)
-        if unreachable and notify:
-            return self._send_rerr(now, unreachable, notify)
-        return []
+        report = [e for e in affected if e.precursors - {sender}]
+        if report and not self.waiting_after_reboot(now):  # §6.13: forward no control
+            actions += self._rerr_for_entries(now, report, rerr.no_delete, sender)
+        return actions
 
-    def _send_rerr(
-        self, now: float, unreachable: list[tuple[int, int]], notify: set[int]
+    def _rerr_for_entries(
+        self,
+        now: float,
+        entries: list[RouteEntry],
+        no_delete: bool = False,
+        exclude: int | None = None,
     ) -> list[Action]:
-        """Send a RERR listing ``unreachable`` to the neighbours in ``notify``: unicast
-        to a single one, else broadcast with TTL 1 (§6.11). Rate-limited (§6.11)."""
+        """One RERR listing ``entries`` (their destinations and current sequence numbers)
+        to the union of their precursors. The precursor lists are cleared once the RERR
+        is sent (not when the rate limit suppresses it), except with the N flag, whose
+        routes stay in use."""
+        notify: set[int] = set().union(*(e.precursors for e in entries))
+        notify.discard(exclude)  # type: ignore[arg-type]
+        if not notify:
+            return []
+        actions = self._send_rerr(now, [(e.dest, e.dest_seq) for e in entries], notify, no_delete)
+        if actions and not no_delete:
+            for e in entries:
+                e.precursors = set()
+        return actions
+
+    def _rerr_allowed(self, now: float) -> bool:
+        """Whether RERR_RATELIMIT leaves room for one more RERR at ``now`` (§6.11)."""
         times = self._rerr_times
         while times and times[0] <= now - 1.0:
             times.popleft()
-        if len(times) >= self.params.rerr_ratelimit:
+        return len(times) < self.params.rerr_ratelimit
+
+    def _send_rerr(
+        self,
+        now: float,
+        unreachable: list[tuple[int, int]],
+        notify: set[int],
+        no_delete: bool = False,
+    ) -> list[Action]:
+        """Send a RERR listing ``unreachable`` to the neighbours in ``notify``: unicast
+        to a single one, else broadcast with TTL 1 (§6.11). Rate-limited (§6.11): returns
+        no action when the limit suppresses it."""
+        if not self._rerr_allowed(now):
             self.stats["rerr_rate_limited"] += 1
             return []
-        times.append(now)
+        self._rerr_times.append(now)
         actions: list[Action] = []
         for start in range(0, len(unreachable), 255):
-            payload = encode(Rerr(tuple(unreachable[start : start + 255])))
+            payload = encode(Rerr(tuple(unreachable[start : start + 255]), no_delete))
             self.stats["rerr_sent"] += 1
             if len(notify) == 1:
                 actions.append(SendControl(payload, next(iter(notify)), 1, jitter=False))
@@ -902,14 +1094,18 @@ class AodvRouter(Router):
         if entry is None:
             return []
         actions: list[Action] = []
-        if self.discoveries.pop(dest, None) is not None:
+        disc = self.discoveries.pop(dest, None)
+        if disc is not None:
             actions.append(CancelTimer(("discovery", dest)))
+            if disc.repair_hops is not None and entry.hop_count > disc.repair_hops:
+                # §6.12: a longer repaired route: tell the precursors (N: keep the route)
+                actions += self._rerr_for_entries(now, [entry], no_delete=True)
         queue = self._buffer.pop(dest, None)
         if queue:
             actions.append(CancelTimer(("buffer", dest)))
             self._buffered -= len(queue)
-            for packet, _ in queue:
-                actions += self.send_data(now, packet, entry.next_hop, None)
+            for packet, _, came_from in queue:
+                actions += self.send_data(now, packet, entry.next_hop, came_from)
         return actions
 
     def _flush_buffer(self, now: float, dest: int, reason: DropReason) -> list[Action]:
@@ -917,7 +1113,7 @@ class AodvRouter(Router):
         if not queue:
             return []
         self._buffered -= len(queue)
-        return [CancelTimer(("buffer", dest))] + [Drop(packet, reason) for packet, _ in queue]
+        return [CancelTimer(("buffer", dest))] + [Drop(packet, reason) for packet, _, _ in queue]
 
     def _buffer_timer(self, now: float, dest: int) -> list[Action]:
         queue = self._buffer.get(dest)
@@ -925,7 +1121,7 @@ class AodvRouter(Router):
             return []
         actions: list[Action] = []
         while queue and queue[0][1] <= now:
-            packet, _ = queue.popleft()
+            packet, _, _ = queue.popleft()
             self._buffered -= 1
             actions.append(Drop(packet, DropReason.BUFFER_TIMEOUT))
         if queue:
@@ -950,4 +1146,17 @@ def _rrep_from_route(now: float, route: RouteEntry, dest: int, orig: int) -> Rre
         orig=orig,
         lifetime_ms=max(0, round((route.lifetime_s - now) * 1000)),
         hop_count=route.hop_count,
+    )
+
+
+def _confirms(entry: RouteEntry | None, seq: int, hop_count: int, sender: int, now: float) -> bool:
+    """Whether ``entry`` is already the route an RREP from ``sender`` offers: valid, via
+    ``sender``, the same valid sequence number and no more hops."""
+    return (
+        entry is not None
+        and entry.is_valid(now)
+        and entry.next_hop == sender
+        and entry.valid_seq
+        and seq_diff(seq, entry.dest_seq) == 0
+        and entry.hop_count <= hop_count
     )

@@ -38,7 +38,8 @@ def seq_increment(s: int) -> int:
 
 class RouteState(Enum):
     """A route table entry is valid (usable), invalid (kept for its sequence number until
-    DELETE_PERIOD ends) or being repaired (local repair; unused here)."""
+    DELETE_PERIOD ends) or being repaired (local repair, §6.12: not usable, its discovery
+    is running)."""
 
     VALID = "valid"
     INVALID = "invalid"
@@ -136,6 +137,18 @@ class RoutingTable:
     def put(self, entry: RouteEntry) -> None:
         """Insert or replace the entry for ``entry.dest``."""
         self._entries[entry.dest] = entry
+
+    def hold(self, dest: int, until_s: float, now: float) -> None:
+        """Keep an unusable entry for ``dest`` at least until ``until_s`` (§6.4: an entry
+        waiting for an RREP is not expunged before now + 2 * NET_TRAVERSAL_TIME)."""
+        entry = self.get(dest, now)
+        if entry is not None and not entry.is_valid(now):
+            entry.lifetime_s = max(entry.lifetime_s, until_s)
+
+    def remove_precursor(self, neighbour: int) -> None:
+        """Take ``neighbour`` out of every precursor list (its link is lost)."""
+        for entry in self._entries.values():
+            entry.precursors.discard(neighbour)
 
     def valid_via(self, next_hop: int, now: float) -> list[RouteEntry]:
         """Usable entries whose next hop is ``next_hop``, sorted by destination."""
