@@ -370,6 +370,17 @@ class AodvRouter(Router):
         return self.neighbour_table.current(now)
 
     # ================================================================== helpers for hooks
+    def repoint_route(self, now: float, dest: int, next_hop: int, hop_count: int) -> bool:
+        """Send the valid route to ``dest`` through neighbour ``next_hop`` with
+        ``hop_count`` hops, keeping its sequence number and lifetime: a subclass's choice
+        between equally fresh paths (AODV-LocPred's better RREQ copy). False, and no
+        change, when there is no valid route to ``dest``."""
+        entry = self.routes.valid(dest, now)
+        if entry is None:
+            return False
+        entry.next_hop, entry.hop_count = next_hop, hop_count
+        return True
+
     def process_rreq(self, now: float, rreq: Rreq, sender: int, ttl: int) -> list[Action]:
         """Handle an accepted RREQ (§6.5-6.6): reverse route, then reply or re-broadcast."""
         p = self.params

@@ -75,12 +75,9 @@ from pydantic import Field
 from ugvnet.routing.aodv.messages import (
     Extension,
     Extensions,
-    MessageError,
-    MessageType,
     Rerr,
     Rrep,
     Rreq,
-    decode,
     encode,
 )
 from ugvnet.routing.aodv.params import AodvParams, HelloMode
@@ -88,11 +85,9 @@ from ugvnet.routing.aodv.router import AodvRouter
 from ugvnet.routing.aodv.table import RouteEntry, seq_diff
 from ugvnet.routing.base import (
     Action,
-    ControlReceived,
     DataPacket,
     Drop,
     DropReason,
-    Event,
     LocationEstimate,
     SendControl,
     SetTimer,
@@ -130,8 +125,6 @@ LOCPRED_STAT_NAMES = (
 )
 
 Metric = Literal["contact", "lifetime"]
-
-_RERR_TYPE = bytes((MessageType.RERR,))
 
 
 class LocPredParams(AodvParams):
@@ -367,8 +360,7 @@ class LocPredRouter(AodvRouter):
         if rev is None or not rev.valid_seq or seq_diff(rev.dest_seq, rreq.orig_seq) != 0:
             return []
         self._flood_best[flood] = (key, now)
-        if rev.next_hop != sender:
-            rev.next_hop, rev.hop_count = sender, hop
+        if rev.next_hop != sender and self.repoint_route(now, rreq.orig, sender, hop):
             self._route_metric[rreq.orig] = (rreq.orig_seq, metric)
             self.stats["reverse_route_switches"] += 1
         return []
@@ -493,12 +485,15 @@ class LocPredRouter(AodvRouter):
         self._kin.pop(neighbour, None)
         for opts in self._options.values():
             opts.pop(neighbour, None)
-        if not self.params.rerr_on_break:
-            # Forget who uses the routes through the lost neighbour, so AODV sends no RERR:
-            # upstream keeps sending to us and we forward locally (RERR only on fallback).
-            for entry in self.routes.valid_via(neighbour, now):
-                entry.precursors = set()
         return []
+
+    def report_link_break(self, now: float, neighbour: int) -> bool:
+        """With ``rerr_on_break = False`` no RERR goes out when a neighbour is lost:
+        upstream keeps sending to us and we forward locally (RERR only on fallback)."""
+        return self.params.rerr_on_break
+
+    def known_extension_types(self) -> set[int]:
+        return super().known_extension_types() | {PATH_METRIC_TYPE, KINEMATIC_STATE_TYPE}
 
     def on_location_estimate(self, now: float, event: LocationEstimate) -> list[Action]:
         sp, sv = sigma_summary_scalar(event.cov)
@@ -609,22 +604,13 @@ class LocPredRouter(AodvRouter):
             return True
         return old.next_hop not in self.current_neighbours(now)
 
-    def handle(self, now: float, event: Event) -> list[Action]:
-        """AODV's event handling, plus: a RERR from a neighbour we forwarded packets to
-        locally means that local forwarding failed there; pass it back to whoever handed
-        us those packets (or, at their source, start a discovery)."""
+    def on_rerr(self, now: float, rerr: Rerr, sender: int) -> list[Action]:
+        """A RERR from a neighbour we forwarded packets to locally means that local
+        forwarding failed there; pass it back to whoever handed us those packets (or, at
+        their source, start a discovery)."""
         actions: list[Action] = []
-        if type(event) is ControlReceived and event.payload[:1] == _RERR_TYPE and self._walk_down:
-            try:
-                msg = decode(event.payload)
-            except MessageError:
-                msg = None
-            if isinstance(msg, Rerr):
-                actions += self._walk_failed(now, msg, event.sender)
-        return actions + super().handle(now, event)
-
-    def _walk_failed(self, now: float, rerr: Rerr, sender: int) -> list[Action]:
-        actions: list[Action] = []
+        if not self._walk_down:
+            return actions
         for dest, seq in rerr.unreachable:
             down = self._walk_down.get(dest)
             if down is None or sender not in down:
