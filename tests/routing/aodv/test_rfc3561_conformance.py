@@ -681,3 +681,28 @@ def test_10_my_route_timeout_and_validation() -> None:
     assert AodvParams(hello_mode="off").ttl_start == 1
     assert AodvParams().ttl_start == 2
     assert AodvParams().active_route_timeout_s == 3.0
+
+
+@pytest.mark.parametrize(("local_add_ttl", "hops_beyond", "ttl"), [(0, 2, 3), (2, 0, 3), (1, 5, 7)])
+def test_6_12_repair_ttl_follows_min_repair_and_local_add_ttl(
+    local_add_ttl, hops_beyond, ttl
+) -> None:
+    """§6.12: the repair RREQ's TTL is "max(MIN_REPAIR_TTL, 0.5 * #hops) + LOCAL_ADD_TTL", with
+    MIN_REPAIR_TTL "the last known hop count to the destination" (§10)."""
+    r, _ = relay_with_route(
+        params=repair_params(local_add_ttl=local_add_ttl), hops_beyond=hops_beyond
+    )
+    p = fwd_pkt(uid=4)
+    r.handle(0.5, DataReceived(p, 0))
+    ((_, act),) = sent(r.handle(0.6, LinkFailure(2, packet=p)), Rreq)
+    assert act.ttl == ttl  # (hops_beyond + 1) + local_add_ttl, 1 hop back to the source
+
+
+def test_6_12_no_repair_beyond_max_repair_ttl() -> None:
+    """§6.12: repair only "if the destination was no farther than MAX_REPAIR_TTL hops away"
+    (0.3 * NET_DIAMETER = 10 hops)."""
+    r, _ = relay_with_route(params=repair_params(), hops_beyond=10)  # 11 hops
+    p = fwd_pkt(uid=4)
+    r.handle(0.5, DataReceived(p, 0))
+    out = r.handle(0.6, LinkFailure(2, packet=p))
+    assert not sent(out, Rreq) and 5 in dict(sent(out, Rerr)[0][0].unreachable)

@@ -573,7 +573,7 @@ class AodvRouter(Router):
         if isinstance(msg, Rrep):
             if is_hello(msg, sender):
                 return self._recv_hello(now, msg, sender)
-            return self._recv_rrep(now, msg, sender, event.ttl)
+            return self._recv_rrep(now, msg, sender)
         if isinstance(msg, Rerr):
             return self._recv_rerr(now, msg, sender)
         return self._recv_rrep_ack(now, msg, sender)
@@ -869,7 +869,7 @@ class AodvRouter(Router):
         actions.append(SendControl(encode(rrep), next_hop, max(1, min(hops, 255)), jitter=False))
         return actions
 
-    def _recv_rrep(self, now: float, rrep: Rrep, sender: int, ttl: int) -> list[Action]:
+    def _recv_rrep(self, now: float, rrep: Rrep, sender: int) -> list[Action]:
         self.stats["rrep_received"] += 1
         actions: list[Action] = []
         if rrep.ack_required:  # §6.8
