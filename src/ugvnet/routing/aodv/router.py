@@ -604,14 +604,9 @@ class AodvRouter(Router):
         actions: list[Action] = [SetTimer(("reboot",), self._reboot_until_s)]
         entry = self.routes.get(packet.dst, now)
         seq = entry.dest_seq if entry is not None and entry.valid_seq else 0
-        if self._rerr_allowed(now):
-            self._rerr_times.append(now)
-            self.stats["rerr_sent"] += 1
-            self.stats["reboot_rerr_sent"] += 1
-            self._last_broadcast_s = now
-            actions.append(SendControl(encode(Rerr(((packet.dst, seq),))), BROADCAST, 1))
-        else:
-            self.stats["rerr_rate_limited"] += 1
+        sent = self._send_rerr(now, [(packet.dst, seq)], set())  # no precursor: broadcast
+        self.stats["reboot_rerr_sent"] += len(sent)
+        actions += sent
         actions.append(Drop(packet, DropReason.NO_ROUTE))
         return actions
 
@@ -1062,8 +1057,8 @@ class AodvRouter(Router):
         no_delete: bool = False,
     ) -> list[Action]:
         """Send a RERR listing ``unreachable`` to the neighbours in ``notify``: unicast
-        to a single one, else broadcast with TTL 1 (§6.11). Rate-limited (§6.11): returns
-        no action when the limit suppresses it."""
+        to a single one, else (several, or none named) broadcast with TTL 1 (§6.11).
+        Rate-limited (§6.11): returns no action when the limit suppresses it."""
         if not self._rerr_allowed(now):
             self.stats["rerr_rate_limited"] += 1
             return []
