@@ -706,3 +706,21 @@ def test_6_12_no_repair_beyond_max_repair_ttl() -> None:
     r.handle(0.5, DataReceived(p, 0))
     out = r.handle(0.6, LinkFailure(2, packet=p))
     assert not sent(out, Rreq) and 5 in dict(sent(out, Rerr)[0][0].unreachable)
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [{}, {"hello_mode": "off"}, {"ttl_increment": 3, "ttl_threshold": 9}, {"rreq_retries": 0}],
+)
+def test_6_4_router_follows_the_schedule_its_params_document(kw: dict) -> None:
+    """§6.4: the ring the router runs is the one ``AodvParams.ring_ttls()`` /
+    ``rreq_waits_s()`` document (fresh, and after a lost 3-hop route)."""
+    p = AodvParams(**kw)
+    r = AodvRouter(0, p)
+    sched = discovery_schedule(r, r.handle(0.0, AppSend(pkt())), 0.0)
+    assert [t for t, _, _ in sched] == p.ring_ttls()
+    assert [w for _, w, _ in sched] == pytest.approx([w * 1000 for w in p.rreq_waits_s()])
+    lost = lost_route(3, p)
+    sched = discovery_schedule(lost, lost.handle(1.0, AppSend(pkt(uid=2))), 1.0)
+    assert [t for t, _, _ in sched] == p.ring_ttls(3)
+    assert [w for _, w, _ in sched] == pytest.approx([w * 1000 for w in p.rreq_waits_s(3)])
