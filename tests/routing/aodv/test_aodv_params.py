@@ -23,19 +23,19 @@ def test_derived_values_match_rfc_section_10_in_milliseconds() -> None:
     assert p.ring_traversal_time_s(1) * 1000 == pytest.approx(2 * 40 * (1 + 2))
     assert p.hello_lifetime_s * 1000 == pytest.approx(2 * 1000)
     assert p.max_repair_ttl == 10
-    # expanding-ring BLACKLIST_TIMEOUT with TTL_START 2 (Hellos on): ((7 - 2) // 2 + 1 + 2) * 2800
-    assert p.blacklist_timeout_s * 1000 == pytest.approx(5 * 2800)
-    off = AodvParams(hello_mode="off")  # TTL_START 1: ((7 - 1) // 2 + 1 + 2) * 2800
-    assert off.blacklist_timeout_s * 1000 == pytest.approx(6 * 2800)
+    # expanding-ring BLACKLIST_TIMEOUT: ((7 - 1) // 2 + 1 + 2) * 2800
+    assert p.blacklist_timeout_s * 1000 == pytest.approx(6 * 2800)
+    every = AodvParams(hello_mode="all")  # TTL_START 2: ((7 - 2) // 2 + 1 + 2) * 2800
+    assert every.blacklist_timeout_s * 1000 == pytest.approx(5 * 2800)
     assert AodvParams(ttl_start=35, ttl_threshold=35).blacklist_timeout_s == pytest.approx(2 * 2.8)
 
 
 def test_ring_sequence_and_waits() -> None:
-    p = AodvParams(hello_mode="off")
+    p = AodvParams()
     assert p.ring_ttls() == [1, 3, 5, 7, 35, 35, 35]
     waits_ms = [w * 1000 for w in p.rreq_waits_s()]
     assert waits_ms == pytest.approx([240, 400, 560, 720, 2800, 5600, 11200])
-    hello = AodvParams()  # TTL_START 2 (§10 note)
+    hello = AodvParams(hello_mode="all")  # TTL_START 2 (§10 note)
     assert hello.ring_ttls() == [2, 4, 6, 35, 35, 35]
     assert [w * 1000 for w in hello.rreq_waits_s()] == pytest.approx(
         [2 * 40 * (t + 2) for t in (2, 4, 6)] + [2800, 5600, 11200]

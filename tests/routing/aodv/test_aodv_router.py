@@ -51,7 +51,7 @@ def rx(router, now, msg, sender, ttl=1):
 
 # ----------------------------------------------------------------------------- discovery
 def test_expanding_ring_ttls_and_rfc_waits_then_no_route() -> None:
-    r = AodvRouter(0, AodvParams(hello_mode="off"))  # TTL_START 1 without Hellos
+    r = AodvRouter(0)
     actions = r.handle(0.0, AppSend(pkt(uid=1)))
     now, ttls, waits = 0.0, [], []
     while True:
@@ -154,9 +154,9 @@ def test_rreq_rate_limit_defers_the_eleventh_origination_to_the_next_second() ->
     assert deferred is not None and deferred.at_s == pytest.approx(1.0)
     out = r.handle(1.0, TimerExpired(deferred.key))
     ((m, a),) = sent(out, Rreq)
-    assert m.dest == 11 and a.ttl == 2  # TTL_START 2 with Hellos (§10 note)
+    assert m.dest == 11 and a.ttl == 1
     (t,) = timers(out, "discovery")
-    assert t.at_s == pytest.approx(1.0 + 2 * 0.040 * (2 + 2))
+    assert t.at_s == pytest.approx(1.24)
 
 
 # ----------------------------------------------------------------------------- RREQ
@@ -296,8 +296,7 @@ def test_rrep_ack_requested_and_missing_ack_blacklists_the_next_hop() -> None:
     (t,) = timers(out, "rrep_ack")
     assert t.at_s == pytest.approx(0.05)  # NEXT_HOP_WAIT
     r.handle(t.at_s, TimerExpired(t.key))
-    # BLACKLIST_TIMEOUT = ((7 - 2) // 2 + 1 + 2) * 2.8 s with TTL_START 2
-    assert r.blacklist[4] == pytest.approx(0.05 + 14.0)
+    assert r.blacklist[4] == pytest.approx(0.05 + 16.8)  # BLACKLIST_TIMEOUT
     again = rx(
         r, 1.0, Rreq(2, dest=9, dest_seq=0, orig=0, orig_seq=2, unknown_seq=True), sender=4, ttl=3
     )

@@ -210,12 +210,17 @@ def test_6_4_ring_after_a_lost_route_of_k_hops(k: int, ttls: list[int]) -> None:
 
 
 @pytest.mark.parametrize(
-    ("mode", "ttls"), [("off", [1, 3, 5, 7, 35, 35, 35]), ("all", [2, 4, 6, 35, 35, 35])]
+    ("mode", "ttls"),
+    [
+        ("off", [1, 3, 5, 7, 35, 35, 35]),
+        ("active-routes", [1, 3, 5, 7, 35, 35, 35]),
+        ("all", [2, 4, 6, 35, 35, 35]),
+    ],
 )
 def test_6_4_fresh_ring_uses_ttl_start_and_threshold(mode: str, ttls: list[int]) -> None:
     """§6.4: "the originating node SHOULD use an expanding ring search", TTL_START then
     + TTL_INCREMENT up to TTL_THRESHOLD; §10: "TTL_START should be set to at least 2 if
-    Hello messages are used"."""
+    Hello messages are used" (applied when every node sends Hellos, docs/aodv.md)."""
     r = AodvRouter(0, AodvParams(hello_mode=mode))
     sched = discovery_schedule(r, r.handle(0.0, AppSend(pkt())), 0.0)
     assert [t for t, _, _ in sched] == ttls
@@ -679,7 +684,8 @@ def test_10_my_route_timeout_and_validation() -> None:
         build_model(AodvParams, {"my_route_timeout_s": 6.0}, "protocol.params")
     assert AodvParams(ttl_start=1, hello_mode="all").ttl_start == 1  # a SHOULD: allowed
     assert AodvParams(hello_mode="off").ttl_start == 1
-    assert AodvParams().ttl_start == 2
+    assert AodvParams().ttl_start == 1  # Hellos only on active routes
+    assert AodvParams(hello_mode="all").ttl_start == 2
     assert AodvParams().active_route_timeout_s == 3.0
 
 

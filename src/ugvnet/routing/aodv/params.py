@@ -53,8 +53,10 @@ class AodvParams(StrictModel):
     §10 choices (docs/aodv.md, "Constants" has the reasons):
 
     ``ttl_start``
-        None (default) resolves to 2 when Hellos are used and 1 otherwise: the §10 note
-        "TTL_START should be set to at least 2 if Hello messages are used".
+        None (default) resolves to 2 when every node sends Hellos (``hello_mode = "all"``)
+        and 1 otherwise: the §10 note "TTL_START should be set to at least 2 if Hello
+        messages are used" holds when Hellos already announce every neighbour; with Hellos
+        only on active routes a TTL-1 ring still finds neighbours nobody announced.
     ``my_route_timeout_s``
         None (default) resolves to max(2 * ACTIVE_ROUTE_TIMEOUT, 2 * PATH_DISCOVERY_TIME)
         (11.2 s): the table's 2 * ACTIVE_ROUTE_TIMEOUT (6 s) breaks the §10 rule "MY_ROUTE_TIMEOUT
@@ -93,7 +95,7 @@ class AodvParams(StrictModel):
     def _consistent(self) -> AodvParams:
         # Resolve the None defaults once (the model is frozen, so they cannot drift later).
         if self.ttl_start is None:
-            object.__setattr__(self, "ttl_start", 1 if self.hello_mode == "off" else 2)
+            object.__setattr__(self, "ttl_start", 2 if self.hello_mode == "all" else 1)
         pdt2 = 2 * self.path_discovery_time_s
         if self.my_route_timeout_s is None:
             object.__setattr__(
@@ -200,16 +202,16 @@ class AodvParams(StrictModel):
     def ring_ttls(self, last_hop_count: int | None = None) -> list[int]:
         """The IP TTLs of one discovery's RREQs in order, by :meth:`first_ring_ttl` and
         :meth:`next_ring_ttl`, then RREQ_RETRIES more at NET_DIAMETER (the router follows
-        the same two methods). Defaults with Hellos: [2, 4, 6, 35, 35, 35]; after a lost
-        4-hop route: [6, 35, 35, 35]."""
+        the same two methods). Defaults: [1, 3, 5, 7, 35, 35, 35]; with Hellos from every
+        node [2, 4, 6, 35, 35, 35]; after a lost 4-hop route: [6, 35, 35, 35]."""
         ttls = [self.first_ring_ttl(last_hop_count)]
         while ttls[-1] < self.net_diameter:
             ttls.append(self.next_ring_ttl(ttls[-1]))
         return ttls + [self.net_diameter] * self.rreq_retries
 
     def rreq_waits_s(self, last_hop_count: int | None = None) -> list[float]:
-        """The wait after each RREQ of :meth:`ring_ttls` (:meth:`rreq_wait_s`). Defaults
-        with Hellos: [0.32, 0.48, 0.64, 2.8, 5.6, 11.2]."""
+        """The wait after each RREQ of :meth:`ring_ttls` (:meth:`rreq_wait_s`). Defaults:
+        [0.24, 0.40, 0.56, 0.72, 2.8, 5.6, 11.2]."""
         ttls = self.ring_ttls(last_hop_count)
         rings = [t for t in ttls if t < self.net_diameter]
         return [self.rreq_wait_s(t, 0) for t in rings] + [
