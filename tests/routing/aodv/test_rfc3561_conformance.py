@@ -76,6 +76,16 @@ def lost_route(k: int, params: AodvParams | None = None) -> AodvRouter:
 
 
 # ============================================================================ §6.1
+def test_6_1_entries_hold_the_latest_sequence_number() -> None:
+    """§6.1: "Every route table entry at every node MUST include the latest information
+    available about the sequence number" (from RREQs and RREPs alike)."""
+    r, _ = relay_with_route(seq=8)
+    rx(r, 1.0, Rrep(dest=5, dest_seq=11, orig=0, lifetime_ms=6000, hop_count=2), 2, ttl=3)
+    assert r.routes.valid(5, 1.0).dest_seq == 11
+    rx(r, 1.1, Rreq(4, dest=7, dest_seq=0, orig=0, orig_seq=30, unknown_seq=True), 0, ttl=5)
+    assert r.routes.valid(0, 1.1).dest_seq == 30
+
+
 def test_6_1_originator_increments_own_seq_before_each_discovery() -> None:
     """§6.1: "Immediately before a node originates a route discovery, it MUST increment its
     own sequence number." """
