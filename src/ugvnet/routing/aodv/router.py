@@ -8,7 +8,10 @@ keeps are in :mod:`.table`, the wire format in :mod:`.messages`, the constants i
 Section map (RFC 3561): route discovery and expanding ring search §6.3-6.4; RREQ
 processing §6.5; RREP generation §6.6 (destination §6.6.1, intermediate §6.6.2,
 gratuitous §6.6.3); RREP reception §6.7; RREP-ACK and blacklist §6.8; Hellos §6.9; link
-breaks and RERR §6.10-6.11; sequence numbers §6.1; lifetimes §6.2; constants §10.
+breaks and RERR §6.10-6.11; local repair §6.12 (``local_repair``); the wait after a reboot
+§6.13 (``start(now, after_reboot=True)``); sequence numbers §6.1; lifetimes §6.2;
+extensions §9; constants §10. tests/routing/aodv/test_rfc3561_conformance.py checks each
+MUST and SHOULD; docs/aodv.md lists the few not followed.
 
 Extension points for protocols built on AODV (AODV-LocPred subclasses this class) are the
 public methods in the "hooks" section below; each documents its default (RFC) behaviour.
