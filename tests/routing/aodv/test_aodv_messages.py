@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 
 from ugvnet.routing.aodv.messages import (
     MAX_NODE_INDEX,
+    UNSPECIFIED,
     Extension,
     InvalidField,
     MessageError,
@@ -33,7 +34,7 @@ from ugvnet.routing.base import BROADCAST
 nodes = st.integers(0, MAX_NODE_INDEX)
 seqs = st.integers(0, 2**32 - 1)
 extensions = st.lists(
-    st.builds(Extension, st.integers(1, 255), st.binary(min_size=1, max_size=40)), max_size=3
+    st.builds(Extension, st.integers(1, 255), st.binary(min_size=0, max_size=40)), max_size=3
 ).map(tuple)
 
 rreqs = st.builds(
@@ -55,7 +56,7 @@ rreps = st.builds(
     Rrep,
     dest=nodes,
     dest_seq=seqs,
-    orig=nodes,
+    orig=st.one_of(nodes, st.just(UNSPECIFIED)),  # 0.0.0.0: INET's Hello originator
     lifetime_ms=seqs,
     hop_count=st.integers(0, 255),
     repair=st.booleans(),
