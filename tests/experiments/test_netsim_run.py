@@ -30,7 +30,7 @@ def test_run_spec_maps_onto_the_simulator_configuration() -> None:
     assert [(f.src, f.dst) for f in cfg.traffic.flows] == [(run.source, run.destination)]
     assert (cfg.traffic.rate_pps, cfg.traffic.size_bytes) == (4.0, 512)
     assert cfg.protocol.name == run.protocol
-    assert cfg.link.mac == "none" and not cfg.link.collisions
+    assert cfg.link.mac == "ideal" and not cfg.link.collisions
 
 
 def test_campaign_can_ask_for_carrier_sense() -> None:

@@ -1,5 +1,5 @@
 """The optional carrier-sense MAC (``link.mac = "csma"``), driven by small static layouts
-and fake routers, plus whole-run checks against the default ``mac = "none"``."""
+and fake routers, plus whole-run checks against the default ``mac = "ideal"``."""
 
 import json
 
@@ -79,7 +79,7 @@ def test_senders_in_mutual_sensing_range_take_turns_instead_of_colliding() -> No
 
 def test_without_carrier_sense_the_same_frames_collide() -> None:
     # the baseline of the test above: no contention, both start together and collide at 1
-    res = run_two_senders(100.0, {"mac": "none"})
+    res = run_two_senders(100.0, {"mac": "ideal"})
     assert res.metrics["link"]["collisions"] > 0
     assert res.metrics["link"]["unicast_failed_attempts"] > 0
 
@@ -121,12 +121,12 @@ def comparable(metrics: dict) -> dict:
     return {k: v for k, v in metrics.items() if k not in ("wall_s", "events_per_s")}
 
 
-def test_mac_none_is_the_default_and_changes_nothing(tmp_path) -> None:
+def test_mac_ideal_is_the_default_and_changes_nothing(tmp_path) -> None:
     omitted = simulate(rwp_config({"collisions": True}, outputs={"pcap": str(tmp_path / "a.pcap")}))
     explicit = simulate(
-        rwp_config({"collisions": True, "mac": "none"}, outputs={"pcap": str(tmp_path / "b.pcap")})
+        rwp_config({"collisions": True, "mac": "ideal"}, outputs={"pcap": str(tmp_path / "b.pcap")})
     )
-    assert omitted.config.link.mac == "none"
+    assert omitted.config.link.mac == "ideal"
     assert comparable(omitted.metrics) == comparable(explicit.metrics)
     assert (tmp_path / "a.pcap").read_bytes() == (tmp_path / "b.pcap").read_bytes()
 

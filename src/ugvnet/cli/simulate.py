@@ -46,6 +46,11 @@ def build_config_dict(
     size: int | None = None,
     collisions: bool | None = None,
     mac: str | None = None,
+    data_rate_mbps: float | None = None,
+    basic_rate_mbps: float | None = None,
+    rts_threshold: int | None = None,
+    retry_limit: int | None = None,
+    capture_margin_db: float | None = None,
     pcap: Path | None = None,
     trace_out: Path | None = None,
 ) -> dict[str, Any]:
@@ -106,6 +111,20 @@ def build_config_dict(
         section("link")["collisions"] = collisions
     if mac is not None:
         section("link")["mac"] = mac
+    dcf_options = {
+        "data_rate_bps": None if data_rate_mbps is None else data_rate_mbps * 1e6,
+        "basic_rate_bps": None if basic_rate_mbps is None else basic_rate_mbps * 1e6,
+        "rts_threshold_bytes": rts_threshold,
+        "short_retry_limit": retry_limit,
+    }
+    if any(v is not None for v in dcf_options.values()):
+        link = section("link")
+        dcf = dict(link.get("dcf", {}))
+        dcf.update({k: v for k, v in dcf_options.items() if v is not None})
+        link["dcf"] = dcf
+    if capture_margin_db is not None:
+        link = section("link")
+        link["phy"] = dict(link.get("phy", {})) | {"capture_margin_db": capture_margin_db}
     out = section("outputs")
     if pcap is not None:
         out["pcap"] = str(pcap)
@@ -192,6 +211,12 @@ def _protocol_rows(m: dict[str, Any]) -> list[tuple[str, str]]:
     return rows
 
 
+def _mac_help() -> str:
+    from ugvnet.netsim.mac.registry import available
+
+    return f"Link layer: {', '.join(available())} (default ideal; none = ideal, deprecated)."
+
+
 def register(app: typer.Typer) -> None:
     """Add ``simulate`` to the application."""
 
@@ -222,8 +247,21 @@ def register(app: typer.Typer) -> None:
         collisions: bool = typer.Option(
             None, "--collisions/--no-collisions", help="Overlapping receptions are lost."
         ),
-        mac: str = typer.Option(
-            None, "--mac", help="MAC: none (default, no contention) or csma (carrier sense)."
+        mac: str = typer.Option(None, "--mac", help=_mac_help()),
+        data_rate_mbps: float = typer.Option(
+            None, "--data-rate", help="dcf: unicast data rate in Mb/s (1, 2, 5.5, 11; 11)."
+        ),
+        basic_rate_mbps: float = typer.Option(
+            None, "--basic-rate", help="dcf: broadcast/ACK/RTS/CTS rate in Mb/s (1)."
+        ),
+        rts_threshold: int = typer.Option(
+            None, "--rts-threshold", help="dcf: RTS/CTS for MPDUs above this many bytes (off)."
+        ),
+        retry_limit: int = typer.Option(
+            None, "--retry-limit", help="dcf: dot11ShortRetryLimit, attempts per frame (7)."
+        ),
+        capture_margin_db: float = typer.Option(
+            None, "--capture-margin", help="dcf: frame capture margin in dB (off)."
         ),
         pcap: Path = typer.Option(None, "--pcap", help="Write every frame to this pcap file."),
         trace_out: Path = typer.Option(
@@ -256,6 +294,11 @@ def register(app: typer.Typer) -> None:
             size=size,
             collisions=collisions,
             mac=mac,
+            data_rate_mbps=data_rate_mbps,
+            basic_rate_mbps=basic_rate_mbps,
+            rts_threshold=rts_threshold,
+            retry_limit=retry_limit,
+            capture_margin_db=capture_margin_db,
             pcap=pcap,
             trace_out=trace_out,
         )

@@ -46,8 +46,20 @@ class NetworkConfig(StrictModel):
     #: Rician K-factor (linear); None keeps the simulator's default. Rayleigh at 0.
     rician_k: NonNegativeFloat | None = None
     collisions: bool = False
-    #: "csma": carrier sense with DCF-style backoff (docs/netsim.md); "none": no contention.
-    mac: Literal["none", "csma"] = "none"
+    #: A MAC of :mod:`ugvnet.netsim.mac.registry` (docs/netsim.md): "ideal" (no
+    #: contention), "csma" (carrier sense, DCF-style backoff), "dcf" (IEEE 802.11 DCF).
+    #: "none" is a deprecated name of "ideal".
+    mac: str = "ideal"
+
+    @field_validator("mac")
+    @classmethod
+    def _known_mac(cls, v: str) -> str:
+        from ugvnet.netsim.mac.registry import available, canonical
+
+        name = canonical(v)
+        if name is None:
+            raise ValueError(f"unknown MAC {v!r}; one of {', '.join(available())}")
+        return name
 
 
 class MobilityConfig(StrictModel):

@@ -67,17 +67,91 @@ class ChannelConfig(StrictModel):
     propagation_speed_mps: float = Field(299_792_458.0, gt=0)
 
 
-class LinkConfig(StrictModel):
-    """Link layer: 802.11b-like timing, without contention (``mac = "none"``, default) or
-    with carrier sense and DCF-like backoff (``mac = "csma"``) (docs/netsim.md).
+#: 802.11b (DSSS/CCK) PHY rates in bit/s (IEEE 802.11-2016 §16, §17).
+DSSS_RATES_BPS = (1e6, 2e6, 5.5e6, 11e6)
 
-    Airtime of a frame of ``b`` IP bytes:
-    ``access_delay_s + phy_preamble_s + 8 (b + mac_overhead_bytes) / data_rate_bps``; a
-    unicast adds ``ack_s`` (SIFS + ACK). A failed unicast is retried up to
-    ``unicast_retries`` times before link-layer feedback reaches the router. With
-    ``mac = "csma"`` the constant ``access_delay_s`` is replaced by carrier sense over
+
+class PhyConfig(StrictModel):
+    """The interference PHY of the ``dcf`` MAC (:mod:`ugvnet.netsim.phy.sinr`).
+
+    Powers in dBm, ratios in dB. A frame is decoded when its SINR stays at or above
+    ``decode_sinr_db`` of its rate over its whole duration. The 802.11b standard specifies
+    receiver sensitivities, not SINR thresholds; the defaults are typical DSSS/CCK values
+    (1, 2, 5.5, 11 Mb/s). ``noise_dbm`` None: thermal noise over 22 MHz with a 7 dB noise
+    figure (-93.97 dBm, ns-3's default). On the Rician channel the link budget is shifted so
+    that the fade-free received power at ``channel.range_m`` is ``power_at_range_dbm``.
+    """
+
+    decode_sinr_db: tuple[float, float, float, float] = (4.0, 7.0, 9.0, 12.0)
+    preamble_detect_sinr_db: float = Field(4.0, ge=0)
+    preamble_min_dbm: float = -82.0
+    cca_ed_dbm: float = -62.0  # energy detection (ns-3 CcaEdThreshold)
+    cca_preamble_dbm: float = -82.0  # preamble detection (ns-3 CcaSensitivity)
+    capture_margin_db: float | None = Field(None, ge=0)  # None: no frame capture (ns-3)
+    noise_dbm: float | None = None
+    power_at_range_dbm: float = -79.0
+    #: Beyond the distance where a fade-free frame arrives this far below the noise, its
+    #: power is left out of the interference sum (Rician channel only).
+    interference_floor_db: float = Field(10.0, ge=0)
+
+    @field_validator("decode_sinr_db")
+    @classmethod
+    def _non_negative(cls, v: tuple[float, ...]) -> tuple[float, ...]:
+        if any(x < 0 for x in v):
+            raise ValueError("SINR thresholds must be >= 0 dB")
+        return v
+
+
+class DcfConfig(StrictModel):
+    """IEEE 802.11-2016 §10.3 DCF for 802.11b (the ``dcf`` MAC, :mod:`ugvnet.netsim.mac.dcf`).
+
+    Times in seconds, rates in bit/s, sizes in bytes. Unicast data at ``data_rate_bps``;
+    broadcasts, ACK, RTS and CTS at ``basic_rate_bps``. ``rts_threshold_bytes`` None: no
+    RTS/CTS (ns-3's default); else MPDUs longer than it are preceded by RTS/CTS.
+    """
+
+    data_rate_bps: float = 11e6
+    basic_rate_bps: float = 1e6
+    slot_s: float = Field(20e-6, gt=0)
+    sifs_s: float = Field(10e-6, gt=0)
+    plcp_s: float = Field(192e-6, ge=0)  # long PLCP preamble + header
+    cw_min: int = Field(31, ge=1)
+    cw_max: int = Field(1023, ge=1)
+    short_retry_limit: int = Field(7, ge=1)
+    long_retry_limit: int = Field(4, ge=1)
+    rts_threshold_bytes: int | None = Field(None, ge=0)
+    mac_header_bytes: int = Field(36, ge=0)  # MAC header 24 + LLC/SNAP 8 + FCS 4
+
+    @field_validator("data_rate_bps", "basic_rate_bps")
+    @classmethod
+    def _known_rate(cls, v: float) -> float:
+        if v not in DSSS_RATES_BPS:
+            raise ValueError(
+                f"an 802.11b rate: {', '.join(f'{r:g}' for r in DSSS_RATES_BPS)} bit/s"
+            )
+        return v
+
+    @model_validator(mode="after")
+    def _window(self) -> DcfConfig:
+        if self.cw_max < self.cw_min:
+            raise ValueError(f"cw_max {self.cw_max} < cw_min {self.cw_min}")
+        return self
+
+
+class LinkConfig(StrictModel):
+    """Link layer: the MAC by registry name (:mod:`ugvnet.netsim.mac.registry`) and its
+    parameters (docs/netsim.md).
+
+    ``ideal`` (default): 802.11b-like timing without contention. Airtime of a frame of ``b``
+    IP bytes: ``access_delay_s + phy_preamble_s + 8 (b + mac_overhead_bytes) /
+    data_rate_bps``; a unicast adds ``ack_s`` (SIFS + ACK). A failed unicast is retried up
+    to ``unicast_retries`` times before link-layer feedback reaches the router. ``csma``:
+    the constant ``access_delay_s`` is replaced by carrier sense over
     ``carrier_sense_range_m``, ``difs_s`` and a backoff of ``U{0..CW}`` slots of ``slot_s``,
     CW starting at ``cw_min`` and doubling per failed unicast attempt up to ``cw_max``.
+    ``dcf``: the standard's DCF with the parameters of ``dcf`` over the PHY of ``phy``
+    (the fields above other than ``queue_frames`` and ``jitter_max_s`` do not apply).
+    ``none`` is a deprecated name of ``ideal``.
     """
 
     data_rate_bps: float = Field(11e6, gt=0)
@@ -92,12 +166,22 @@ class LinkConfig(StrictModel):
     queue_frames: int = Field(64, ge=1)
     jitter_max_s: float = Field(0.010, ge=0)
     collisions: bool = False
-    # "none": no contention (the constant access_delay_s above); "csma": carrier sense with
-    # DIFS + random backoff per attempt, a simplified 802.11 DCF (docs/netsim.md, Link layer)
-    mac: Literal["none", "csma"] = "none"
+    mac: str = "ideal"
     difs_s: float = Field(50e-6, ge=0)  # 802.11b DIFS = SIFS 10 us + 2 slots (csma only)
     # None: max(2 x channel range_m, the channel's candidate radius) (csma only)
     carrier_sense_range_m: float | None = Field(None, gt=0)
+    dcf: DcfConfig = Field(default_factory=DcfConfig)
+    phy: PhyConfig = Field(default_factory=PhyConfig)
+
+    @field_validator("mac")
+    @classmethod
+    def _known_mac(cls, v: str) -> str:
+        from ugvnet.netsim.mac.registry import available, canonical
+
+        name = canonical(v)
+        if name is None:
+            raise ValueError(f"unknown MAC {v!r}; one of {', '.join(available())}")
+        return name
 
 
 class FlowConfig(StrictModel):

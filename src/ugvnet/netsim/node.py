@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ugvnet.netsim.link import CONTROL, DATA, IP_UDP_HEADER_BYTES, Frame
+from ugvnet.netsim.frame import CONTROL, DATA, IP_UDP_HEADER_BYTES, Frame, LinkLayer
 from ugvnet.routing.base import (
     BROADCAST,
     AppSend,
@@ -48,7 +48,6 @@ from ugvnet.routing.base import (
 
 if TYPE_CHECKING:
     from ugvnet.netsim.kernel import Kernel
-    from ugvnet.netsim.link import Medium
     from ugvnet.netsim.metrics import MetricsCollector
 
 
@@ -96,7 +95,7 @@ class NodeDriver:
         address: int,
         router: Router,
         kernel: Kernel,
-        medium: Medium,
+        medium: LinkLayer,
         metrics: MetricsCollector,
         jitter: JitterSource | None,
         queue_frames: int,

@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import BinaryIO
 
 from ugvnet.errors import InputError
-from ugvnet.netsim.link import CONTROL, Frame
+from ugvnet.netsim.frame import CONTROL, Frame
 from ugvnet.routing.aodv.messages import node_to_ipv4_int
 from ugvnet.routing.base import AODV_PORT, BROADCAST
 

@@ -24,7 +24,7 @@ from ugvnet.netsim import services as service_registry
 from ugvnet.netsim.channel import Channel, build_channel
 from ugvnet.netsim.config import SimulationConfig, check_config
 from ugvnet.netsim.kernel import Kernel
-from ugvnet.netsim.link import Medium
+from ugvnet.netsim.mac import registry as mac_registry
 from ugvnet.netsim.metrics import MetricsCollector, reachability
 from ugvnet.netsim.node import JitterSource, NodeDriver
 from ugvnet.netsim.pcap import PcapWriter
@@ -115,11 +115,12 @@ def simulate(
     params = protocol_params if protocol_params is not None else (config.protocol.params or None)
 
     channel = build_channel(config.channel)
+    mac_factory = mac_registry.get(config.link.mac)
     topology = PositionTable(
         mobility,
         config.duration_s,
         config.mobility.sample_step_s,
-        channel.candidate_radius_m,
+        mac_factory.search_radius_m(config.link, channel),
         neighbour_search,
     )
     kernel = Kernel()
@@ -130,7 +131,7 @@ def simulate(
         else None
     )
     try:
-        medium = Medium(
+        medium = mac_factory(
             kernel,
             topology,
             channel,
@@ -217,6 +218,7 @@ def simulate(
     else:
         reach = None
     out = metrics.summary(reach)
+    out["link"].update(medium.stats())
     router_stats = _sum_stats(routers)
     out["route_discoveries"] = int(router_stats.get("route_discoveries", 0))
     out["router"] = router_stats

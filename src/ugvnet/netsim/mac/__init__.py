@@ -1,0 +1,1 @@
+"""Link layers (MACs), one file per model, chosen by name through :mod:`.registry`."""

@@ -1,0 +1,58 @@
+"""The ``ideal`` and ``csma`` MACs behind the MAC registry reproduce the link layer they
+were split out of, byte for byte.
+
+The digests below were recorded from commit 3dc585a (the monolithic ``netsim/link.py``
+``Medium``, before the MAC/PHY split) with exactly the runs built here: sha256 over the
+run's metrics (JSON, sorted keys, machine timings removed) followed by the pcap bytes,
+first 16 hex digits.
+"""
+
+import hashlib
+import json
+
+import pytest
+
+from ugvnet.netsim.config import config_from_dict
+from ugvnet.netsim.simulation import simulate
+
+RECORDED_AT_3DC585A = {
+    "default": ({}, "unit-disk", "99d7ac123966f9be"),
+    "collisions": ({"collisions": True}, "unit-disk", "71ecdba3144567be"),
+    "rician-collisions": ({"collisions": True}, "rician", "19f6aca476a516ab"),
+    "csma": ({"collisions": True, "mac": "csma"}, "unit-disk", "3f48cd0f1d538e62"),
+    "csma-rician": ({"mac": "csma"}, "rician", "485be83bbd82eca9"),
+}
+
+
+def run_digest(link: dict, channel: str, tmp_path) -> str:
+    pcap = tmp_path / "run.pcap"
+    cfg = config_from_dict(
+        {
+            "nodes": 30,
+            "duration_s": 20.0,
+            "seed": 3,
+            "area": {"width_m": 1000.0, "height_m": 800.0},
+            "channel": {"model": channel},
+            "link": link,
+            "traffic": {"pairs": 3},
+            "outputs": {"pcap": str(pcap)},
+        }
+    )
+    metrics = dict(simulate(cfg).metrics)
+    for key in ("wall_s", "events_per_s"):
+        metrics.pop(key)
+    h = hashlib.sha256(json.dumps(metrics, sort_keys=True).encode())
+    h.update(pcap.read_bytes())
+    return h.hexdigest()[:16]
+
+
+@pytest.mark.parametrize("case", sorted(RECORDED_AT_3DC585A))
+def test_metrics_and_pcap_match_the_pre_split_link_layer(case: str, tmp_path) -> None:
+    link, channel, digest = RECORDED_AT_3DC585A[case]
+    assert run_digest(link, channel, tmp_path) == digest
+
+
+def test_none_is_a_deprecated_alias_of_ideal(tmp_path) -> None:
+    assert run_digest({"mac": "none"}, "unit-disk", tmp_path) == RECORDED_AT_3DC585A["default"][2]
+    cfg = config_from_dict({"link": {"mac": "none"}})
+    assert cfg.link.mac == "ideal"
