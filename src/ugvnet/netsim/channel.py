@@ -54,12 +54,15 @@ class Channel(ABC):
 
 
 class UnitDiskChannel(Channel):
-    """Received iff the distance is at most ``range_m``."""
+    """Received iff the distance is at most ``range_m``. For a PHY that sums powers
+    (:mod:`ugvnet.netsim.phy.sinr`) a frame arrives with ``tx_power_dbm`` within range and
+    with nothing beyond (as ns-3's ``RangePropagationLossModel``)."""
 
     random = False
 
-    def __init__(self, range_m: float) -> None:
+    def __init__(self, range_m: float, tx_power_dbm: float = 20.0) -> None:
         self.range_m = float(range_m)
+        self.tx_power_dbm = float(tx_power_dbm)
         self.candidate_radius_m = self.range_m
 
     def receive_mask(self, distances_m: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -124,7 +127,7 @@ class RicianChannel(Channel):
 def build_channel(config: ChannelConfig) -> Channel:
     """The channel model a configuration names."""
     if config.model == "unit-disk":
-        return UnitDiskChannel(config.range_m)
+        return UnitDiskChannel(config.range_m, config.tx_power_dbm)
     return RicianChannel(
         config.range_m,
         config.k_factor,

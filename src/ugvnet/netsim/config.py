@@ -89,7 +89,7 @@ class PhyConfig(StrictModel):
     cca_preamble_dbm: float = -82.0  # preamble detection (ns-3 CcaSensitivity)
     capture_margin_db: float | None = Field(None, ge=0)  # None: no frame capture (ns-3)
     noise_dbm: float | None = None
-    power_at_range_dbm: float = -79.0
+    power_at_range_dbm: float = -82.0  # = preamble_min_dbm: range_m is where detection ends
     #: Beyond the distance where a fade-free frame arrives this far below the noise, its
     #: power is left out of the interference sum (Rician channel only).
     interference_floor_db: float = Field(10.0, ge=0)

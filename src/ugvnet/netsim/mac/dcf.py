@@ -1,0 +1,468 @@
+"""The ``dcf`` MAC: IEEE 802.11-2016 §10.3 distributed coordination function for 802.11b,
+over the interference PHY (:class:`~ugvnet.netsim.phy.sinr.SinrPhy`).
+
+Timing (:class:`~ugvnet.netsim.config.DcfConfig`, defaults of 802.11b, §16.4.4):
+slot 20 us, SIFS 10 us, DIFS = SIFS + 2 slots = 50 us, and EIFS = SIFS + ACK airtime at
+1 Mb/s + DIFS = 364 us instead of DIFS after a frame the node received in error (until it
+next receives a frame correctly). Every PPDU is the long PLCP preamble and header (192 us)
+followed by the MPDU at its rate; an MPDU is the IP datagram plus 36 bytes (MAC header 24,
+LLC/SNAP 8, FCS 4); ACK and CTS are 14 bytes, RTS 20.
+
+Channel access
+    A node that gets a frame while it has no backoff pending and its medium (CCA, own
+    transmission and NAV) has been idle for at least DIFS (EIFS) sends it at once;
+    otherwise it draws a backoff of ``U{0..CW}`` slots. The backoff counts down one slot per
+    slot of idle medium starting DIFS (EIFS) after the medium turns idle, and freezes
+    (keeping the slots not yet counted) whenever the medium turns busy. The frame goes on
+    the air when the count reaches zero; a node whose count ends in the slot in which
+    another node starts cannot have sensed it, so both transmit. After every transmission
+    (success, broadcast, or a frame dropped at the retry limit) the node draws a new
+    backoff from CW and counts it down even with nothing to send (post-backoff).
+
+Unicast
+    DATA at ``data_rate_bps`` with Duration = SIFS + ACK; the receiver answers SIFS after
+    the DATA with an ACK at ``basic_rate_bps``, a real frame that can be lost or collide,
+    whatever its own medium state. The sender waits ACKTimeout = SIFS + slot + 192 us
+    (aRxPHYStartDelay) for the ACK to start, then until its end; a missing or corrupted ACK
+    doubles CW (``CW <- min(2 CW + 1, cw_max)``) and counts a retry. A frame is dropped,
+    and the router gets :class:`~ugvnet.routing.base.LinkFailure`, when its retry count
+    reaches ``short_retry_limit`` (``long_retry_limit`` for the DATA of an RTS/CTS
+    exchange): 7 (4) transmissions in total. CW returns to ``cw_min`` after a success or a
+    drop. Receivers discard duplicates (a retry of a frame they already have, whose ACK was
+    lost) by the sender's sequence number but still acknowledge them.
+
+Broadcast
+    At ``basic_rate_bps``, Duration 0, no ACK, no retry.
+
+NAV and RTS/CTS
+    A node that decodes a frame addressed to another node sets its NAV to the frame's end
+    plus its Duration and treats the medium as busy until then. With
+    ``rts_threshold_bytes`` set, an MPDU longer than it is preceded by RTS (Duration
+    covering CTS, DATA, ACK and 3 SIFS); the receiver answers CTS after SIFS if its NAV is
+    idle; the sender sends the DATA SIFS after the CTS. A missing CTS counts against the
+    short retry limit, a missing ACK after CTS against the long one.
+
+Queue
+    The node driver's FIFO transmit queue (``link.queue_frames``) is the MAC queue: the MAC
+    holds one frame at a time; a full queue drops and counts the frame.
+
+Omitted: fragmentation, the retry bit and duplicate caches keyed on more than the last
+sequence number per sender, PCF/HCF/EDCA, rate adaptation, power saving, beacons and
+propagation delay (receivers see a frame from its start to its end).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ugvnet.netsim.channel import Channel
+from ugvnet.netsim.config import LinkConfig
+from ugvnet.netsim.frame import DATA, Frame, FrameRecorder, FrameSink, dsss_airtime_s
+from ugvnet.netsim.kernel import Kernel
+from ugvnet.netsim.metrics import MetricsCollector
+from ugvnet.netsim.phy.sinr import Signal, SinrPhy
+from ugvnet.netsim.topology import PositionTable
+from ugvnet.routing.base import BROADCAST
+
+#: MPDU kinds on the air.
+MPDU_DATA, MPDU_ACK, MPDU_RTS, MPDU_CTS = 0, 1, 2, 3
+ACK_BYTES = CTS_BYTES = 14
+RTS_BYTES = 20
+
+#: Slack (s) when comparing instants built from sums of slots and frame durations.
+_EPS_S = 1e-9
+
+
+class Mpdu:
+    """What the MAC put on the air: its kind, the IP frame it carries (DATA), the
+    transmitter and addressee, the Duration field (s) and the sender's sequence number."""
+
+    __slots__ = ("kind", "frame", "src", "dst", "duration_s", "seq")
+
+    def __init__(
+        self, kind: int, frame: Frame | None, src: int, dst: int, duration_s: float, seq: int
+    ) -> None:
+        self.kind = kind
+        self.frame = frame
+        self.src = src
+        self.dst = dst
+        self.duration_s = duration_s
+        self.seq = seq
+
+
+class DcfMac:
+    """Every node's DCF over one shared :class:`SinrPhy` (module docstring)."""
+
+    def __init__(
+        self,
+        kernel: Kernel,
+        topology: PositionTable,
+        channel: Channel,
+        link: LinkConfig,
+        rng: np.random.Generator,
+        metrics: MetricsCollector,
+        propagation_speed_mps: float,
+        pcap: FrameRecorder | None = None,
+    ) -> None:
+        del propagation_speed_mps  # neglected: receivers see a frame from start to end
+        cfg = link.dcf
+        n = topology.n_nodes
+        self.kernel = kernel
+        self.metrics = metrics
+        self.pcap = pcap
+        self.phy = SinrPhy(topology, channel, link.phy, rng)
+        # own stream for backoffs: spawning does not advance the channel generator's state
+        self.rng = rng.spawn(1)[0]
+        self.nodes: list[FrameSink] = []
+        self.slot_s = cfg.slot_s
+        self.sifs_s = cfg.sifs_s
+        self.difs_s = cfg.sifs_s + 2.0 * cfg.slot_s
+        self.plcp_s = cfg.plcp_s
+        self.data_rate = cfg.data_rate_bps
+        self.basic_rate = cfg.basic_rate_bps
+        self.header_bytes = cfg.mac_header_bytes
+        self.ack_s = dsss_airtime_s(ACK_BYTES, cfg.basic_rate_bps, cfg.plcp_s)
+        self.cts_s = dsss_airtime_s(CTS_BYTES, cfg.basic_rate_bps, cfg.plcp_s)
+        self.rts_s = dsss_airtime_s(RTS_BYTES, cfg.basic_rate_bps, cfg.plcp_s)
+        self.eifs_s = cfg.sifs_s + self.ack_s + self.difs_s
+        # ACKTimeout = aSIFSTime + aSlotTime + aRxPHYStartDelay (the PLCP preamble+header)
+        self.response_timeout_s = cfg.sifs_s + cfg.slot_s + cfg.plcp_s
+        self.cw_min = cfg.cw_min
+        self.cw_max = cfg.cw_max
+        self.short_limit = cfg.short_retry_limit
+        self.long_limit = cfg.long_retry_limit
+        self.rts_threshold = cfg.rts_threshold_bytes
+        # per-node state, one owner: this object
+        self.frame: list[Frame | None] = [None] * n
+        self.cw = [cfg.cw_min] * n
+        self.slots = [0] * n
+        self.backoff_pending = [False] * n
+        self.timer: list[list | None] = [None] * n
+        self.counting = np.zeros(n, dtype=bool)
+        self.count_start = [0.0] * n
+        self.tx_at = [0.0] * n
+        self.nav_until = np.full(n, -np.inf)
+        self.eifs = np.zeros(n, dtype=bool)
+        self.short_retries = [0] * n
+        self.long_retries = [0] * n
+        self.use_rts = [False] * n
+        self.after_cts = [False] * n  # the attempt in progress is the DATA after a CTS
+        self.seq = [0] * n
+        self.last_seq: list[dict[int, int]] = [{} for _ in range(n)]
+        # the exchange in progress: a token per attempt (None: not waiting for a response)
+        self.waiting: list[int | None] = [None] * n
+        self.response: list[Signal | None] = [None] * n
+        self._token = 0
+        self.counters = {
+            "acks_sent": 0,
+            "rts_sent": 0,
+            "cts_sent": 0,
+            "duplicates_discarded": 0,
+            "receptions_errored": 0,
+        }
+
+    @staticmethod
+    def search_radius_m(link: LinkConfig, channel: Channel) -> float:
+        """Farthest distance (m) at which a frame's power counts."""
+        return SinrPhy.search_radius_m(channel, link.phy)
+
+    def attach(self, nodes: list[FrameSink]) -> None:
+        """Connect the node drivers (index = node address)."""
+        self.nodes = nodes
+
+    def stats(self) -> dict[str, int]:
+        """DCF counters: ACK/RTS/CTS frames sent, duplicates discarded, receptions that
+        ended in error (EIFS) and receptions abandoned (half duplex, capture)."""
+        out = dict(self.counters)
+        out["receptions_abandoned"] = self.phy.lost - out["receptions_errored"]
+        return out
+
+    def mpdu_airtime_s(self, ip_bytes: int, rate_bps: float) -> float:
+        """Airtime (s) of the DATA PPDU carrying an IP datagram of ``ip_bytes``."""
+        return dsss_airtime_s(ip_bytes + self.header_bytes, rate_bps, self.plcp_s)
+
+    # ------------------------------------------------------------------ frames in
+    def transmit(self, frame: Frame, t: float) -> None:
+        """Take ``frame`` from its node's queue at ``t`` (>= now)."""
+        if t > self.kernel.now:
+            self.kernel.schedule(t, self._accept, frame)
+        else:
+            self._accept(frame)
+
+    def _accept(self, frame: Frame) -> None:
+        i = frame.sender
+        self.frame[i] = frame
+        self.seq[i] += 1
+        self.short_retries[i] = self.long_retries[i] = 0
+        self.use_rts[i] = (
+            frame.next_hop != BROADCAST
+            and self.rts_threshold is not None
+            and frame.ip_bytes + self.header_bytes > self.rts_threshold
+        )
+        if self.timer[i] is not None:
+            return  # a (post-)backoff is counting or waiting: the frame goes when it ends
+        now = self.kernel.now
+        if now + _EPS_S >= self._idle_from(i) + self._ifs(i):
+            self._send(i)
+            return
+        self._draw_backoff(i)
+        self._access(i)
+
+    # ------------------------------------------------------------------ channel access
+    def _idle_from(self, i: int) -> float:
+        """When the medium turns idle at node ``i`` by CCA, its own transmission and NAV."""
+        t = self.phy.medium_free_at(i)
+        nav = self.nav_until[i]
+        return t if t > nav else nav
+
+    def _ifs(self, i: int) -> float:
+        return self.eifs_s if self.eifs[i] else self.difs_s
+
+    def _draw_backoff(self, i: int) -> None:
+        self.slots[i] = int(self.rng.integers(0, self.cw[i] + 1))
+        self.backoff_pending[i] = True
+
+    def _access(self, i: int) -> None:
+        """Wait for an idle medium, then IFS, then the remaining backoff slots."""
+        now = self.kernel.now
+        idle = self._idle_from(i)
+        if idle > now + _EPS_S:
+            self.counting[i] = False
+            self.timer[i] = self.kernel.schedule(idle, self._resume, i)
+            return
+        start = idle + self._ifs(i)
+        if start < now:
+            start = now
+        self.count_start[i] = start
+        tx_at = start + self.slots[i] * self.slot_s
+        self.tx_at[i] = tx_at
+        self.counting[i] = True
+        self.timer[i] = self.kernel.schedule(tx_at, self._backoff_done, i)
+
+    def _resume(self, i: int) -> None:
+        self.timer[i] = None
+        self._access(i)
+
+    def _backoff_done(self, i: int) -> None:
+        self.timer[i] = None
+        self.counting[i] = False
+        self.slots[i] = 0
+        self.backoff_pending[i] = False
+        if self.frame[i] is not None and self.waiting[i] is None:
+            self._send(i)
+
+    def _freeze(self, i: int, t: float) -> None:
+        """The medium turned busy at ``t`` for counting node ``i``: keep the slots not yet
+        counted and wait for the medium again."""
+        if self.tx_at[i] <= t + _EPS_S:
+            return  # its count ends in this very slot: it transmits too
+        Kernel.cancel(self.timer[i])
+        self.timer[i] = None
+        elapsed = t - self.count_start[i]
+        if elapsed > 0:
+            counted = int(elapsed / self.slot_s + 1e-6)
+            self.slots[i] = max(self.slots[i] - counted, 0)
+        self.counting[i] = False
+        self._access(i)
+
+    def _freeze_all(self, nodes: np.ndarray, t: float) -> None:
+        hit = nodes[self.counting[nodes]]
+        for j in hit.tolist():
+            self._freeze(j, t)
+
+    # ------------------------------------------------------------------ frames out
+    def _send(self, i: int) -> None:
+        """Channel access won: start the frame exchange of node ``i``'s frame."""
+        frame = self.frame[i]
+        now = self.kernel.now
+        self.after_cts[i] = False
+        if frame.attempts == 0:
+            self._count_first_transmission(frame, now)
+        if frame.next_hop == BROADCAST:
+            self.metrics.frames_on_air += 1
+            air = self.mpdu_airtime_s(frame.ip_bytes, self.basic_rate)
+            mpdu = Mpdu(MPDU_DATA, frame, i, BROADCAST, 0.0, self.seq[i])
+            self._on_air(i, now + air, self.basic_rate, mpdu)
+            return
+        if self.use_rts[i]:
+            data_s = self.mpdu_airtime_s(frame.ip_bytes, self.data_rate)
+            duration = 3.0 * self.sifs_s + self.cts_s + data_s + self.ack_s
+            mpdu = Mpdu(MPDU_RTS, None, i, frame.next_hop, duration, self.seq[i])
+            self.counters["rts_sent"] += 1
+            self._on_air(i, now + self.rts_s, self.basic_rate, mpdu)
+            return
+        self._send_data(i)
+
+    def _send_data(self, i: int) -> None:
+        frame = self.frame[i]
+        now = self.kernel.now
+        self.metrics.frames_on_air += 1
+        air = self.mpdu_airtime_s(frame.ip_bytes, self.data_rate)
+        mpdu = Mpdu(MPDU_DATA, frame, i, frame.next_hop, self.sifs_s + self.ack_s, self.seq[i])
+        self._on_air(i, now + air, self.data_rate, mpdu)
+
+    def _count_first_transmission(self, frame: Frame, now: float) -> None:
+        """Metrics and pcap of an IP datagram's first transmission (as the ideal MAC)."""
+        metrics = self.metrics
+        if frame.kind == DATA:
+            packet = frame.packet
+            if packet.first_tx_s is None and packet.src == frame.sender:
+                packet.first_tx_s = now
+            metrics.data_tx += 1
+        else:
+            metrics.control_tx += 1
+            metrics.control_bytes += frame.ip_bytes
+        if self.pcap is not None:
+            self.pcap.record(now, frame)
+
+    def _on_air(self, i: int, t_end: float, rate_bps: float, mpdu: Mpdu) -> Signal:
+        now = self.kernel.now
+        sig, busy = self.phy.start(i, now, t_end, rate_bps, mpdu)
+        self.kernel.schedule(t_end, self._signal_end, sig)
+        self._freeze_all(busy, now)
+        if mpdu.kind == MPDU_DATA and mpdu.dst != BROADCAST or mpdu.kind == MPDU_RTS:
+            self._token += 1
+            token = self._token
+            self.waiting[i] = token
+            self.response[i] = None
+            self.kernel.schedule(
+                t_end + self.response_timeout_s, self._response_timeout, (i, token)
+            )
+        return sig
+
+    def _respond(self, args: tuple[int, int, int, float]) -> None:
+        """Send an ACK or CTS SIFS after the frame it answers, whatever the medium state."""
+        i, kind, to, duration = args
+        now = self.kernel.now
+        if kind == MPDU_ACK:
+            self.counters["acks_sent"] += 1
+            air = self.ack_s
+        else:
+            self.counters["cts_sent"] += 1
+            air = self.cts_s
+        sig = self._on_air(i, now + air, self.basic_rate, Mpdu(kind, None, i, to, duration, 0))
+        self.response[to] = sig
+
+    # ------------------------------------------------------------------ end of a frame
+    def _signal_end(self, sig: Signal) -> None:
+        decoded, errored = self.phy.end(sig)
+        mpdu: Mpdu = sig.info
+        now = self.kernel.now
+        if errored.size:
+            self.eifs[errored] = True
+            self.counters["receptions_errored"] += errored.size
+            self.metrics.collisions += errored.size
+            # the IFS changed: counting nodes start over from the current medium state
+            self._freeze_all(errored, now)
+        dst = mpdu.dst
+        if decoded.size:
+            self.eifs[decoded] = False
+            if mpdu.duration_s > 0.0:
+                others = decoded[decoded != dst]
+                if others.size:
+                    self.nav_until[others] = np.maximum(
+                        self.nav_until[others], now + mpdu.duration_s
+                    )
+            self._freeze_all(decoded, now)
+        kind = mpdu.kind
+        if kind == MPDU_DATA:
+            if dst == BROADCAST:
+                if decoded.size:
+                    self._deliver_broadcast(mpdu.frame, decoded, sig.t_start)
+                self._done(mpdu.src, now)
+                return
+            if (decoded == dst).any():
+                self._deliver_unicast(mpdu, sig.t_start)
+                self.kernel.schedule(
+                    now + self.sifs_s, self._respond, (dst, MPDU_ACK, mpdu.src, 0.0)
+                )
+            return
+        if kind == MPDU_RTS:
+            if (decoded == dst).any() and self.nav_until[dst] <= now + _EPS_S:
+                duration = mpdu.duration_s - self.sifs_s - self.cts_s
+                self.kernel.schedule(
+                    now + self.sifs_s, self._respond, (dst, MPDU_CTS, mpdu.src, duration)
+                )
+            return
+        # ACK or CTS: is its addressee waiting for it?
+        if self.waiting[dst] is None or self.response[dst] is not sig:
+            return
+        if not (decoded == dst).any():
+            self._failed(dst)
+        elif kind == MPDU_ACK:
+            self._succeeded(dst)
+        else:
+            self.waiting[dst] = None
+            self.short_retries[dst] = 0  # the RTS got through
+            self.kernel.schedule(now + self.sifs_s, self._data_after_cts, dst)
+
+    def _data_after_cts(self, i: int) -> None:
+        self.after_cts[i] = True
+        self._send_data(i)
+
+    def _response_timeout(self, args: tuple[int, int]) -> None:
+        """ACKTimeout/CTSTimeout: no response has started to arrive at ``i``: failure.
+        A response ``i`` is decoding decides at its end instead."""
+        i, token = args
+        if self.waiting[i] != token:
+            return
+        sig = self.response[i]
+        if sig is not None and self.phy.lock[i] == sig.serial:
+            return
+        self._failed(i)
+
+    # ------------------------------------------------------------------ outcomes
+    def _deliver_broadcast(self, frame: Frame, decoded: np.ndarray, t_tx: float) -> None:
+        self.metrics.receptions += decoded.size
+        now = self.kernel.now
+        nodes = self.nodes
+        for r in decoded.tolist():
+            nodes[r].receive(frame, now, t_tx)
+
+    def _deliver_unicast(self, mpdu: Mpdu, t_tx: float) -> None:
+        seen = self.last_seq[mpdu.dst]
+        if seen.get(mpdu.src) == mpdu.seq:
+            self.counters["duplicates_discarded"] += 1
+            return
+        seen[mpdu.src] = mpdu.seq
+        self.metrics.receptions += 1
+        self.nodes[mpdu.dst].receive(mpdu.frame, self.kernel.now, t_tx)
+
+    def _succeeded(self, i: int) -> None:
+        self.cw[i] = self.cw_min
+        self._done(i, self.kernel.now)
+
+    def _failed(self, i: int) -> None:
+        """The attempt failed (no or corrupted CTS/ACK): retry or give up."""
+        self.waiting[i] = None
+        self.response[i] = None
+        frame = self.frame[i]
+        self.metrics.unicast_failed_attempts += 1
+        if self.after_cts[i]:
+            self.long_retries[i] += 1
+            exhausted = self.long_retries[i] >= self.long_limit
+        else:
+            self.short_retries[i] += 1
+            exhausted = self.short_retries[i] >= self.short_limit
+        if exhausted:
+            self.metrics.link_failures += 1
+            self.cw[i] = self.cw_min
+            now = self.kernel.now
+            self._done(i, now, failed=frame)
+            return
+        self.cw[i] = min(2 * self.cw[i] + 1, self.cw_max)
+        frame.attempts += 1
+        self._draw_backoff(i)
+        self._access(i)
+
+    def _done(self, i: int, now: float, failed: Frame | None = None) -> None:
+        """The frame of node ``i`` is finished: post-backoff, then the next frame."""
+        self.waiting[i] = None
+        self.response[i] = None
+        self.frame[i] = None
+        self._draw_backoff(i)
+        self._access(i)
+        node = self.nodes[i]
+        if failed is not None:
+            node.link_failed(failed, now)
+        node.transmit_done(now)
