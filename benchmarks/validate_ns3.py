@@ -1,0 +1,680 @@
+"""Validate ugvnet's network simulator against ns-3 on identical mobility traces and flows.
+
+For every network size N and seed, this script
+
+1. runs ugvnet's :func:`~ugvnet.netsim.simulation.simulate` on the paper's scenario (Random
+   Waypoint at 45 m/s without pauses, 2000 m x 1500 m, 100 s, unit-disk channel of 250 m,
+   one CBR/UDP flow of 4 packets/s x 512 bytes from 1 s drawn from the seed, AODV) and
+   writes ugvnet's own ns-2 setdest trace of the motion (``outputs.trace_out``);
+2. replays that trace and the same flow in ns-3 (3.44, the ``ns3`` package from PyPI, in a
+   child process): ``Ns2MobilityHelper``; 802.11b ad hoc with ``ConstantRateWifiManager``
+   (data DsssRate11Mbps, control DsssRate1Mbps, broadcasts at ns-3's default non-unicast
+   rate, the 1 Mb/s basic rate); ``RangePropagationLossModel`` with ugvnet's range;
+   static ARP (every ARP cache pre-filled by ``NeighborCacheHelper``) and, as a second
+   column, ns-3's default ARP; ``AodvHelper`` with every RFC 3561 constant set to ugvnet's
+   :class:`~ugvnet.routing.aodv.params.AodvParams`; UDP CBR with the same packet size,
+   generation instants, source and destination;
+3. counts the AODV messages both simulators put on the air: in ns-3 by parsing the AODV
+   header of every IPv4 datagram leaving a node (``Ipv4L3Protocol/Tx``); in ugvnet from
+   the routers' counters. A Hello is an RREP with hop count 0 whose destination and
+   originator are the same address (both simulators build it so);
+4. checks that the motion matches: ns-3's ``MobilityModel`` positions sampled at every
+   packet generation instant and at 21 evenly spaced times against ugvnet's
+   ``PositionTable`` (max error in metres), and ugvnet's reachability bound recomputed on
+   ns-3's positions.
+
+It prints one table per link layer, per N and averaged over the seeds: PDR (ugvnet, ns-3
+static ARP, ns-3 default ARP), the reachability bound, mean delay from generation, RREQ /
+RREP / RERR / Hello transmissions, and the CPU time (``time.process_time``) of ugvnet's
+``simulate()`` and of ns-3's ``Simulator::Run()`` with their ratio.
+
+ns-3 results do not depend on ugvnet's link layer; they are cached per trace, flow and
+settings under ``--cache`` so that ``--mac csma`` after ``--mac none`` only reruns ugvnet.
+
+Usage (docs/ns3-validation.md)::
+
+    pip install -e '.[ns3]'
+    PYTHONPATH=src python benchmarks/validate_ns3.py --nodes 50,75,100,125 --seeds 1-5 \\
+        --mac none --json none.json
+
+This is a benchmark, not a test: a 125-node run takes minutes of ns-3 CPU time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+#: Ports: AODV (RFC 3561 §10) and the CBR sink (ugvnet's traffic.port default).
+AODV_PORT = 654
+#: Number of evenly spaced instants (0 .. duration) at which positions are compared, on top
+#: of every packet generation instant.
+MOTION_SAMPLES = 21
+#: Bump when the ns-3 side changes, so that cached results are not reused.
+NS3_SIDE_VERSION = 1
+
+# ----------------------------------------------------------------------------- ns-3 side
+# Compiled by cppyy (cling) in the worker process. Counting and the CBR endpoints live in
+# C++ so that ns-3's Run() is not slowed down by Python callbacks.
+_NS3_CPP = r"""
+#include "ns3/aodv-module.h"
+#include "ns3/core-module.h"
+#include "ns3/internet-module.h"
+#include "ns3/mobility-module.h"
+#include "ns3/network-module.h"
+#include "ns3/wifi-module.h"
+#include <map>
+#include <set>
+#include <string>
+#include <vector>
+
+namespace ugvval
+{
+using namespace ns3;
+
+// AODV datagrams handed to a device, by type (a Hello is counted apart from the RREPs).
+uint64_t g_rreq = 0, g_rrep = 0, g_rerr = 0, g_rrep_ack = 0, g_hello = 0, g_aodv_bad = 0;
+uint64_t g_data_tx = 0;
+std::map<uint32_t, double> g_delay_s; // packet index -> delay from generation, first copy
+std::vector<double> g_pos;            // x, y of every node at every sample instant
+NodeContainer g_nodes;
+uint16_t g_aodv_port = 654, g_data_port = 9;
+
+void
+IpTx(Ptr<const Packet> packet, Ptr<Ipv4> ipv4, uint32_t interface)
+{
+    Ptr<Packet> p = packet->Copy();
+    Ipv4Header ip;
+    p->RemoveHeader(ip);
+    if (ip.GetProtocol() != 17 || ip.GetDestination().IsLocalhost())
+    {
+        return;
+    }
+    UdpHeader udp;
+    p->RemoveHeader(udp);
+    if (udp.GetDestinationPort() == g_data_port)
+    {
+        g_data_tx++;
+        return;
+    }
+    if (udp.GetDestinationPort() != g_aodv_port)
+    {
+        return;
+    }
+    aodv::TypeHeader type;
+    p->RemoveHeader(type);
+    if (!type.IsValid())
+    {
+        g_aodv_bad++;
+        return;
+    }
+    switch (type.Get())
+    {
+    case aodv::AODVTYPE_RREQ:
+        g_rreq++;
+        break;
+    case aodv::AODVTYPE_RREP: {
+        aodv::RrepHeader rrep;
+        p->RemoveHeader(rrep);
+        if (rrep.GetHopCount() == 0 && rrep.GetDst() == rrep.GetOrigin())
+        {
+            g_hello++;
+        }
+        else
+        {
+            g_rrep++;
+        }
+        break;
+    }
+    case aodv::AODVTYPE_RERR:
+        g_rerr++;
+        break;
+    case aodv::AODVTYPE_RREP_ACK:
+        g_rrep_ack++;
+        break;
+    }
+}
+
+void
+SinkRecv(Ptr<Socket> socket)
+{
+    Address from;
+    Ptr<Packet> p;
+    while ((p = socket->RecvFrom(from)))
+    {
+        SeqTsHeader head;
+        p->RemoveHeader(head);
+        uint32_t index = head.GetSeq();
+        if (g_delay_s.find(index) == g_delay_s.end())
+        {
+            g_delay_s[index] = (Simulator::Now() - head.GetTs()).GetSeconds();
+        }
+    }
+}
+
+void
+SendOne(Ptr<Socket> socket, Ipv4Address dst, uint32_t bytes, uint32_t index)
+{
+    SeqTsHeader head; // stamps Simulator::Now()
+    head.SetSeq(index);
+    Ptr<Packet> p = Create<Packet>(bytes - head.GetSerializedSize());
+    p->AddHeader(head);
+    socket->SendTo(p, 0, InetSocketAddress(dst, g_data_port));
+}
+
+void
+SamplePositions()
+{
+    for (uint32_t i = 0; i < g_nodes.GetN(); ++i)
+    {
+        Vector v = g_nodes.Get(i)->GetObject<MobilityModel>()->GetPosition();
+        g_pos.push_back(v.x);
+        g_pos.push_back(v.y);
+    }
+}
+
+// Build the whole scenario; the caller runs Simulator::Run() (timed) and reads the globals.
+void
+Setup(uint32_t n,
+      const std::string& trace,
+      double range_m,
+      bool static_arp,
+      uint32_t rng_run,
+      const std::vector<std::string>& aodv_names,
+      const std::vector<std::string>& aodv_values,
+      const std::vector<uint32_t>& flow_src,
+      const std::vector<uint32_t>& flow_dst,
+      const std::vector<double>& gen_time_s,
+      const std::vector<uint32_t>& gen_flow,
+      uint32_t bytes,
+      const std::vector<double>& sample_time_s,
+      double duration_s)
+{
+    RngSeedManager::SetSeed(1);
+    RngSeedManager::SetRun(rng_run);
+    g_nodes = NodeContainer();
+    g_nodes.Create(n);
+    Ns2MobilityHelper(trace).Install();
+
+    WifiHelper wifi;
+    wifi.SetStandard(WIFI_STANDARD_80211b);
+    wifi.SetRemoteStationManager("ns3::ConstantRateWifiManager",
+                                 "DataMode", StringValue("DsssRate11Mbps"),
+                                 "ControlMode", StringValue("DsssRate1Mbps"));
+    YansWifiChannelHelper channel;
+    channel.SetPropagationDelay("ns3::ConstantSpeedPropagationDelayModel");
+    channel.AddPropagationLoss("ns3::RangePropagationLossModel",
+                               "MaxRange", DoubleValue(range_m));
+    YansWifiPhyHelper phy;
+    phy.SetChannel(channel.Create());
+    WifiMacHelper mac;
+    mac.SetType("ns3::AdhocWifiMac");
+    NetDeviceContainer devices = wifi.Install(phy, mac, g_nodes);
+
+    AodvHelper aodv;
+    for (size_t k = 0; k < aodv_names.size(); ++k)
+    {
+        aodv.Set(aodv_names[k], StringValue(aodv_values[k]));
+    }
+    InternetStackHelper stack;
+    stack.SetRoutingHelper(aodv);
+    stack.Install(g_nodes);
+    Ipv4AddressHelper address;
+    address.SetBase("10.0.0.0", "255.255.0.0"); // node i = 10.0.0.(i+1), as in ugvnet
+    address.Assign(devices);
+    if (static_arp)
+    {
+        NeighborCacheHelper().PopulateNeighborCache();
+    }
+    Config::ConnectWithoutContext("/NodeList/*/$ns3::Ipv4L3Protocol/Tx", MakeCallback(&IpTx));
+
+    std::set<uint32_t> sinks(flow_dst.begin(), flow_dst.end());
+    for (uint32_t d : sinks)
+    {
+        Ptr<Socket> sink = Socket::CreateSocket(g_nodes.Get(d), UdpSocketFactory::GetTypeId());
+        sink->Bind(InetSocketAddress(Ipv4Address::GetAny(), g_data_port));
+        sink->SetRecvCallback(MakeCallback(&SinkRecv));
+    }
+    std::vector<Ptr<Socket>> senders;
+    std::vector<Ipv4Address> dst_addr;
+    for (size_t f = 0; f < flow_src.size(); ++f)
+    {
+        Ptr<Socket> s = Socket::CreateSocket(g_nodes.Get(flow_src[f]),
+                                             UdpSocketFactory::GetTypeId());
+        s->Bind();
+        senders.push_back(s);
+        dst_addr.push_back(
+            g_nodes.Get(flow_dst[f])->GetObject<Ipv4>()->GetAddress(1, 0).GetLocal());
+    }
+    for (size_t k = 0; k < gen_time_s.size(); ++k)
+    {
+        uint32_t f = gen_flow[k];
+        Simulator::Schedule(Seconds(gen_time_s[k]), &SendOne, senders[f], dst_addr[f], bytes,
+                            static_cast<uint32_t>(k));
+    }
+    for (double t : sample_time_s)
+    {
+        Simulator::Schedule(Seconds(t), &SamplePositions);
+    }
+    Simulator::Stop(Seconds(duration_s));
+}
+} // namespace ugvval
+"""
+
+
+def _ns3_worker(spec_path: str, out_path: str) -> None:
+    """Child process: run one ns-3 replay described by the JSON at ``spec_path``."""
+    spec = json.loads(Path(spec_path).read_text())
+    import cppyy
+    from ns import ns  # ~10 s: loads every ns-3 module into cling
+
+    cppyy.cppdef(_NS3_CPP)
+    g = cppyy.gbl.ugvval
+    std = cppyy.gbl.std
+    g.g_aodv_port = AODV_PORT
+    g.g_data_port = spec["port"]
+
+    def vec(kind: str, values: list[Any]) -> Any:
+        v = std.vector[kind]()
+        for x in values:
+            v.push_back(x)
+        return v
+
+    names = list(spec["aodv"])
+    g.Setup(
+        spec["nodes"],
+        spec["trace"],
+        spec["range_m"],
+        spec["arp"] == "static",
+        spec["seed"],
+        vec("std::string", names),
+        vec("std::string", [spec["aodv"][k] for k in names]),
+        vec("unsigned int", [f[0] for f in spec["flows"]]),
+        vec("unsigned int", [f[1] for f in spec["flows"]]),
+        vec("double", spec["gen_time_s"]),
+        vec("unsigned int", spec["gen_flow"]),
+        spec["size_bytes"],
+        vec("double", spec["sample_time_s"]),
+        spec["duration_s"],
+    )
+    cpu0 = time.process_time()
+    wall0 = time.perf_counter()
+    ns.Simulator.Run()
+    cpu_s = time.process_time() - cpu0
+    wall_s = time.perf_counter() - wall0
+    delays = {int(k.first): float(k.second) for k in g.g_delay_s}
+    pos = np.array(list(g.g_pos), dtype=float).reshape(len(spec["sample_time_s"]), -1, 2)
+    result = {
+        "cpu_s": cpu_s,
+        "wall_s": wall_s,
+        "received_index": sorted(delays),
+        "delay_s": [delays[k] for k in sorted(delays)],
+        "rreq": int(g.g_rreq),
+        "rrep": int(g.g_rrep),
+        "rerr": int(g.g_rerr),
+        "rrep_ack": int(g.g_rrep_ack),
+        "hello": int(g.g_hello),
+        "aodv_malformed": int(g.g_aodv_bad),
+        "data_tx": int(g.g_data_tx),
+        "positions_m": pos.tolist(),
+    }
+    ns.Simulator.Destroy()
+    Path(out_path).write_text(json.dumps(result))
+
+
+def _time_attr(seconds: float) -> str:
+    return f"{seconds * 1e9:.0f}ns"  # exact for the ms-scale constants of the RFC
+
+
+def ns3_aodv_attributes(params: Any) -> dict[str, str]:
+    """ns-3 ``aodv::RoutingProtocol`` attributes equal to ugvnet's ``AodvParams``.
+
+    Every RFC 3561 §10 constant and derived value that ns-3 exposes is set explicitly, so
+    that ns-3's own defaults (e.g. MY_ROUTE_TIMEOUT 11.2 s, BLACKLIST_TIMEOUT 5.6 s) do not
+    apply where ugvnet's differ."""
+    return {
+        "HelloInterval": _time_attr(params.hello_interval_s),
+        "AllowedHelloLoss": str(params.allowed_hello_loss),
+        "ActiveRouteTimeout": _time_attr(params.active_route_timeout_s),
+        "MyRouteTimeout": _time_attr(params.my_route_timeout_s),
+        "DeletePeriod": _time_attr(params.delete_period_s),
+        "BlackListTimeout": _time_attr(params.blacklist_timeout_s),
+        "NodeTraversalTime": _time_attr(params.node_traversal_time_s),
+        "NextHopWait": _time_attr(params.next_hop_wait_s),
+        "NetDiameter": str(params.net_diameter),
+        "NetTraversalTime": _time_attr(params.net_traversal_time_s),
+        "PathDiscoveryTime": _time_attr(params.path_discovery_time_s),
+        "TtlStart": str(params.ttl_start),
+        "TtlIncrement": str(params.ttl_increment),
+        "TtlThreshold": str(params.ttl_threshold),
+        "TimeoutBuffer": str(params.timeout_buffer),
+        "RreqRetries": str(params.rreq_retries),
+        "RreqRateLimit": str(params.rreq_ratelimit),
+        "RerrRateLimit": str(params.rerr_ratelimit),
+        "MaxQueueLen": str(params.buffer_packets),
+        "MaxQueueTime": _time_attr(params.buffer_timeout_s),
+        "GratuitousReply": "true" if params.gratuitous_rrep else "false",
+        "DestinationOnly": "true" if params.destination_only else "false",
+        "EnableHello": "false" if params.hello_mode == "off" else "true",
+    }
+
+
+# ----------------------------------------------------------------------------- ugvnet side
+def ugvnet_config(args: argparse.Namespace, nodes: int, seed: int, trace: Path) -> Any:
+    """The scenario as a validated :class:`~ugvnet.netsim.config.SimulationConfig`."""
+    from ugvnet.netsim.config import config_from_dict
+
+    link: dict[str, Any] = {"mac": args.mac}
+    if args.collisions:
+        link["collisions"] = True
+    return config_from_dict(
+        {
+            "nodes": nodes,
+            "area": {"width_m": 2000.0, "height_m": 1500.0},
+            "duration_s": args.duration,
+            "seed": seed,
+            "mobility": {"model": "rwp", "params": {"speed_mps": 45.0, "pause_s": 0.0}},
+            "channel": {"model": "unit-disk", "range_m": args.range},
+            "link": link,
+            "traffic": {"pairs": args.pairs, "rate_pps": 4.0, "size_bytes": 512, "start_s": 1.0},
+            # ns-3's AODV has no "Hellos only on active routes" mode: every node sends them
+            "protocol": {"name": "aodv", "params": {"hello_mode": "all"}},
+            "outputs": {"trace_out": str(trace), "record_paths": False},
+        }
+    )
+
+
+def run_ugvnet(args: argparse.Namespace, nodes: int, seed: int, workdir: Path) -> dict[str, Any]:
+    """One ugvnet run; returns its metrics plus everything ns-3 needs to replay it."""
+    from ugvnet.netsim.simulation import simulate
+    from ugvnet.netsim.traffic import generation_times
+    from ugvnet.routing.aodv.params import AodvParams
+
+    trace = workdir / f"n{nodes}-s{seed}.ns_movements"
+    config = ugvnet_config(args, nodes, seed, trace)
+    cpu0 = time.process_time()
+    result = simulate(config)
+    cpu_s = time.process_time() - cpu0
+    m = result.metrics
+    r = m["router"]
+    gen_time: list[float] = []
+    gen_flow: list[int] = []
+    for f, _ in enumerate(result.flows):
+        times = generation_times(config.traffic.start_s, config.traffic_stop_s, 4.0).tolist()
+        gen_time += times
+        gen_flow += [f] * len(times)
+    sample_t = sorted(set(gen_time) | set(np.linspace(0.0, args.duration, MOTION_SAMPLES)))
+    sample_t = [t for t in sample_t if t < args.duration]
+    positions = np.stack([result.topology.positions(t) for t in sample_t])
+    params = AodvParams(**config.protocol.params)
+    return {
+        "metrics": {
+            "pdr": m["pdr"],
+            "reachable_frac": m["reachable_frac"],
+            "delay_ms_mean": m["delay_ms_mean"],
+            "rreq": r.get("rreq_sent", 0) + r.get("rreq_forwarded", 0),
+            "rrep": r.get("rrep_sent", 0) + r.get("rrep_forwarded", 0),
+            "rerr": r.get("rerr_sent", 0),
+            "rrep_ack": r.get("rrep_ack_sent", 0),
+            "hello": r.get("hello_sent", 0),
+            "cpu_s": cpu_s,
+            "sent": m["sent"],
+            "received": m["received"],
+        },
+        "spec": {
+            "nodes": nodes,
+            "seed": seed,
+            "trace": str(trace),
+            "range_m": args.range,
+            "duration_s": args.duration,
+            "flows": [list(f) for f in result.flows],
+            "gen_time_s": gen_time,
+            "gen_flow": gen_flow,
+            "size_bytes": config.traffic.size_bytes,
+            "port": config.traffic.port,
+            "sample_time_s": sample_t,
+            "aodv": ns3_aodv_attributes(params),
+        },
+        "positions_m": positions,
+    }
+
+
+# ----------------------------------------------------------------------------- ns-3 driver
+def run_ns3(spec: dict[str, Any], arp: str, cache: Path, workdir: Path) -> dict[str, Any]:
+    """One ns-3 replay in a child process (cached by trace, flows and settings)."""
+    spec = dict(spec, arp=arp)
+    trace_text = Path(spec["trace"]).read_bytes()
+    key_data = json.dumps(
+        {k: v for k, v in spec.items() if k != "trace"} | {"v": NS3_SIDE_VERSION},
+        sort_keys=True,
+    ).encode()
+    key = hashlib.sha256(trace_text + key_data).hexdigest()[:24]
+    cached = cache / f"{key}.json"
+    if cached.exists():
+        return json.loads(cached.read_text())
+    spec_path = workdir / f"spec-{key}.json"
+    out_path = workdir / f"out-{key}.json"
+    spec_path.write_text(json.dumps(spec))
+    proc = subprocess.run(
+        [sys.executable, __file__, "--ns3-worker", str(spec_path), str(out_path)],
+        capture_output=True,
+        text=True,
+        env=os.environ.copy(),
+    )
+    if proc.returncode != 0 or not out_path.exists():
+        raise RuntimeError(
+            f"ns-3 worker failed (exit {proc.returncode}) for N={spec['nodes']} "
+            f"seed {spec['seed']} arp {arp}:\n{proc.stderr[-4000:]}"
+        )
+    cache.mkdir(parents=True, exist_ok=True)
+    cached.write_text(out_path.read_text())
+    return json.loads(out_path.read_text())
+
+
+def compare(ug: dict[str, Any], ns3: dict[str, Any]) -> dict[str, Any]:
+    """ns-3's metrics on ugvnet's definitions, plus the motion check."""
+    from ugvnet.netsim.metrics import reachability
+
+    spec = ug["spec"]
+    gen_t = np.asarray(spec["gen_time_s"])
+    flows = spec["flows"]
+    src = np.array([flows[f][0] for f in spec["gen_flow"]])
+    dst = np.array([flows[f][1] for f in spec["gen_flow"]])
+    sent = len(gen_t)
+    received = len(ns3["received_index"])
+    pos = np.asarray(ns3["positions_m"])
+    err = float(np.abs(pos - ug["positions_m"]).max())
+    index = {t: i for i, t in enumerate(spec["sample_time_s"])}
+    bound = reachability(lambda t: pos[index[t]], gen_t, src, dst, spec["range_m"])
+    return {
+        "pdr": received / sent if sent else 0.0,
+        "delay_ms_mean": float(np.mean(ns3["delay_s"]) * 1e3) if received else None,
+        "rreq": ns3["rreq"],
+        "rrep": ns3["rrep"],
+        "rerr": ns3["rerr"],
+        "rrep_ack": ns3["rrep_ack"],
+        "hello": ns3["hello"],
+        "cpu_s": ns3["cpu_s"],
+        "reachable_frac_ns3_positions": float(bound.mean()) if sent else None,
+        "max_position_error_m": err,
+    }
+
+
+# ----------------------------------------------------------------------------- table
+COUNTS = ("rreq", "rrep", "rerr", "hello")
+
+
+def _mean(values: list[float | None]) -> float | None:
+    vals = [v for v in values if v is not None]
+    return float(np.mean(vals)) if vals else None
+
+
+def summarize(runs: list[dict[str, Any]], arps: list[str]) -> list[dict[str, Any]]:
+    """Per N: the mean over seeds of every reported quantity."""
+    rows = []
+    for n in sorted({r["nodes"] for r in runs}):
+        sel = [r for r in runs if r["nodes"] == n]
+        row: dict[str, Any] = {"nodes": n, "seeds": [r["seed"] for r in sel]}
+        for key in ("pdr", "reachable_frac", "delay_ms_mean", "cpu_s", *COUNTS):
+            row[f"ugvnet_{key}"] = _mean([r["ugvnet"][key] for r in sel])
+        for arp in arps:
+            for key in ("pdr", "delay_ms_mean", "cpu_s", *COUNTS):
+                row[f"ns3_{arp}_{key}"] = _mean([r[f"ns3_{arp}"][key] for r in sel])
+        first = arps[0]
+        row["ns3_bound"] = _mean([r[f"ns3_{first}"]["reachable_frac_ns3_positions"] for r in sel])
+        row["max_position_error_m"] = max(
+            r[f"ns3_{a}"]["max_position_error_m"] for r in sel for a in arps
+        )
+        row["cpu_ratio"] = (
+            row[f"ns3_{first}_cpu_s"] / row["ugvnet_cpu_s"] if row["ugvnet_cpu_s"] else None
+        )
+        rows.append(row)
+    return rows
+
+
+def _f(v: Any, spec: str) -> str:
+    return "-" if v is None else format(v, spec)
+
+
+def format_table(rows: list[dict[str, Any]], arps: list[str], mac: str) -> str:
+    """The table as GitHub Markdown."""
+    ref = arps[0]
+    head = ["N", "seeds", "PDR ugvnet"] + [f"PDR ns-3 {a} ARP" for a in arps]
+    head += ["bound (ugvnet / ns-3 pos.)", "delay ms ugvnet / ns-3"]
+    head += [f"{c.upper()} ugvnet / ns-3" for c in COUNTS]
+    head += ["CPU s ugvnet / ns-3 Run()", "ratio", "max pos. err m"]
+    lines = [
+        f"link layer `{mac}`; ns-3 columns after the slash: {ref} ARP",
+        "",
+        "| " + " | ".join(head) + " |",
+        "|" + "---|" * len(head),
+    ]
+    for r in rows:
+        cells = [str(r["nodes"]), str(len(r["seeds"])), _f(r["ugvnet_pdr"], ".3f")]
+        cells += [_f(r[f"ns3_{a}_pdr"], ".3f") for a in arps]
+        cells.append(f"{_f(r['ugvnet_reachable_frac'], '.3f')} / {_f(r['ns3_bound'], '.3f')}")
+        cells.append(
+            f"{_f(r['ugvnet_delay_ms_mean'], '.1f')} / {_f(r[f'ns3_{ref}_delay_ms_mean'], '.1f')}"
+        )
+        cells += [
+            f"{_f(r[f'ugvnet_{c}'], '.0f')} / {_f(r[f'ns3_{ref}_{c}'], '.0f')}" for c in COUNTS
+        ]
+        cells.append(f"{_f(r['ugvnet_cpu_s'], '.2f')} / {_f(r[f'ns3_{ref}_cpu_s'], '.1f')}")
+        cells.append(_f(r["cpu_ratio"], ".0f") + "x")
+        cells.append(_f(r["max_position_error_m"], ".1e"))
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+# ----------------------------------------------------------------------------- main
+def _int_list(text: str) -> list[int]:
+    out: list[int] = []
+    for part in text.split(","):
+        if "-" in part:
+            a, b = part.split("-", 1)
+            out += list(range(int(a), int(b) + 1))
+        elif part:
+            out.append(int(part))
+    return out
+
+
+class Progress:
+    """Progress lines on stderr: one per step, plus a heartbeat at least every 10 s when
+    stderr is not a terminal (a log file shows the script is alive)."""
+
+    def __init__(self) -> None:
+        self.t0 = time.monotonic()
+        self.state = "starting"
+        self._stop = threading.Event()
+        if not sys.stderr.isatty():
+            threading.Thread(target=self._beat, daemon=True).start()
+
+    def say(self, text: str) -> None:
+        self.state = text
+        print(f"[{time.monotonic() - self.t0:7.1f} s] {text}", file=sys.stderr, flush=True)
+
+    def _beat(self) -> None:
+        while not self._stop.wait(10.0):
+            print(
+                f"[{time.monotonic() - self.t0:7.1f} s] ... {self.state}",
+                file=sys.stderr,
+                flush=True,
+            )
+
+    def close(self) -> None:
+        self._stop.set()
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--nodes", default="50,75,100,125", help="comma list of N")
+    parser.add_argument("--seeds", default="1-5", help="e.g. 1-5 or 1,3")
+    parser.add_argument("--mac", default="none", help="ugvnet link.mac (none, csma, ...)")
+    parser.add_argument("--collisions", action="store_true", help="ugvnet link.collisions")
+    parser.add_argument("--arp", default="static,default", help="ns-3 ARP columns")
+    parser.add_argument("--duration", type=float, default=100.0, help="simulated s")
+    parser.add_argument("--range", type=float, default=250.0, help="radio range, m")
+    parser.add_argument("--pairs", type=int, default=1, help="CBR flows per run")
+    parser.add_argument("--jobs", type=int, default=1, help="ns-3 child processes at once")
+    parser.add_argument("--cache", default=".ns3-cache", help="ns-3 result cache folder")
+    parser.add_argument("--json", default=None, help="write runs and table here")
+    parser.add_argument("--ns3-worker", nargs=2, metavar=("SPEC", "OUT"), help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.ns3_worker:
+        _ns3_worker(*args.ns3_worker)
+        return 0
+    arps = [a for a in args.arp.split(",") if a]
+    if not arps or any(a not in ("static", "default") for a in arps):
+        parser.error("--arp takes static and/or default")
+    nodes, seeds = _int_list(args.nodes), _int_list(args.seeds)
+    progress = Progress()
+    cache = Path(args.cache)
+    runs: list[dict[str, Any]] = []
+    with tempfile.TemporaryDirectory(prefix="validate_ns3-") as tmp:
+        workdir = Path(tmp)
+        ugv = {}
+        for n in nodes:
+            for s in seeds:
+                progress.say(f"ugvnet N={n} seed {s} mac {args.mac}")
+                ugv[n, s] = run_ugvnet(args, n, s, workdir)
+        jobs = [(n, s, a) for n in nodes for s in seeds for a in arps]
+        done: dict[tuple[int, int, str], dict[str, Any]] = {}
+
+        def one(job: tuple[int, int, str]) -> None:
+            n, s, a = job
+            progress.say(f"ns-3 N={n} seed {s} {a} ARP ({len(done)}/{len(jobs)} done)")
+            done[job] = run_ns3(ugv[n, s]["spec"], a, cache, workdir)
+
+        with ThreadPoolExecutor(max(1, args.jobs)) as pool:
+            list(pool.map(one, jobs))
+        for n in nodes:
+            for s in seeds:
+                run = {"nodes": n, "seed": s, "ugvnet": ugv[n, s]["metrics"]}
+                for a in arps:
+                    run[f"ns3_{a}"] = compare(ugv[n, s], done[n, s, a])
+                runs.append(run)
+    progress.close()
+    rows = summarize(runs, arps)
+    table = format_table(rows, arps, args.mac + (" + collisions" if args.collisions else ""))
+    print(table)
+    if args.json:
+        Path(args.json).write_text(
+            json.dumps({"args": vars(args), "rows": rows, "runs": runs}, indent=1)
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
