@@ -11,6 +11,11 @@ machine is shared: wall times are noisy, CPU times less so.
     python benchmarks/bench_netsim.py [--nodes 50 100 125] [--duration 100] [--seeds 1] [--repeat 3]
     python benchmarks/bench_netsim.py --profile 100     # cProfile of one 100-node run
     python benchmarks/bench_netsim.py --scaling         # neighbour search alone, N up to 3200
+    python benchmarks/bench_netsim.py --macs [--nodes 50 125]  # every MAC, cost vs ideal
+
+``--macs`` runs the same scenario (same seed, so the same trace and flow) under every MAC
+of :mod:`ugvnet.netsim.mac.registry` in one process and prints each one's CPU time, kernel
+events, PDR and its CPU ratio to ``ideal`` measured in the same run.
 
 ``--scaling`` isolates the neighbour search: at the density of 100 nodes in 2000 m x 1500 m
 (the area grows with N), 2.5 frame-reach queries per node and second (cell building
@@ -32,18 +37,20 @@ import numpy as np
 
 from ugvnet.mobility.registry import build
 from ugvnet.netsim.config import SimulationConfig, config_from_dict
+from ugvnet.netsim.mac import registry as mac_registry
 from ugvnet.netsim.simulation import simulate
 from ugvnet.netsim.topology import PositionTable
 
 VOLATILE = ("wall_s", "events_per_s")
 
 
-def scenario(nodes: int, duration_s: float, seed: int) -> SimulationConfig:
+def scenario(nodes: int, duration_s: float, seed: int, mac: str = "ideal") -> SimulationConfig:
     return config_from_dict(
         {
             "nodes": nodes,
             "duration_s": duration_s,
             "seed": seed,
+            "link": {"mac": mac},
             "protocol": {"name": "aodv"},
             "mobility": {"model": "rwp", "params": {"speed_mps": 45.0}},
             "traffic": {"pairs": 1},
@@ -89,6 +96,26 @@ def scaling(sizes: list[int], duration_s: float = 20.0) -> None:
         )
 
 
+def mac_costs(sizes: list[int], duration_s: float, seeds: int, repeat: int) -> None:
+    """CPU time of every registered MAC on the same runs, and its ratio to ``ideal``."""
+    names = ["ideal"] + [m for m in mac_registry.available() if m != "ideal"]
+    print(
+        f"{'nodes':>5} {'seed':>4} {'mac':>6} {'events':>8} {'cpu s':>7} {'x ideal':>8} "
+        f"{'pdr':>5} {'frames':>7}"
+    )
+    for nodes in sizes:
+        for seed in range(1, seeds + 1):
+            simulate(scenario(nodes, 5.0, seed, "dcf"))  # warm imports and caches
+            base = None
+            for mac in names:
+                metrics, _wall, cpu = timed(scenario(nodes, duration_s, seed, mac), "auto", repeat)
+                base = cpu if base is None else base
+                print(
+                    f"{nodes:5d} {seed:4d} {mac:>6} {metrics['events']:8d} {cpu:7.2f} "
+                    f"{cpu / base:8.2f} {metrics['pdr']:5.2f} {metrics['frames_on_air']:7d}"
+                )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--nodes", type=int, nargs="+", default=[50, 100, 125])
@@ -97,7 +124,12 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=3, help="best of R runs each")
     parser.add_argument("--profile", type=int, default=None, metavar="N")
     parser.add_argument("--scaling", action="store_true")
+    parser.add_argument("--macs", action="store_true", help="cost of every MAC vs ideal")
     args = parser.parse_args()
+
+    if args.macs:
+        mac_costs(args.nodes, args.duration, args.seeds, args.repeat)
+        return
 
     if args.scaling:
         scaling([100, 400, 1600, 3200])
