@@ -138,6 +138,19 @@ class DcfConfig(StrictModel):
         return self
 
 
+class ArpConfig(StrictModel):
+    """Optional ARP between the node drivers and the MAC (:mod:`ugvnet.netsim.arp`); off by
+    default. Defaults are ns-3's ``ArpCache``: cache entries live ``alive_timeout_s``, a
+    request is repeated after ``wait_reply_timeout_s`` up to ``max_retries`` times, at most
+    ``pending_frames`` frames wait per unresolved address."""
+
+    enabled: bool = False
+    alive_timeout_s: float = Field(120.0, gt=0)
+    wait_reply_timeout_s: float = Field(1.0, gt=0)
+    max_retries: int = Field(3, ge=0)
+    pending_frames: int = Field(3, ge=1)
+
+
 class LinkConfig(StrictModel):
     """Link layer: the MAC by registry name (:mod:`ugvnet.netsim.mac.registry`) and its
     parameters (docs/netsim.md).
@@ -172,6 +185,7 @@ class LinkConfig(StrictModel):
     carrier_sense_range_m: float | None = Field(None, gt=0)
     dcf: DcfConfig = Field(default_factory=DcfConfig)
     phy: PhyConfig = Field(default_factory=PhyConfig)
+    arp: ArpConfig = Field(default_factory=ArpConfig)
 
     @field_validator("mac")
     @classmethod

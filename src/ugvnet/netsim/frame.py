@@ -26,6 +26,8 @@ IP_UDP_HEADER_BYTES = 28
 
 CONTROL = 0
 DATA = 1
+#: An ARP packet (:mod:`ugvnet.netsim.arp`): never handed to a router.
+ARP = 2
 
 
 @dataclass(slots=True, eq=False)

@@ -7,7 +7,8 @@ destination MAC = next hop or ff:ff:ff:ff:ff:ff; a node's MAC is ``02:00`` follo
 IPv4 address), then one IPv4 datagram: IPv4 (20 bytes, no options, correct header checksum,
 identification counting per sender) + UDP (8 bytes, checksum 0 = none, allowed for IPv4 by
 RFC 768). Routing messages use source and destination port 654 and carry the router's bytes
-unchanged; CBR data uses the configured port and a payload of the packet's size whose first
+unchanged; ARP packets (optional ARP) are Ethernet ARP records (EtherType 0x0806); CBR data
+uses the configured port and a payload of the packet's size whose first
 16 bytes are (flow, seq, uid) big-endian, the rest zeros. Timestamps are the simulated
 transmission start. Each IP datagram appears once per hop (MAC retries are below IP).
 
@@ -24,13 +25,14 @@ from pathlib import Path
 from typing import BinaryIO
 
 from ugvnet.errors import InputError
-from ugvnet.netsim.frame import CONTROL, Frame
+from ugvnet.netsim.frame import ARP, CONTROL, Frame
 from ugvnet.routing.aodv.messages import node_to_ipv4_int
 from ugvnet.routing.base import AODV_PORT, BROADCAST
 
 LINKTYPE_ETHERNET = 1
 _GLOBAL_HEADER = struct.pack("<IHHiIII", 0xA1B2C3D4, 2, 4, 0, 0, 65535, LINKTYPE_ETHERNET)
 _ETHERTYPE_IPV4 = b"\x08\x00"
+_ETHERTYPE_ARP = b"\x08\x06"
 _BROADCAST_MAC = b"\xff" * 6
 _RECORD = struct.Struct("<IIII")
 _IP = struct.Struct(">BBHHHBBHII")
@@ -93,6 +95,11 @@ class PcapWriter:
     def record(self, t_s: float, frame: Frame) -> None:
         """Append the IP datagram of ``frame``, sent at simulated time ``t_s``."""
         sender = frame.sender
+        if frame.kind == ARP:  # Ethernet ARP (RFC 826): the packet as sent, no IP header
+            record = node_mac(frame.next_hop) + node_mac(sender) + _ETHERTYPE_ARP + frame.payload
+            self._pending.append((t_s, self.records, record))
+            self.records += 1
+            return
         ident = self._ident.get(sender, 0)
         self._ident[sender] = ident + 1
         if frame.kind == CONTROL:

@@ -21,6 +21,7 @@ from ugvnet.errors import InputError
 from ugvnet.mobility import registry as mobility_registry
 from ugvnet.mobility.base import NodeMobility
 from ugvnet.netsim import services as service_registry
+from ugvnet.netsim.arp import ArpLayer
 from ugvnet.netsim.channel import Channel, build_channel
 from ugvnet.netsim.config import SimulationConfig, check_config
 from ugvnet.netsim.kernel import Kernel
@@ -141,6 +142,8 @@ def simulate(
             config.channel.propagation_speed_mps,
             pcap,
         )
+        if config.link.arp.enabled:
+            medium = ArpLayer(medium, kernel, config.link.arp, metrics)
         routers = [factory(i, params) for i in range(config.nodes)]
         jitter = (
             JitterSource(streams["jitter"], config.link.jitter_max_s)

@@ -57,7 +57,7 @@ import numpy as np
 
 from ugvnet.netsim.channel import Channel
 from ugvnet.netsim.config import LinkConfig
-from ugvnet.netsim.frame import DATA, Frame, FrameRecorder, FrameSink, dsss_airtime_s
+from ugvnet.netsim.frame import CONTROL, DATA, Frame, FrameRecorder, FrameSink, dsss_airtime_s
 from ugvnet.netsim.kernel import Kernel
 from ugvnet.netsim.metrics import MetricsCollector
 from ugvnet.netsim.phy.sinr import Signal, SinrPhy
@@ -309,7 +309,7 @@ class DcfMac:
             if packet.first_tx_s is None and packet.src == frame.sender:
                 packet.first_tx_s = now
             metrics.data_tx += 1
-        else:
+        elif frame.kind == CONTROL:  # ARP packets are counted by the ARP layer
             metrics.control_tx += 1
             metrics.control_bytes += frame.ip_bytes
         if self.pcap is not None:

@@ -95,7 +95,7 @@ class IdealMac:
                 if packet.first_tx_s is None and packet.src == sender:
                     packet.first_tx_s = t
                 metrics.data_tx += 1
-            else:
+            elif frame.kind == CONTROL:  # ARP packets are counted by the ARP layer
                 metrics.control_tx += 1
                 metrics.control_bytes += frame.ip_bytes
             if self.pcap is not None:
