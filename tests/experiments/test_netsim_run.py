@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from ugvnet.errors import InputError
 from ugvnet.experiments import netsim_run
 from ugvnet.experiments.backends import reproducible_metrics
 from ugvnet.experiments.config import build_campaign
@@ -39,6 +40,16 @@ def test_campaign_can_ask_for_carrier_sense() -> None:
     cfg = netsim_run.simulation_config(run)
     assert cfg.link.mac == "csma" and cfg.link.collisions
     assert run.run_id != expand(small())[0].run_id
+
+
+def test_campaign_can_ask_for_dcf_and_still_accepts_none() -> None:
+    net = {"range_m": 400.0, "area_m": [800.0, 600.0], "mac": "dcf"}
+    cfg = netsim_run.simulation_config(expand(small(network=net))[0])
+    assert cfg.link.mac == "dcf"
+    legacy = {"range_m": 400.0, "area_m": [800.0, 600.0], "mac": "none"}
+    assert netsim_run.simulation_config(expand(small(network=legacy))[0]).link.mac == "ideal"
+    with pytest.raises(InputError):
+        expand(small(network={"mac": "aloha"}))
 
 
 def test_protocols_and_pairs_of_a_distribution_share_the_mobility_trace() -> None:
