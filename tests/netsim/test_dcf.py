@@ -235,3 +235,24 @@ def test_rts_cts_precedes_long_frames_and_sets_the_nav() -> None:
     h2.send_at(0.0, 0, 1)
     h2.run(0.1)
     assert [f.kind for f in h2.on_air] == ["DATA", "ACK"]
+
+
+def test_a_retry_after_a_lost_ack_is_acknowledged_but_delivered_once() -> None:
+    # 2 is too weak at 0 to be sensed (-82.5 dBm < -82 dBm) but spoils 1's ACKs there
+    # (SINR about 3.4 dB < 4 dB at 1 Mb/s); 1 still decodes 0's 1 Mb/s DATA (about 10 dB)
+    h = Harness(
+        [[0, 0], [200, 0], [-260, 0]],
+        link={"dcf": {"data_rate_bps": 1e6}},
+        channel=QUIET,
+    )
+    h.send_at(0.0, 0, 1)
+    h.send_at(1e-3, 2, BROADCAST, 1400)
+    h.run(0.5)
+    data = h.frames(0, "DATA")
+    assert len(data) >= 2
+    assert len([s for node, s in h.decoded if node == 1 and s in {f.serial for f in data}]) >= 2
+    assert len(h.sinks[1].received) == 1  # the copies were recognised by sequence number
+    assert h.mac.counters["duplicates_discarded"] == len(data) - 1 - sum(
+        1 for f in data if (1, f.serial) not in h.decoded
+    )
+    assert not h.sinks[0].failed and h.sinks[0].done
