@@ -131,6 +131,7 @@ def test_capture_rule_a_stronger_late_frame_is_captured_only_above_the_margin() 
     # powers at 1: weak -82 + 30 log10(250/240) = -81.5 dBm, strong -82 + 30 log10(250/30)
     # = -54.4 dBm: 27.1 dB apart
     assert _capture_run(None) == (False, False)  # no capture: the weak one is corrupted
+    # (SINR -27 dB < -3.4 dB, the 1 Mb/s threshold), the strong one never locked
     assert _capture_run(10.0) == (False, True)  # 27 dB >= 10 dB: switch to the strong one
     assert _capture_run(30.0) == (False, False)  # 27 dB < 30 dB: no switch
 
@@ -145,9 +146,10 @@ def test_a_frame_alone_at_the_same_distance_is_decoded() -> None:
 
 # --------------------------------------------------------------------------- EIFS
 def _eifs_run(with_hidden_pair: bool):
-    # 0 and 2 are hidden from each other and broadcast at once; 1 hears both (corrupted).
-    # 1 gets a frame during them: busy medium, so it draws the first backoff
-    h = Harness([[0, 0], [200, 0], [400, 0], [200, 200]])
+    # 0 and 2 are hidden from each other and broadcast at once; 1 hears both, equally
+    # strong (SINR 0 dB: corrupted at 11 Mb/s, so broadcasts go at 11 Mb/s here; EIFS still
+    # counts the ACK at 1 Mb/s). 1 gets a frame during them: busy, so it draws a backoff
+    h = Harness([[0, 0], [200, 0], [400, 0], [200, 200]], link={"dcf": {"basic_rate_bps": 11e6}})
     h.send_at(0.0, 0, BROADCAST, 100)
     if with_hidden_pair:
         h.send_at(0.0, 2, BROADCAST, 100)
@@ -239,14 +241,15 @@ def test_rts_cts_precedes_long_frames_and_sets_the_nav() -> None:
 
 def test_a_retry_after_a_lost_ack_is_acknowledged_but_delivered_once() -> None:
     # 2 is too weak at 0 to be sensed (-82.5 dBm < -82 dBm) but spoils 1's ACKs there
-    # (SINR about 3.4 dB < 4 dB at 1 Mb/s); 1 still decodes 0's 1 Mb/s DATA (about 10 dB)
+    # (SINR about 3.4 dB < 10 dB: ACKs at 11 Mb/s here); 1 still decodes 0's DATA at 1 Mb/s
+    # (about 10 dB >= -3.4 dB)
     h = Harness(
         [[0, 0], [200, 0], [-260, 0]],
-        link={"dcf": {"data_rate_bps": 1e6}},
+        link={"dcf": {"data_rate_bps": 1e6, "basic_rate_bps": 11e6}},
         channel=QUIET,
     )
     h.send_at(0.0, 0, 1)
-    h.send_at(1e-3, 2, BROADCAST, 1400)
+    h.send_at(4e-3, 2, BROADCAST, 1400)  # 4.0 to 5.26 ms: over the ACK (4.81 to 5.02 ms)
     h.run(0.5)
     data = h.frames(0, "DATA")
     assert len(data) >= 2

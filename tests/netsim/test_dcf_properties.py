@@ -18,7 +18,7 @@ from ugvnet.routing.base import BROADCAST
 from .dcfharness import Harness
 
 # the PHY's default per-rate thresholds (dB) and thermal noise kTB + 7 dB over 22 MHz
-THRESHOLD_DB = {1e6: 4.0, 2e6: 7.0, 5.5e6: 9.0, 11e6: 12.0}
+THRESHOLD_DB = {1e6: -3.4, 2e6: 1.2, 5.5e6: 6.0, 11e6: 10.0}
 NOISE_MW = 10 ** ((-174 + 10 * math.log10(22e6) + 7) / 10)
 
 layouts = st.lists(
@@ -141,13 +141,13 @@ def test_bad_link_options_give_one_line_and_exit_status_2(args, field, capsys) -
 
 def test_negative_thresholds_in_a_config_file_exit_2(tmp_path, capsys) -> None:
     cfg = tmp_path / "bad.toml"
-    cfg.write_text("[link]\nmac = 'dcf'\n[link.phy]\ndecode_sinr_db = [4.0, 7.0, -9.0, 12.0]\n")
+    cfg.write_text("[link]\nmac = 'dcf'\n[link.phy]\npreamble_detect_sinr_db = -4.0\n")
     with pytest.raises(SystemExit) as exit_info:
         cli_main(["simulate", "-d", "2", "--config", str(cfg)])
     assert exit_info.value.code == 2
     err = capsys.readouterr().err
-    assert "link.phy.decode_sinr_db" in err and len(err.strip().splitlines()) == 1
-    for bad in ({"preamble_detect_sinr_db": -1.0}, {"interference_floor_db": -2.0}):
+    assert "link.phy.preamble_detect_sinr_db" in err and len(err.strip().splitlines()) == 1
+    for bad in ({"capture_margin_db": -1.0}, {"interference_floor_db": -2.0}):
         with pytest.raises(InputError):
             config_from_dict({"link": {"phy": bad}})
     with pytest.raises(InputError):

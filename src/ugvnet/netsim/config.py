@@ -75,14 +75,17 @@ class PhyConfig(StrictModel):
     """The interference PHY of the ``dcf`` MAC (:mod:`ugvnet.netsim.phy.sinr`).
 
     Powers in dBm, ratios in dB. A frame is decoded when its SINR stays at or above
-    ``decode_sinr_db`` of its rate over its whole duration. The 802.11b standard specifies
-    receiver sensitivities, not SINR thresholds; the defaults are typical DSSS/CCK values
-    (1, 2, 5.5, 11 Mb/s). ``noise_dbm`` None: thermal noise over 22 MHz with a 7 dB noise
-    figure (-93.97 dBm, ns-3's default). On the Rician channel the link budget is shifted so
-    that the fade-free received power at ``channel.range_m`` is ``power_at_range_dbm``.
+    ``decode_sinr_db`` of its rate (1, 2, 5.5, 11 Mb/s) over its whole duration. The
+    standard specifies receiver sensitivities, not SINR thresholds; the defaults are the
+    SINR at which the bit-error rates of ns-3's ``DsssErrorRateModel`` (DBPSK and DQPSK in
+    closed form, CCK by its fitted curves) give a 10 % error rate for a 576-byte MPDU
+    (negative at 1 Mb/s: the 11-chip spreading gain). ``noise_dbm`` None: thermal noise
+    over 22 MHz with a 7 dB noise figure (-93.97 dBm, ns-3's default). On the Rician channel
+    the link budget is shifted so that the fade-free received power at ``channel.range_m``
+    is ``power_at_range_dbm``.
     """
 
-    decode_sinr_db: tuple[float, float, float, float] = (4.0, 7.0, 9.0, 12.0)
+    decode_sinr_db: tuple[float, float, float, float] = (-3.4, 1.2, 6.0, 10.0)
     preamble_detect_sinr_db: float = Field(4.0, ge=0)
     preamble_min_dbm: float = -82.0
     cca_ed_dbm: float = -62.0  # energy detection (ns-3 CcaEdThreshold)
@@ -93,13 +96,6 @@ class PhyConfig(StrictModel):
     #: Beyond the distance where a fade-free frame arrives this far below the noise, its
     #: power is left out of the interference sum (Rician channel only).
     interference_floor_db: float = Field(10.0, ge=0)
-
-    @field_validator("decode_sinr_db")
-    @classmethod
-    def _non_negative(cls, v: tuple[float, ...]) -> tuple[float, ...]:
-        if any(x < 0 for x in v):
-            raise ValueError("SINR thresholds must be >= 0 dB")
-        return v
 
 
 class DcfConfig(StrictModel):

@@ -3,10 +3,10 @@ over the interference PHY (:class:`~ugvnet.netsim.phy.sinr.SinrPhy`).
 
 Timing (:class:`~ugvnet.netsim.config.DcfConfig`, defaults of 802.11b, §16.4.4):
 slot 20 us, SIFS 10 us, DIFS = SIFS + 2 slots = 50 us, and EIFS = SIFS + ACK airtime at
-1 Mb/s + DIFS = 364 us instead of DIFS after a frame the node received in error (until it
-next receives a frame correctly). Every PPDU is the long PLCP preamble and header (192 us)
-followed by the MPDU at its rate; an MPDU is the IP datagram plus 36 bytes (MAC header 24,
-LLC/SNAP 8, FCS 4); ACK and CTS are 14 bytes, RTS 20.
+1 Mb/s (the lowest mandatory rate) + DIFS = 364 us instead of DIFS after a frame the node
+received in error (until it next receives a frame correctly). Every PPDU is the long PLCP
+preamble and header (192 us) followed by the MPDU at its rate; an MPDU is the IP datagram
+plus 36 bytes (MAC header 24, LLC/SNAP 8, FCS 4); ACK and CTS are 14 bytes, RTS 20.
 
 Channel access
     A node that gets a frame while it has no backoff pending and its medium (CCA, own
@@ -124,7 +124,9 @@ class DcfMac:
         self.ack_s = dsss_airtime_s(ACK_BYTES, cfg.basic_rate_bps, cfg.plcp_s)
         self.cts_s = dsss_airtime_s(CTS_BYTES, cfg.basic_rate_bps, cfg.plcp_s)
         self.rts_s = dsss_airtime_s(RTS_BYTES, cfg.basic_rate_bps, cfg.plcp_s)
-        self.eifs_s = cfg.sifs_s + self.ack_s + self.difs_s
+        # EIFS uses the ACK at the lowest mandatory rate (1 Mb/s), whatever the basic rate
+        lowest_ack_s = dsss_airtime_s(ACK_BYTES, 1e6, cfg.plcp_s)
+        self.eifs_s = cfg.sifs_s + lowest_ack_s + self.difs_s
         # ACKTimeout = aSIFSTime + aSlotTime + aRxPHYStartDelay (the PLCP preamble+header)
         self.response_timeout_s = cfg.sifs_s + cfg.slot_s + cfg.plcp_s
         self.cw_min = cfg.cw_min
