@@ -66,17 +66,22 @@ MOTION_SAMPLES = 21
 NS3_SIDE_VERSION = 1
 
 # ----------------------------------------------------------------------------- ns-3 side
-# Compiled by cppyy (cling) in the worker process. Counting and the CBR endpoints live in
-# C++ so that ns-3's Run() is not slowed down by Python callbacks.
+# Compiled once with the system C++ compiler against the headers and libraries of the ns3
+# wheel (cached by source hash) and loaded with ctypes in a child process per run. Counting
+# and the CBR endpoints live in C++ so that ns-3's Run() is not slowed down by Python
+# callbacks, and no cling interpreter has to parse ns-3's headers in every run.
 _NS3_CPP = r"""
 #include "ns3/aodv-module.h"
 #include "ns3/core-module.h"
 #include "ns3/internet-module.h"
 #include "ns3/mobility-module.h"
 #include "ns3/network-module.h"
+#include "ns3/seq-ts-header.h"
 #include "ns3/wifi-module.h"
+#include <fstream>
 #include <map>
 #include <set>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -185,26 +190,54 @@ SamplePositions()
     }
 }
 
-// Build the whole scenario; the caller runs Simulator::Run() (timed) and reads the globals.
-void
-Setup(uint32_t n,
-      const std::string& trace,
-      double range_m,
-      bool static_arp,
-      uint32_t rng_run,
-      const std::vector<std::string>& aodv_names,
-      const std::vector<std::string>& aodv_values,
-      const std::vector<uint32_t>& flow_src,
-      const std::vector<uint32_t>& flow_dst,
-      const std::vector<double>& gen_time_s,
-      const std::vector<uint32_t>& gen_flow,
-      uint32_t bytes,
-      const std::vector<double>& sample_time_s,
-      double duration_s)
+// Build the whole scenario from the spec file (one "key values..." per line, written by
+// validate_ns3.py); the caller times Simulator::Run() and then calls Write().
+int
+Setup(const char* spec_path)
 {
+    std::ifstream in(spec_path);
+    std::string line, key;
+    uint32_t n = 0, run = 1, bytes = 512;
+    std::string trace;
+    double range_m = 250, duration_s = 100;
+    bool static_arp = true;
+    std::vector<std::pair<std::string, std::string>> aodv_attrs;
+    std::vector<uint32_t> flow_src, flow_dst, gen_flow;
+    std::vector<double> gen_time_s, sample_time_s;
+    while (std::getline(in, line))
+    {
+        std::istringstream f(line);
+        f >> key;
+        if (key == "nodes") f >> n;
+        else if (key == "trace") f >> trace;
+        else if (key == "range_m") f >> range_m;
+        else if (key == "static_arp") f >> static_arp;
+        else if (key == "run") f >> run;
+        else if (key == "bytes") f >> bytes;
+        else if (key == "port") f >> g_data_port;
+        else if (key == "duration_s") f >> duration_s;
+        else if (key == "aodv") { std::string a, v; f >> a >> v; aodv_attrs.emplace_back(a, v); }
+        else if (key == "flow")
+        {
+            uint32_t s, d;
+            f >> s >> d;
+            flow_src.push_back(s);
+            flow_dst.push_back(d);
+        }
+        else if (key == "gen")
+        {
+            double t;
+            uint32_t k;
+            f >> t >> k;
+            gen_time_s.push_back(t);
+            gen_flow.push_back(k);
+        }
+        else if (key == "sample") { double t; f >> t; sample_time_s.push_back(t); }
+        else return 1;
+        if (f.fail()) return 2;
+    }
     RngSeedManager::SetSeed(1);
-    RngSeedManager::SetRun(rng_run);
-    g_nodes = NodeContainer();
+    RngSeedManager::SetRun(run);
     g_nodes.Create(n);
     Ns2MobilityHelper(trace).Install();
 
@@ -224,9 +257,9 @@ Setup(uint32_t n,
     NetDeviceContainer devices = wifi.Install(phy, mac, g_nodes);
 
     AodvHelper aodv;
-    for (size_t k = 0; k < aodv_names.size(); ++k)
+    for (const auto& [name, value] : aodv_attrs)
     {
-        aodv.Set(aodv_names[k], StringValue(aodv_values[k]));
+        aodv.Set(name, StringValue(value));
     }
     InternetStackHelper stack;
     stack.SetRoutingHelper(aodv);
@@ -269,69 +302,145 @@ Setup(uint32_t n,
         Simulator::Schedule(Seconds(t), &SamplePositions);
     }
     Simulator::Stop(Seconds(duration_s));
+    return 0;
+}
+
+int
+Write(const char* out_path)
+{
+    std::ofstream out(out_path);
+    out.precision(17);
+    out << "rreq " << g_rreq << "\nrrep " << g_rrep << "\nrerr " << g_rerr << "\nrrep_ack "
+        << g_rrep_ack << "\nhello " << g_hello << "\naodv_malformed " << g_aodv_bad
+        << "\ndata_tx " << g_data_tx << "\n";
+    for (const auto& [index, delay] : g_delay_s)
+    {
+        out << "rx " << index << " " << delay << "\n";
+    }
+    for (size_t k = 0; k + 1 < g_pos.size(); k += 2)
+    {
+        out << "pos " << g_pos[k] << " " << g_pos[k + 1] << "\n";
+    }
+    Simulator::Destroy();
+    return out.good() ? 0 : 1;
 }
 } // namespace ugvval
+
+extern "C" int ugvval_setup(const char* spec) { return ugvval::Setup(spec); }
+extern "C" void ugvval_run() { ns3::Simulator::Run(); }
+extern "C" int ugvval_write(const char* out) { return ugvval::Write(out); }
 """
 
+#: ns-3 modules the replay links against.
+_NS3_LIBS = (
+    "core",
+    "network",
+    "internet",
+    "mobility",
+    "wifi",
+    "aodv",
+    "propagation",
+    "applications",
+)
 
-def _ns3_worker(spec_path: str, out_path: str) -> None:
-    """Child process: run one ns-3 replay described by the JSON at ``spec_path``."""
-    spec = json.loads(Path(spec_path).read_text())
-    import cppyy
-    from ns import ns  # ~10 s: loads every ns-3 module into cling
 
-    cppyy.cppdef(_NS3_CPP)
-    g = cppyy.gbl.ugvval
-    std = cppyy.gbl.std
-    g.g_aodv_port = AODV_PORT
-    g.g_data_port = spec["port"]
+def ns3_root() -> Path:
+    """Folder of the ``ns3`` wheel (its ``include`` and ``lib64``)."""
+    import importlib.util
 
-    def vec(kind: str, values: list[Any]) -> Any:
-        v = std.vector[kind]()
-        for x in values:
-            v.push_back(x)
-        return v
+    spec = importlib.util.find_spec("ns3")
+    if spec is None or not spec.submodule_search_locations:
+        raise SystemExit("ns-3 is not installed: pip install -e '.[ns3]'")
+    return Path(next(iter(spec.submodule_search_locations)))
 
-    names = list(spec["aodv"])
-    g.Setup(
-        spec["nodes"],
-        spec["trace"],
-        spec["range_m"],
-        spec["arp"] == "static",
-        spec["seed"],
-        vec("std::string", names),
-        vec("std::string", [spec["aodv"][k] for k in names]),
-        vec("unsigned int", [f[0] for f in spec["flows"]]),
-        vec("unsigned int", [f[1] for f in spec["flows"]]),
-        vec("double", spec["gen_time_s"]),
-        vec("unsigned int", spec["gen_flow"]),
-        spec["size_bytes"],
-        vec("double", spec["sample_time_s"]),
-        spec["duration_s"],
-    )
+
+def build_replay_library(cache: Path, progress: Progress | None = None) -> Path:
+    """Compile :data:`_NS3_CPP` into a shared library (once per source and ns-3 version)."""
+    root = ns3_root()
+    libs = []
+    for module in _NS3_LIBS:
+        found = sorted((root / "lib64").glob(f"libns3*-{module}.so"))
+        if not found:
+            raise SystemExit(f"ns-3 library {module} not found under {root / 'lib64'}")
+        libs.append(found[0])
+    tag = hashlib.sha256((_NS3_CPP + "".join(map(str, libs))).encode()).hexdigest()[:16]
+    target = cache / f"ugvval-replay-{tag}.so"
+    if target.exists():
+        return target
+    cache.mkdir(parents=True, exist_ok=True)
+    source = cache / f"ugvval-replay-{tag}.cc"
+    source.write_text(_NS3_CPP)
+    if progress:
+        progress.say("compiling the ns-3 replay library (once; about a minute)")
+    cmd = [
+        os.environ.get("CXX", "g++"),
+        "-std=c++20",
+        "-O2",
+        "-shared",
+        "-fPIC",
+        f"-I{root / 'include'}",
+        str(source),
+        *[str(lib) for lib in libs],
+        f"-Wl,-rpath,{root / 'lib64'}",
+        "-o",
+        str(target) + ".tmp",
+    ]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise SystemExit(f"compiling the ns-3 replay failed:\n{proc.stderr[-4000:]}")
+    os.replace(str(target) + ".tmp", target)
+    return target
+
+
+def _ns3_worker(library: str, spec_path: str, out_path: str) -> None:
+    """Child process: one ns-3 replay; prints the CPU and wall time of Simulator::Run()."""
+    import ctypes
+
+    lib = ctypes.CDLL(library)
+    if lib.ugvval_setup(spec_path.encode()) != 0:
+        raise SystemExit(f"bad ns-3 replay spec {spec_path}")
     cpu0 = time.process_time()
     wall0 = time.perf_counter()
-    ns.Simulator.Run()
+    lib.ugvval_run()
     cpu_s = time.process_time() - cpu0
     wall_s = time.perf_counter() - wall0
-    delays = {int(k.first): float(k.second) for k in g.g_delay_s}
-    pos = np.array(list(g.g_pos), dtype=float).reshape(len(spec["sample_time_s"]), -1, 2)
-    result = {
-        "cpu_s": cpu_s,
-        "wall_s": wall_s,
-        "received_index": sorted(delays),
-        "delay_s": [delays[k] for k in sorted(delays)],
-        "rreq": int(g.g_rreq),
-        "rrep": int(g.g_rrep),
-        "rerr": int(g.g_rerr),
-        "rrep_ack": int(g.g_rrep_ack),
-        "hello": int(g.g_hello),
-        "aodv_malformed": int(g.g_aodv_bad),
-        "data_tx": int(g.g_data_tx),
-        "positions_m": pos.tolist(),
-    }
-    ns.Simulator.Destroy()
-    Path(out_path).write_text(json.dumps(result))
+    if lib.ugvval_write(out_path.encode()) != 0:
+        raise SystemExit(f"cannot write {out_path}")
+    print(json.dumps({"cpu_s": cpu_s, "wall_s": wall_s}))
+
+
+def _spec_text(spec: dict[str, Any]) -> str:
+    lines = [
+        f"nodes {spec['nodes']}",
+        f"trace {spec['trace']}",
+        f"range_m {spec['range_m']!r}",
+        f"static_arp {int(spec['arp'] == 'static')}",
+        f"run {spec['seed']}",
+        f"bytes {spec['size_bytes']}",
+        f"port {spec['port']}",
+        f"duration_s {spec['duration_s']!r}",
+    ]
+    lines += [f"aodv {k} {v}" for k, v in spec["aodv"].items()]
+    lines += [f"flow {s} {d}" for s, d in spec["flows"]]
+    lines += [f"gen {t!r} {f}" for t, f in zip(spec["gen_time_s"], spec["gen_flow"], strict=True)]
+    lines += [f"sample {t!r}" for t in spec["sample_time_s"]]
+    return "\n".join(lines) + "\n"
+
+
+def _parse_output(text: str, n_samples: int) -> dict[str, Any]:
+    out: dict[str, Any] = {"received_index": [], "delay_s": []}
+    pos: list[tuple[float, float]] = []
+    for line in text.splitlines():
+        key, *vals = line.split()
+        if key == "rx":
+            out["received_index"].append(int(vals[0]))
+            out["delay_s"].append(float(vals[1]))
+        elif key == "pos":
+            pos.append((float(vals[0]), float(vals[1])))
+        else:
+            out[key] = int(vals[0])
+    out["positions_m"] = np.asarray(pos).reshape(n_samples, -1, 2).tolist()
+    return out
 
 
 def _time_attr(seconds: float) -> str:
@@ -416,7 +525,7 @@ def run_ugvnet(args: argparse.Namespace, nodes: int, seed: int, workdir: Path) -
         gen_time += times
         gen_flow += [f] * len(times)
     sample_t = sorted(set(gen_time) | set(np.linspace(0.0, args.duration, MOTION_SAMPLES)))
-    sample_t = [t for t in sample_t if t < args.duration]
+    sample_t = [float(t) for t in sample_t if t < args.duration]
     positions = np.stack([result.topology.positions(t) for t in sample_t])
     params = AodvParams(**config.protocol.params)
     return {
@@ -452,7 +561,9 @@ def run_ugvnet(args: argparse.Namespace, nodes: int, seed: int, workdir: Path) -
 
 
 # ----------------------------------------------------------------------------- ns-3 driver
-def run_ns3(spec: dict[str, Any], arp: str, cache: Path, workdir: Path) -> dict[str, Any]:
+def run_ns3(
+    spec: dict[str, Any], arp: str, cache: Path, workdir: Path, library: Path
+) -> dict[str, Any]:
     """One ns-3 replay in a child process (cached by trace, flows and settings)."""
     spec = dict(spec, arp=arp)
     trace_text = Path(spec["trace"]).read_bytes()
@@ -464,23 +575,24 @@ def run_ns3(spec: dict[str, Any], arp: str, cache: Path, workdir: Path) -> dict[
     cached = cache / f"{key}.json"
     if cached.exists():
         return json.loads(cached.read_text())
-    spec_path = workdir / f"spec-{key}.json"
-    out_path = workdir / f"out-{key}.json"
-    spec_path.write_text(json.dumps(spec))
+    spec_path = workdir / f"spec-{key}.txt"
+    out_path = workdir / f"out-{key}.txt"
+    spec_path.write_text(_spec_text(spec))
     proc = subprocess.run(
-        [sys.executable, __file__, "--ns3-worker", str(spec_path), str(out_path)],
+        [sys.executable, __file__, "--ns3-worker", str(library), str(spec_path), str(out_path)],
         capture_output=True,
         text=True,
-        env=os.environ.copy(),
     )
     if proc.returncode != 0 or not out_path.exists():
         raise RuntimeError(
             f"ns-3 worker failed (exit {proc.returncode}) for N={spec['nodes']} "
             f"seed {spec['seed']} arp {arp}:\n{proc.stderr[-4000:]}"
         )
+    result = json.loads(proc.stdout.strip().splitlines()[-1])
+    result.update(_parse_output(out_path.read_text(), len(spec["sample_time_s"])))
     cache.mkdir(parents=True, exist_ok=True)
-    cached.write_text(out_path.read_text())
-    return json.loads(out_path.read_text())
+    cached.write_text(json.dumps(result))
+    return result
 
 
 def compare(ug: dict[str, Any], ns3: dict[str, Any]) -> dict[str, Any]:
@@ -621,7 +733,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--nodes", default="50,75,100,125", help="comma list of N")
     parser.add_argument("--seeds", default="1-5", help="e.g. 1-5 or 1,3")
-    parser.add_argument("--mac", default="none", help="ugvnet link.mac (none, csma, ...)")
+    parser.add_argument("--mac", default="ideal", help="ugvnet link.mac (ideal, csma, dcf)")
     parser.add_argument("--collisions", action="store_true", help="ugvnet link.collisions")
     parser.add_argument("--arp", default="static,default", help="ns-3 ARP columns")
     parser.add_argument("--duration", type=float, default=100.0, help="simulated s")
@@ -630,7 +742,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--jobs", type=int, default=1, help="ns-3 child processes at once")
     parser.add_argument("--cache", default=".ns3-cache", help="ns-3 result cache folder")
     parser.add_argument("--json", default=None, help="write runs and table here")
-    parser.add_argument("--ns3-worker", nargs=2, metavar=("SPEC", "OUT"), help=argparse.SUPPRESS)
+    parser.add_argument("--ns3-worker", nargs=3, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.ns3_worker:
         _ns3_worker(*args.ns3_worker)
@@ -641,6 +753,7 @@ def main(argv: list[str] | None = None) -> int:
     nodes, seeds = _int_list(args.nodes), _int_list(args.seeds)
     progress = Progress()
     cache = Path(args.cache)
+    library = build_replay_library(cache, progress)
     runs: list[dict[str, Any]] = []
     with tempfile.TemporaryDirectory(prefix="validate_ns3-") as tmp:
         workdir = Path(tmp)
@@ -649,13 +762,13 @@ def main(argv: list[str] | None = None) -> int:
             for s in seeds:
                 progress.say(f"ugvnet N={n} seed {s} mac {args.mac}")
                 ugv[n, s] = run_ugvnet(args, n, s, workdir)
-        jobs = [(n, s, a) for n in nodes for s in seeds for a in arps]
+        jobs = [(n, s, a) for a in arps for n in nodes for s in seeds]
         done: dict[tuple[int, int, str], dict[str, Any]] = {}
 
         def one(job: tuple[int, int, str]) -> None:
             n, s, a = job
             progress.say(f"ns-3 N={n} seed {s} {a} ARP ({len(done)}/{len(jobs)} done)")
-            done[job] = run_ns3(ugv[n, s]["spec"], a, cache, workdir)
+            done[job] = run_ns3(ugv[n, s]["spec"], a, cache, workdir, library)
 
         with ThreadPoolExecutor(max(1, args.jobs)) as pool:
             list(pool.map(one, jobs))
