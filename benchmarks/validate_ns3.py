@@ -64,6 +64,14 @@ AODV_PORT = 654
 MOTION_SAMPLES = 21
 #: Bump when the ns-3 side changes, so that cached results are not reused.
 NS3_SIDE_VERSION = 1
+#: ns-3 ARP variants (the ``--arp`` names): ``static`` fills every ARP cache with permanent
+#: entries before the run; ``default`` is ns-3's ARP; ``helper`` fills the caches with
+#: ``NeighborCacheHelper``, whose auto-generated entries ns-3's AODV cannot map to MAC
+#: addresses, so MAC retry failures never reach AODV (docs/ns3-validation.md).
+ARP_MODES = {"default": 0, "static": 1, "helper": 2}
+#: Cache tag of each variant (``helper`` was the first version's ``static``; the tags keep
+#: results cached by it valid).
+_ARP_CACHE_TAG = {"default": "default", "static": "static-permanent", "helper": "static"}
 
 # ----------------------------------------------------------------------------- ns-3 side
 # Compiled once with the system C++ compiler against the headers and libraries of the ns3
@@ -72,6 +80,7 @@ NS3_SIDE_VERSION = 1
 # callbacks, and no cling interpreter has to parse ns-3's headers in every run.
 _NS3_CPP = r"""
 #include "ns3/aodv-module.h"
+#include "ns3/arp-cache.h"
 #include "ns3/core-module.h"
 #include "ns3/internet-module.h"
 #include "ns3/mobility-module.h"
@@ -200,7 +209,7 @@ Setup(const char* spec_path)
     uint32_t n = 0, run = 1, bytes = 512;
     std::string trace;
     double range_m = 250, duration_s = 100;
-    bool static_arp = true;
+    int arp_mode = 1; // 0 ns-3 ARP, 1 permanent entries, 2 NeighborCacheHelper
     std::vector<std::pair<std::string, std::string>> aodv_attrs;
     std::vector<uint32_t> flow_src, flow_dst, gen_flow;
     std::vector<double> gen_time_s, sample_time_s;
@@ -211,7 +220,7 @@ Setup(const char* spec_path)
         if (key == "nodes") f >> n;
         else if (key == "trace") f >> trace;
         else if (key == "range_m") f >> range_m;
-        else if (key == "static_arp") f >> static_arp;
+        else if (key == "arp_mode") f >> arp_mode;
         else if (key == "run") f >> run;
         else if (key == "bytes") f >> bytes;
         else if (key == "port") f >> g_data_port;
@@ -267,8 +276,29 @@ Setup(const char* spec_path)
     Ipv4AddressHelper address;
     address.SetBase("10.0.0.0", "255.255.0.0"); // node i = 10.0.0.(i+1), as in ugvnet
     address.Assign(devices);
-    if (static_arp)
+    if (arp_mode == 1)
     {
+        // Permanent entries, IP -> MAC of every other node. (AODV's link-layer feedback,
+        // Neighbors::LookupMacAddress, accepts only alive or permanent ARP entries.)
+        for (uint32_t i = 0; i < n; ++i)
+        {
+            Ptr<ArpCache> cache =
+                g_nodes.Get(i)->GetObject<Ipv4L3Protocol>()->GetInterface(1)->GetArpCache();
+            for (uint32_t j = 0; j < n; ++j)
+            {
+                if (i != j)
+                {
+                    Ptr<Ipv4> other = g_nodes.Get(j)->GetObject<Ipv4>();
+                    ArpCache::Entry* e = cache->Add(other->GetAddress(1, 0).GetLocal());
+                    e->SetMacAddress(devices.Get(j)->GetAddress());
+                    e->MarkPermanent();
+                }
+            }
+        }
+    }
+    else if (arp_mode == 2)
+    {
+        // ns-3's helper: auto-generated entries, which AODV's neighbour table cannot use
         NeighborCacheHelper().PopulateNeighborCache();
     }
     Config::ConnectWithoutContext("/NodeList/*/$ns3::Ipv4L3Protocol/Tx", MakeCallback(&IpTx));
@@ -414,7 +444,7 @@ def _spec_text(spec: dict[str, Any]) -> str:
         f"nodes {spec['nodes']}",
         f"trace {spec['trace']}",
         f"range_m {spec['range_m']!r}",
-        f"static_arp {int(spec['arp'] == 'static')}",
+        f"arp_mode {ARP_MODES[spec['arp']]}",
         f"run {spec['seed']}",
         f"bytes {spec['size_bytes']}",
         f"port {spec['port']}",
@@ -568,7 +598,8 @@ def run_ns3(
     spec = dict(spec, arp=arp)
     trace_text = Path(spec["trace"]).read_bytes()
     key_data = json.dumps(
-        {k: v for k, v in spec.items() if k != "trace"} | {"v": NS3_SIDE_VERSION},
+        {k: v for k, v in spec.items() if k != "trace"}
+        | {"v": NS3_SIDE_VERSION, "arp": _ARP_CACHE_TAG[arp]},
         sort_keys=True,
     ).encode()
     key = hashlib.sha256(trace_text + key_data).hexdigest()[:24]
@@ -735,7 +766,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", default="1-5", help="e.g. 1-5 or 1,3")
     parser.add_argument("--mac", default="ideal", help="ugvnet link.mac (ideal, csma, dcf)")
     parser.add_argument("--collisions", action="store_true", help="ugvnet link.collisions")
-    parser.add_argument("--arp", default="static,default", help="ns-3 ARP columns")
+    parser.add_argument("--arp", default="static", help="ns-3 ARP: static, default, helper")
     parser.add_argument("--duration", type=float, default=100.0, help="simulated s")
     parser.add_argument("--range", type=float, default=250.0, help="radio range, m")
     parser.add_argument("--pairs", type=int, default=1, help="CBR flows per run")
@@ -748,8 +779,8 @@ def main(argv: list[str] | None = None) -> int:
         _ns3_worker(*args.ns3_worker)
         return 0
     arps = [a for a in args.arp.split(",") if a]
-    if not arps or any(a not in ("static", "default") for a in arps):
-        parser.error("--arp takes static and/or default")
+    if not arps or any(a not in ARP_MODES for a in arps):
+        parser.error(f"--arp takes a comma list of {', '.join(ARP_MODES)}")
     nodes, seeds = _int_list(args.nodes), _int_list(args.seeds)
     progress = Progress()
     cache = Path(args.cache)
