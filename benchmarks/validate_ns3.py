@@ -604,8 +604,25 @@ def run_ns3(
     ).encode()
     key = hashlib.sha256(trace_text + key_data).hexdigest()[:24]
     cached = cache / f"{key}.json"
-    if cached.exists():
-        return json.loads(cached.read_text())
+    cache.mkdir(parents=True, exist_ok=True)
+    lock = cache / f"{key}.lock"
+    while True:  # another invocation sharing the cache may be running this replay
+        if cached.exists():
+            return json.loads(cached.read_text())
+        try:
+            os.close(os.open(lock, os.O_CREAT | os.O_EXCL))
+            break
+        except FileExistsError:
+            time.sleep(2.0)
+    try:
+        return _replay(spec, key, cached, workdir, library)
+    finally:
+        lock.unlink()
+
+
+def _replay(
+    spec: dict[str, Any], key: str, cached: Path, workdir: Path, library: Path
+) -> dict[str, Any]:
     spec_path = workdir / f"spec-{key}.txt"
     out_path = workdir / f"out-{key}.txt"
     spec_path.write_text(_spec_text(spec))
@@ -617,11 +634,10 @@ def run_ns3(
     if proc.returncode != 0 or not out_path.exists():
         raise RuntimeError(
             f"ns-3 worker failed (exit {proc.returncode}) for N={spec['nodes']} "
-            f"seed {spec['seed']} arp {arp}:\n{proc.stderr[-4000:]}"
+            f"seed {spec['seed']} arp {spec['arp']}:\n{proc.stderr[-4000:]}"
         )
     result = json.loads(proc.stdout.strip().splitlines()[-1])
     result.update(_parse_output(out_path.read_text(), len(spec["sample_time_s"])))
-    cache.mkdir(parents=True, exist_ok=True)
     cached.write_text(json.dumps(result))
     return result
 
