@@ -25,6 +25,7 @@ COMMAND_MODULES = (
     "ugvnet.cli.simulate",
     "ugvnet.cli.campaign",
     "ugvnet.cli.reproduce",
+    "ugvnet.cli.view",
 )
 
 app = typer.Typer(

@@ -229,6 +229,14 @@ def register(app: typer.Typer) -> None:
         trace_out: Path = typer.Option(
             None, "--trace-out", help="Write the node motion as an ns-2 setdest trace."
         ),
+        html: Path = typer.Option(None, "--html", help="Write the animated run view (HTML)."),
+        save_run: Path = typer.Option(
+            None, "--save-run", help="Save the run for 'ugvnet view' (gzip JSON)."
+        ),
+        snapshot: str = typer.Option(
+            None, "--snapshot", help="Times (s), comma-separated, for PNG/SVG snapshots."
+        ),
+        out: Path = typer.Option(None, "--out", help="Directory for the snapshots."),
         config: Path = typer.Option(None, "--config", help="TOML file (options override it)."),
         as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
     ) -> None:
@@ -260,18 +268,60 @@ def register(app: typer.Typer) -> None:
             trace_out=trace_out,
         )
         names = [name.strip() for name in (protocol or "").split(",") if name.strip()]
+        view = _ViewRequest(html, save_run, snapshot, out)
         if len(names) > 1:
-            _run_paired(data, names, as_json)
+            _run_paired(data, names, as_json, view)
             return
         cfg = config_from_dict(data)
-        result = simulate(cfg)
+        view.check(cfg.duration_s)
+        recorder = view.recorder()
+        result = simulate(cfg, recorder=recorder)
+        view.write([(result, recorder)])
         if as_json:
             typer.echo(json.dumps(result.metrics))
         else:
             _print_summary(result.metrics)
 
 
-def _run_paired(data: dict[str, Any], names: list[str], as_json: bool) -> None:
+class _ViewRequest:
+    """The view outputs asked for (--html, --save-run, --snapshot/--out) of one command."""
+
+    def __init__(
+        self, html: Path | None, save_run: Path | None, snapshot: str | None, out: Path | None
+    ) -> None:
+        self.html, self.save_run, self.snapshot, self.out = html, save_run, snapshot, out
+        self.wanted = any(v is not None for v in (html, save_run, snapshot, out))
+
+    def check(self, duration_s: float) -> None:
+        """Refuse bad snapshot options before the run (:class:`InputError`)."""
+        from ugvnet.cli.view import check_snapshot_options
+
+        for t in check_snapshot_options(self.snapshot, self.out):
+            if not 0.0 <= t <= duration_s:
+                raise InputError("snapshot", t, f"times in [0, {duration_s:g}] s (the duration)")
+
+    def recorder(self) -> Any:
+        from ugvnet.netsim.runlog import RunRecorder
+
+        return RunRecorder() if self.wanted else None
+
+    def write(self, results: list[tuple[Any, Any]]) -> None:
+        if not self.wanted:
+            return
+        from ugvnet.cli.view import write_view_outputs
+        from ugvnet.netsim.runlog import saved_run
+
+        runs = [saved_run(result, recorder) for result, recorder in results]
+        if self.save_run is not None:
+            from ugvnet.view.runfile import save_run
+
+            save_run(self.save_run, runs)
+        write_view_outputs(runs, self.html, self.snapshot, self.out)
+
+
+def _run_paired(
+    data: dict[str, Any], names: list[str], as_json: bool, view: _ViewRequest | None = None
+) -> None:
     """Run several protocols on the same motion, flows and seeds; print them side by side."""
     from ugvnet.netsim.config import config_from_dict
     from ugvnet.netsim.simulation import build_mobility, random_streams, simulate
@@ -288,7 +338,14 @@ def _run_paired(data: dict[str, Any], names: list[str], as_json: bool) -> None:
     # One motion for all: the same seed already gives every protocol the same mobility,
     # traffic pairs and jitter streams; building it once also saves the work.
     mobility = build_mobility(configs[0], random_streams(configs[0].seed)["mobility"])
-    runs = {cfg.protocol.name: simulate(cfg, mobility=mobility).metrics for cfg in configs}
+    view = view or _ViewRequest(None, None, None, None)
+    view.check(configs[0].duration_s)
+    results = []
+    for cfg in configs:
+        recorder = view.recorder()
+        results.append((simulate(cfg, mobility=mobility, recorder=recorder), recorder))
+    view.write(results)
+    runs = {r.config.protocol.name: r.metrics for r, _ in results}
     if as_json:
         typer.echo(json.dumps({"paired": True, "protocols": names, "runs": runs}))
         return

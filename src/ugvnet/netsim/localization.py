@@ -91,6 +91,13 @@ def true_states(positions_m: np.ndarray, velocities_mps: np.ndarray) -> np.ndarr
     return out
 
 
+def station_layout(params: LocalizationParams, width_m: float, height_m: float) -> np.ndarray:
+    """The base-station coordinates (M, 2) in metres of ``params`` over the area."""
+    if params.layout == "custom":
+        return custom_layout(params.stations_m, "services.localization.stations_m")
+    return grid_layout((0.0, width_m, 0.0, height_m), params.spacing_m)
+
+
 class BatchedLocalizer:
     """One filter (the EKF by default, or any registered estimator) over all N nodes (the
     batch), stepped every ``params.period_s``.
@@ -112,10 +119,7 @@ class BatchedLocalizer:
         self.params = params
         self.n_nodes = n_nodes
         self.rng = rng
-        if params.layout == "custom":
-            stations = custom_layout(params.stations_m, "services.localization.stations_m")
-        else:
-            stations = grid_layout((0.0, width_m, 0.0, height_m), params.spacing_m)
+        stations = station_layout(params, width_m, height_m)
         self.sensor = RssiSensor.create(
             stations,
             z0_db=params.z0_db,

@@ -47,6 +47,8 @@ class MetricsCollector:
         self.drops: Counter[str] = Counter()
         self.dropped_uids: set[int] = set()
         self.paths: dict[int, list[tuple[float, int, int]]] = {}
+        # (t_s, node, uid, reason) of every data-packet drop, when paths are recorded
+        self.drop_events: list[tuple[float, int, int, str]] = []
         self.hop_counts: dict[int, int] = {}
         self.data_tx = 0
         self.control_tx = 0
@@ -94,6 +96,8 @@ class MetricsCollector:
         """``packet`` was discarded at ``node`` for ``reason``."""
         self.drops[str(reason)] += 1
         self.dropped_uids.add(packet.uid)
+        if self.record_paths:
+            self.drop_events.append((t_s, node, packet.uid, str(reason)))
 
     # ----------------------------------------------------------------- summary
     def summary(self, reachable: np.ndarray | None = None) -> dict[str, Any]:

@@ -28,6 +28,7 @@ from ugvnet.netsim.link import Medium
 from ugvnet.netsim.metrics import MetricsCollector, reachability
 from ugvnet.netsim.node import JitterSource, NodeDriver
 from ugvnet.netsim.pcap import PcapWriter
+from ugvnet.netsim.runlog import RunRecorder, frame_tap
 from ugvnet.netsim.services import NodeService, ServiceContext
 from ugvnet.netsim.topology import NeighbourSearch, PositionTable
 from ugvnet.netsim.traffic import flow_pairs, generation_times
@@ -59,6 +60,7 @@ class RunResult:
     channel: Channel
     generated: list[tuple[int, int, int, int, float]] = field(default_factory=list)
     delivered_uids: set[int] = field(default_factory=set)
+    drop_events: list[tuple[float, int, int, str]] = field(default_factory=list)
 
 
 def random_streams(seed: int) -> dict[str, np.random.Generator]:
@@ -85,6 +87,7 @@ def simulate(
     router_factory: RouterFactory | None = None,
     protocol_params: Any = None,
     neighbour_search: NeighbourSearch = "auto",
+    recorder: RunRecorder | None = None,
 ) -> RunResult:
     """Run one simulation.
 
@@ -104,6 +107,9 @@ def simulate(
     neighbour_search:
         ``"auto"`` (default), ``"grid"`` or ``"all"``; all give the same results
         (:class:`~ugvnet.netsim.topology.PositionTable`).
+    recorder:
+        An optional :class:`~ugvnet.netsim.runlog.RunRecorder` (for ``ugvnet view``): it sees
+        every frame put on the air and samples the routers; it changes no result.
     """
     check_config(config)
     streams = random_streams(config.seed)
@@ -138,7 +144,7 @@ def simulate(
             streams["channel"],
             metrics,
             config.channel.propagation_speed_mps,
-            pcap,
+            frame_tap(pcap, recorder),
         )
         routers = [factory(i, params) for i in range(config.nodes)]
         jitter = (
@@ -174,8 +180,12 @@ def simulate(
             kernel.schedule(0.0, _start_node, node)
         for service in all_services:
             _schedule_service(kernel, service, topology, nodes, config.duration_s)
+        if recorder is not None:  # after the services: same events, same order without it
+            _schedule_service(kernel, recorder, topology, nodes, config.duration_s)
 
         flows = flow_pairs(config, streams["traffic"])
+        if recorder is not None:
+            recorder.bind(routers, flows)
         stop_s = config.traffic_stop_s
         uid_counter = [0]
         for flow_id, (src, dst) in enumerate(flows):
@@ -243,6 +253,7 @@ def simulate(
         channel=channel,
         generated=list(gen),
         delivered_uids=set(metrics.delivered),
+        drop_events=list(metrics.drop_events),
     )
 
 

@@ -160,6 +160,16 @@ class RoutingTable:
                 out.append(entry)
         return out
 
+    def valid_snapshot(self, now: float) -> list[RouteEntry]:
+        """The entries usable at ``now``, sorted by destination, without expiring or deleting
+        anything (for observers that must not change the table they read)."""
+        return [self._entries[d] for d in sorted(self._entries) if self._entries[d].is_valid(now)]
+
+    def peek_valid(self, dest: int, now: float) -> RouteEntry | None:
+        """The entry for ``dest`` if usable at ``now``, changing nothing (for observers)."""
+        entry = self._entries.get(dest)
+        return entry if entry is not None and entry.is_valid(now) else None
+
     def __len__(self) -> int:
         return len(self._entries)
 
