@@ -5,9 +5,10 @@ import importlib.util
 import numpy as np
 import pytest
 
-from tests.view.scenarios import chain_run, held_route, mobile_run, mobile_truncated
 from ugvnet.view.headless import Browser, find_chromium
 from ugvnet.view.page import write_page
+
+from .scenarios import chain_run, held_route, mobile_run, mobile_truncated
 
 pytestmark = [
     pytest.mark.skipif(find_chromium() is None, reason="chromium is not installed"),

@@ -3,8 +3,9 @@
 import json
 import re
 
-from tests.view.scenarios import chain_run
 from ugvnet.view.page import render_page
+
+from .scenarios import chain_run
 
 
 def _data(html: str) -> dict:

@@ -3,10 +3,11 @@
 import numpy as np
 import pytest
 
-from tests.view.scenarios import chain_run, held_route, mobile_config, mobile_run, mobile_truncated
 from ugvnet.netsim.runlog import CONTROL_KINDS, POSITION_TOLERANCE_M
 from ugvnet.netsim.simulation import simulate
 from ugvnet.view.runfile import positions_at, routes_at
+
+from .scenarios import chain_run, held_route, mobile_config, mobile_run, mobile_truncated
 
 _TIMING = {"wall_s", "events_per_s", "events"}
 
