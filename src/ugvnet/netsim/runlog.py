@@ -111,6 +111,7 @@ class RunRecorder(NodeService):
         self.flows = [(int(s), int(d)) for s, d in flows]
         self.routes = [[] for _ in self.flows]
         self.tables = [[] for _ in routers]
+        self._readers = [_TableReaders.of(r) for r in routers]
 
     # ------------------------------------------------------------------ frame tap
     def record(self, t_s: float, frame: Any) -> None:
@@ -142,8 +143,8 @@ class RunRecorder(NodeService):
             if not history or history[-1][1] != key:
                 history.append((now_s, key))
         if self._steps % self._table_every == 0:
-            for node, router in enumerate(routers):
-                state = _table_state(router, now_s)
+            for node, readers in enumerate(self._readers):
+                state = _table_state(readers, now_s)
                 history = self.tables[node]
                 if not history or history[-1][1:] != state:
                     history.append((now_s, *state))
@@ -156,24 +157,44 @@ def _peek(router: Router, dst: int, now_s: float) -> Any:
     return routes.peek_valid(dst, now_s) if routes is not None else None
 
 
-def _table_state(router: Router, now_s: float) -> tuple[tuple, tuple, int]:
+class _TableReaders:
+    """The read-only accessors of one router that the tooltips need (None: not kept)."""
+
+    __slots__ = ("routes", "neighbours", "contact", "buffered")
+
+    def __init__(self, routes: Any, neighbours: Any, contact: Any, buffered: Any) -> None:
+        self.routes, self.neighbours, self.contact, self.buffered = (
+            routes,
+            neighbours,
+            contact,
+            buffered,
+        )
+
+    @classmethod
+    def of(cls, router: Router) -> _TableReaders:
+        routes = getattr(router, "routes", None)
+        contacts = getattr(router, "contacts", None)
+        return cls(
+            routes.valid_snapshot if routes is not None else None,
+            getattr(router, "current_neighbours", None),
+            contacts.contact if contacts is not None else None,
+            getattr(router, "buffered", None),
+        )
+
+
+def _table_state(readers: _TableReaders, now_s: float) -> tuple[tuple, tuple, int]:
     """(rows, neighbours, buffered) of one router. Rows are the valid multi-hop routes
     ``(dest, next hop, hops)``; the one-hop routes are the neighbours, listed as
     ``(neighbour, contact samples)`` (-1 when the protocol keeps no contact times)."""
-    routes = getattr(router, "routes", None)
     rows: tuple = ()
-    if routes is not None:
+    if readers.routes is not None:
         rows = tuple(
-            (e.dest, e.next_hop, e.hop_count)
-            for e in routes.valid_snapshot(now_s)
-            if e.hop_count > 1
+            (e.dest, e.next_hop, e.hop_count) for e in readers.routes(now_s) if e.hop_count > 1
         )
-    contacts = getattr(router, "contacts", None)
-    neighbours_of = getattr(router, "current_neighbours", None)
-    heard = neighbours_of(now_s) if neighbours_of is not None else {}
-    neighbours = tuple((n, contacts.contact(n) if contacts is not None else -1) for n in heard)
-    buffered = getattr(router, "buffered", None)
-    return rows, neighbours, int(buffered()) if buffered is not None else 0
+    heard = readers.neighbours(now_s) if readers.neighbours is not None else {}
+    contact = readers.contact
+    neighbours = tuple((n, contact(n)) for n in heard) if contact else tuple((n, -1) for n in heard)
+    return rows, neighbours, readers.buffered() if readers.buffered is not None else 0
 
 
 # ---------------------------------------------------------------------- the document
@@ -212,14 +233,14 @@ def saved_run(result: RunResult, recorder: RunRecorder | None) -> dict[str, Any]
         },
         "positions": _keyframes(result),
         "stations": _stations(result),
-        "generated": [_r(g[4]) for g in gen],
-        "delivered": sorted(_r(t) for t in delivered.values()),
+        "generated": _times([g[4] for g in gen]),
+        "delivered": _times(sorted(delivered.values())),
         "hops": _columns(
-            [(_r(t), s, r, uid, uid_flow.get(uid, -1)) for t, s, r, uid in hops],
+            [(t, s, r, uid, uid_flow.get(uid, -1)) for t, s, r, uid in hops],
             ("t", "from", "to", "uid", "flow"),
         ),
         "drops": _columns(
-            [(_r(t), n, uid, reason) for t, n, uid, reason in sorted(result.drop_events)],
+            sorted(result.drop_events),
             ("t", "node", "uid", "reason"),
         ),
     }
@@ -231,11 +252,11 @@ def saved_run(result: RunResult, recorder: RunRecorder | None) -> dict[str, Any]
     doc["estimates"] = estimates
     doc["breaks"], doc["local_forwards"] = _breaks_and_local(recorder.data, result.paths)
     doc["routes"] = [
-        {"t": [_r(t) for t, _ in h], "path": [list(p) for _, p in h]} for h in recorder.routes
+        {"t": _times([t for t, _ in h]), "path": [list(p) for _, p in h]} for h in recorder.routes
     ]
     doc["tables"] = [
         {
-            "t": [_r(t) for t, *_ in h],
+            "t": _times([t for t, *_ in h]),
             "rows": [rows for _, rows, _, _ in h],
             "neighbours": [nb for _, _, nb, _ in h],
             "buffered": [b for *_, b in h],
@@ -245,17 +266,23 @@ def saved_run(result: RunResult, recorder: RunRecorder | None) -> dict[str, Any]
     return doc
 
 
-def _r(t: float) -> float:
+def _times(values: list[float]) -> list[float]:
     """Times to 10 us in the document (hops of one packet are ~1 ms apart)."""
-    return round(float(t), 5)
+    return np.round(np.asarray(values, dtype=float), 5).tolist()
 
 
-def _columns(rows: list[tuple], names: tuple[str, ...]) -> dict[str, list]:
-    cols: dict[str, list] = {name: [] for name in names}
-    for row in rows:
-        for name, value in zip(names, row, strict=True):
-            cols[name].append(value)
-    return cols
+def _columns(
+    rows: list[tuple], names: tuple[str, ...], metres: tuple[str, ...] = ()
+) -> dict[str, list]:
+    """Rows to named columns; column ``t`` rounded as :func:`_times`, ``metres`` to 1 cm."""
+    cols = [list(c) for c in zip(*rows, strict=True)] if rows else [[] for _ in names]
+    out = dict(zip(names, cols, strict=True))
+    if out.get("t"):
+        out["t"] = _times(out["t"])
+    for name in metres:
+        if out[name]:
+            out[name] = np.round(np.asarray(out[name], dtype=float), 2).tolist()
+    return out
 
 
 def _keyframes(result: RunResult) -> list[dict[str, list[float]]]:
@@ -354,15 +381,13 @@ def _control(
                 for ext in decode(payload).extensions:
                     if ext.type == KINEMATIC_STATE_TYPE:
                         k = KinematicState.decode(ext.data)
-                        est.append(
-                            (_r(t), sender, round(k.x_m, 2), round(k.y_m, 2), round(k.sigma_p_m, 2))
-                        )
+                        est.append((t, sender, k.x_m, k.y_m, k.sigma_p_m))
         origin = ipv4_int_to_node(_RREQ_ORIG.unpack_from(payload, 16)[0]) if kind == 1 else -1
-        rows.append((_r(t), sender, nxt, kind, origin))
+        rows.append((t, sender, nxt, kind, origin))
     rows.sort()
     return (
         _columns(rows, ("t", "from", "to", "kind", "origin")),
-        _columns(est, ("t", "node", "x", "y", "sigma_m")),
+        _columns(est, ("t", "node", "x", "y", "sigma_m"), metres=("x", "y", "sigma_m")),
     )
 
 
@@ -382,9 +407,9 @@ def _breaks_and_local(
     for t, s, r, uid, counter in data:
         times = crossed.get((uid, s, r), ())
         if not any(t - 1e-9 <= x <= t + _RETRY_HORIZON_S for x in times):
-            breaks.append((_r(t), s, r))
+            breaks.append((t, s, r))
         if counter > last_local.get(uid, 0):
-            local.append((_r(t), s, r))
+            local.append((t, s, r))
         last_local[uid] = counter
     breaks.sort()
     local.sort()

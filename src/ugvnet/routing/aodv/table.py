@@ -99,6 +99,10 @@ def offers_fresher_route(
     return not entry.is_valid(now) or hop_count < entry.hop_count
 
 
+def _by_dest(entry: RouteEntry) -> int:
+    return entry.dest
+
+
 class RoutingTable:
     """Route entries by destination.
 
@@ -163,7 +167,10 @@ class RoutingTable:
     def valid_snapshot(self, now: float) -> list[RouteEntry]:
         """The entries usable at ``now``, sorted by destination, without expiring or deleting
         anything (for observers that must not change the table they read)."""
-        return [self._entries[d] for d in sorted(self._entries) if self._entries[d].is_valid(now)]
+        valid = RouteState.VALID  # RouteEntry.is_valid, inlined: observers call this often
+        usable = [e for e in self._entries.values() if e.state is valid and e.lifetime_s >= now]
+        usable.sort(key=_by_dest)
+        return usable
 
     def peek_valid(self, dest: int, now: float) -> RouteEntry | None:
         """The entry for ``dest`` if usable at ``now``, changing nothing (for observers)."""
