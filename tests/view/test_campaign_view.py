@@ -1,0 +1,40 @@
+"""A campaign cell re-run for the view gives the stored metrics and a report section."""
+
+import re
+
+from ugvnet.experiments import netsim_run
+from ugvnet.experiments.backends import reproducible_metrics
+from ugvnet.experiments.config import build_campaign
+from ugvnet.experiments.expand import expand
+from ugvnet.experiments.run_view import cell_runs, save_cell_view
+from ugvnet.view.embed import report_view_section
+from ugvnet.view.runfile import load_run
+
+
+def _cell():
+    campaign = build_campaign(
+        {
+            "seed": 4,
+            "duration_s": 5.0,
+            "network": {"range_m": 400.0, "area_m": [800.0, 600.0]},
+            "sweep": {"n_nodes": [8], "distributions": 1, "pairs": 1},
+            "protocols": ["aodv", "locpred"],
+        }
+    )
+    return cell_runs(expand(campaign), 8, 0, 0)
+
+
+def test_recorded_cell_matches_the_campaign_run_and_embeds(tmp_path) -> None:
+    specs = _cell()
+    saved = save_cell_view(specs, tmp_path / "cell.run.gz")
+    docs = load_run(saved)
+    for spec, doc in zip(specs, docs, strict=True):
+        stored = reproducible_metrics(netsim_run.run(spec))
+        assert doc["meta"]["protocol"] == spec.protocol
+        assert doc["meta"]["metrics"]["pdr"] == stored["pdr"]
+        assert doc["meta"]["metrics"]["control_packets"] == stored["control_packets"]
+    title, body = report_view_section(saved, tmp_path / "report", t_s=2.5)
+    assert title and 'src="data:image/png;base64,' in body
+    href = re.search(r'href="([^"]+)"', body).group(1)
+    assert href == "view/cell.html#t=2.5"
+    assert (tmp_path / "report" / "view" / "cell.html").exists()
