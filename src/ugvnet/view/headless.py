@@ -70,6 +70,14 @@ class Browser:
         self.send("Runtime.enable")
         self.send("Log.enable")
         self.send("Page.enable")
+        # the viewport itself, not the window (headless windows lose some height to chrome)
+        self.send(
+            "Emulation.setDeviceMetricsOverride",
+            width=width,
+            height=height,
+            deviceScaleFactor=1,
+            mobile=False,
+        )
 
     def _wait_port(self) -> int:
         marker = Path(self._profile) / "DevToolsActivePort"

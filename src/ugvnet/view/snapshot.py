@@ -15,7 +15,7 @@ from matplotlib.figure import Figure
 from ugvnet.errors import InputError
 from ugvnet.view.runfile import check_times, links_at, positions_at, routes_at
 
-FLOW_COLOURS = ("#1f77b4", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#17becf")
+FLOW_COLOURS = ("#1f77b4", "#e377c2", "#17becf", "#393b79", "#bcbd22", "#637939")
 
 
 def snapshot_figure(runs: list[dict[str, Any]], t_s: float) -> Figure:

@@ -9,8 +9,10 @@
     hello: "rgba(120,160,200,0.35)", rreq: "#f39c12", rrep: "#27ae60",
     rerr: "#c0392b", "rrep-ack": "#16a085", other: "#7f8c8d",
   };
-  const FLOW_COLOURS = ["#1f77b4", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#17becf",
-    "#bcbd22", "#ff7f0e", "#2ca02c", "#7f7f7f"];
+  // flow colours avoid the mark colours (RREQ orange, RREP green, RERR/break red, local
+  // forward purple, estimate brown)
+  const FLOW_COLOURS = ["#1f77b4", "#e377c2", "#17becf", "#393b79", "#bcbd22", "#637939",
+    "#7f7f7f", "#6baed6"];
   const MARK_S = 0.3;    // a packet hop or control transmission stays drawn this long (sim s) at <= 1x
   const BREAK_S = 1.0;   // link breaks, local forwards and drops stay drawn this long
   const ESTIMATE_COLOUR = "rgba(139,90,43,0.6)";
@@ -296,9 +298,11 @@
   const tooltip = document.getElementById("tooltip");
   slider.max = String(DURATION);
 
-  function layout() {
-    const avail = (host.clientWidth || window.innerWidth) - 16 * panels.length;
-    panels.forEach((p) => p.resize(avail / panels.length));
+  function layout() { // panels side by side, as large as the window allows
+    const availW = ((host.clientWidth || window.innerWidth) - 16 * (panels.length - 1)) / panels.length;
+    const availH = window.innerHeight - host.getBoundingClientRect().top - 40;
+    const m = RUNS[0].meta;
+    panels.forEach((p) => p.resize(Math.min(availW, availH * m.width_m / m.height_m)));
     render();
   }
 
