@@ -80,3 +80,14 @@ def test_bad_input_is_one_line_and_status_2(saved, capsys, args, field) -> None:
     assert len(err.strip().splitlines()) == 1
     assert err.startswith("ugvnet: error:") and field in err
     assert "Traceback" not in err
+
+
+def test_the_pcap_is_the_same_with_the_view_on(tmp_path, capsys) -> None:
+    assert run(capsys, "simulate", *CHAIN_ARGS, "--pcap", str(tmp_path / "a.pcap"))[0] == 0
+    code, _, err = run(
+        capsys, "simulate", *CHAIN_ARGS, "--pcap", str(tmp_path / "b.pcap"),
+        "--html", str(tmp_path / "b.html"),
+    )  # fmt: skip
+    assert code == 0, err
+    assert (tmp_path / "a.pcap").read_bytes() == (tmp_path / "b.pcap").read_bytes()
+    assert (tmp_path / "b.html").stat().st_size > 0
