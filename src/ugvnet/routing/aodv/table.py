@@ -100,6 +100,10 @@ def offers_fresher_route(
     return not entry.is_valid(now) or hop_count < entry.hop_count
 
 
+def _by_dest(entry: RouteEntry) -> int:
+    return entry.dest
+
+
 class RoutingTable:
     """Route entries by destination.
 
@@ -172,6 +176,19 @@ class RoutingTable:
             if entry is not None:
                 out.append(entry)
         return out
+
+    def valid_snapshot(self, now: float) -> list[RouteEntry]:
+        """The entries usable at ``now``, sorted by destination, without expiring or deleting
+        anything (for observers that must not change the table they read)."""
+        valid = RouteState.VALID  # RouteEntry.is_valid, inlined: observers call this often
+        usable = [e for e in self._entries.values() if e.state is valid and e.lifetime_s >= now]
+        usable.sort(key=_by_dest)
+        return usable
+
+    def peek_valid(self, dest: int, now: float) -> RouteEntry | None:
+        """The entry for ``dest`` if usable at ``now``, changing nothing (for observers)."""
+        entry = self._entries.get(dest)
+        return entry if entry is not None and entry.is_valid(now) else None
 
     def __len__(self) -> int:
         return len(self._entries)
