@@ -5,9 +5,6 @@ import json
 import pytest
 
 from ugvnet.cli.app import main
-from ugvnet.routing import registry
-
-needs_aodv = pytest.mark.skipif("aodv" not in registry.available(), reason="no AODV router")
 
 REQUIRED = (
     "pdr",
@@ -34,7 +31,6 @@ def run(capsys, *args: str) -> tuple[int, str, str]:
     return code, out, err
 
 
-@needs_aodv
 def test_json_has_the_documented_metrics(capsys) -> None:
     code, out, _ = run(capsys, "--nodes", "12", "--duration", "6", "--seed", "2", "--json")
     assert code == 0
@@ -46,7 +42,6 @@ def test_json_has_the_documented_metrics(capsys) -> None:
     assert set(metrics["drops"]) >= {"no_route", "queue_overflow", "ttl", "link_break"}
 
 
-@needs_aodv
 def test_options_override_the_config_file(capsys, tmp_path) -> None:
     cfg = tmp_path / "run.toml"
     cfg.write_text(
@@ -61,7 +56,6 @@ def test_options_override_the_config_file(capsys, tmp_path) -> None:
     assert m["pdr"] == 1.0 and m["hops_max"] == 4 and m["sent"] == 20
 
 
-@needs_aodv
 def test_summary_is_readable(capsys, tmp_path) -> None:
     pcap, trace = tmp_path / "run.pcap", tmp_path / "run.ns2"
     code, out, _ = run(

@@ -1,6 +1,3 @@
-import sys
-import textwrap
-
 import numpy as np
 import pytest
 
@@ -34,13 +31,13 @@ def test_unknown_name_is_an_input_error_listing_the_names() -> None:
 
 
 def test_register_adds_a_factory(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(registry, "_FACTORIES", dict(registry._FACTORIES))
     seen = {}
 
     def factory(transition, measurement, *, rng, options):
         seen["particles"] = options.particles
         return ExtendedKalmanFilter(transition, measurement)
 
+    monkeypatch.setattr(registry.ESTIMATOR_REGISTRY, "_runtime", {})
     registry.register("mine", factory)
     tr, sensor = _models()
     registry.create(
@@ -49,19 +46,8 @@ def test_register_adds_a_factory(monkeypatch: pytest.MonkeyPatch) -> None:
     assert seen == {"particles": 7}
 
 
-def test_missing_builtin_module_is_skipped(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(registry, "_BUILTIN_MODULES", ("ugvnet.estimation._not_written_yet",))
-    assert "ekf" in registry.available()
-
-
-def test_import_error_inside_an_existing_module_propagates(
-    monkeypatch: pytest.MonkeyPatch, tmp_path
-) -> None:
-    (tmp_path / "ugvnet_broken_estimator_mod.py").write_text(
-        textwrap.dedent("import ugvnet_no_such_dependency_xyz  # noqa\n")
-    )
-    monkeypatch.syspath_prepend(str(tmp_path))
-    monkeypatch.setattr(registry, "_BUILTIN_MODULES", ("ugvnet_broken_estimator_mod",))
-    with pytest.raises(ModuleNotFoundError, match="ugvnet_no_such_dependency_xyz"):
-        registry.available()
-    sys.modules.pop("ugvnet_broken_estimator_mod", None)
+def test_every_builtin_estimator_is_declared_and_imports() -> None:
+    # The paper's EKF and the extensions of docs/estimation.md; a missing one is a failure.
+    assert registry.available() == ["ekf", "imm", "pf", "pf-sir", "rbpf", "ukf"]
+    for name in registry.available():
+        assert callable(registry.get(name))

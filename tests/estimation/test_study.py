@@ -39,10 +39,6 @@ def test_same_seed_gives_identical_arrays_and_other_seed_does_not() -> None:
 
 
 def test_adding_an_estimator_does_not_change_the_others() -> None:
-    from ugvnet.estimation import registry
-
-    if "ukf" not in registry.available():
-        pytest.skip("no second estimator registered")
     alone = run_tracking_study(TrackingConfig(**SMALL, estimators=["ekf"]))
     both = run_tracking_study(TrackingConfig(**SMALL, estimators=["ukf", "ekf"]))
     np.testing.assert_array_equal(

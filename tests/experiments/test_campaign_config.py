@@ -52,7 +52,7 @@ def test_defaults_equal_the_paper_preset_apart_from_name() -> None:
         ({"duration_s": "long"}, "duration_s", "number"),
         ({"sweep": {"n_nodes": [0]}}, "sweep.n_nodes.0", "greater than or equal to 2"),
         ({"duration_s": -1.0}, "duration_s", "greater than 0"),
-        ({"protocols": ["aodv", "dsr"]}, "protocols", "locpred"),
+        ({"protocols": ["aodv", "dsr"]}, "protocols.1", "locpred"),
         ({"mode": "fair"}, "mode", "paired"),
         ({"network": {"range_m": 0}}, "network.range_m", "greater than 0"),
         ({"duration_s": 1.0, "traffic": {"start_s": 2.0}}, "campaign", "start_s"),

@@ -73,8 +73,6 @@ def test_pinned_nodes_stay_put() -> None:
 
 @pytest.mark.parametrize("protocol", ["aodv", "locpred", "locpred-let"])
 def test_real_run_is_deterministic_and_reports_the_paper_metrics(protocol) -> None:
-    if protocol not in registry.available():
-        pytest.skip(f"protocol {protocol} is not registered yet")
     run = next(r for r in expand(small(protocols=[protocol])))
     a, b = (reproducible_metrics(netsim_run.run(run)) for _ in range(2))
     assert a == b

@@ -59,7 +59,8 @@ def test_unknown_name_and_parameter_are_input_errors() -> None:
 
 
 def test_a_new_model_is_one_register_call(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setitem(registry._FACTORIES, "corner", _corner)
+    monkeypatch.setattr(registry.MOBILITY_REGISTRY, "_runtime", {})
+    registry.register("corner", _corner)
     assert "corner" in registry.available()
     assert registry.parameters("corner") == ["corner_m"]
     mob = registry.build("corner", 3, AREA, 10.0, np.random.default_rng(0), corner_m=(5, 6))

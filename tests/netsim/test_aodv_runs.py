@@ -11,15 +11,10 @@ from ugvnet.mobility.base import SampledMobility
 from ugvnet.mobility.static import StaticMobility
 from ugvnet.netsim.config import config_from_dict
 from ugvnet.netsim.simulation import simulate
-from ugvnet.routing import registry
 from ugvnet.routing.aodv.messages import decode
 
 from .paths import assert_paths_valid
 from .pcapread import read_pcap, tshark_count
-
-pytestmark = pytest.mark.skipif(
-    "aodv" not in registry.available(), reason="AODV router not registered"
-)
 
 VOLATILE = ("wall_s", "events_per_s")
 

@@ -16,8 +16,6 @@ import typer
 from ugvnet.config_io import read_toml
 from ugvnet.errors import InputError
 
-_SPEED_PARAM = {"rwp": "speed_mps", "gauss-markov": "initial_speed_mps"}
-
 
 def _parse_flow(text: str) -> dict[str, int]:
     parts = text.replace("-", ":").split(":")
@@ -72,18 +70,8 @@ def build_config_dict(
         mob["params"] = {}
     model = mob.get("model", "rwp")
     params = dict(mob.get("params", {}))
-    if speed is not None:
-        if model not in _SPEED_PARAM:
-            raise InputError("speed", speed, "only with --mobility rwp or gauss-markov")
-        params[_SPEED_PARAM[model]] = speed
-    if pause is not None:
-        if model != "rwp":
-            raise InputError("pause", pause, "only with --mobility rwp")
-        params["pause_s"] = pause
-    if trace is not None:
-        if model != "trace":
-            raise InputError("trace", str(trace), "only with --mobility trace")
-        params["path"] = str(trace)
+    if speed is not None or pause is not None or trace is not None:
+        params.update(_mobility_options(model, speed, pause, trace))
     if params:
         mob["params"] = params
     ch = section("channel")
@@ -112,6 +100,36 @@ def build_config_dict(
     if trace_out is not None:
         out["trace_out"] = str(trace_out)
     return data
+
+
+def _mobility_options(
+    model: str, speed: float | None, pause: float | None, trace: Path | None
+) -> dict[str, Any]:
+    """The model's own parameters that ``--speed``, ``--pause`` and ``--trace`` set; each is
+    refused for a model without such a parameter (the mobility registry knows which)."""
+    from ugvnet.mobility import registry
+
+    out: dict[str, Any] = {}
+    given = {"speed": speed, "pause": pause, "trace": None if trace is None else str(trace)}
+    for option, value in given.items():
+        if value is None:
+            continue
+        param = _option_parameter(model, option)
+        if param is None:
+            models = [m for m in registry.available() if _option_parameter(m, option)]
+            raise InputError(option, value, "only with --mobility " + " or ".join(models))
+        out[param] = value
+    return out
+
+
+def _option_parameter(model: str, option: str) -> str | None:
+    """The parameter of mobility ``model`` that command-line ``--<option>`` sets, if any."""
+    from ugvnet.mobility import registry
+
+    if option == "speed":
+        return registry.speed_parameter(model)
+    param = {"pause": "pause_s", "trace": "path"}[option]
+    return param if param in registry.parameters(model) else None
 
 
 def _fmt(value: Any, spec: str = ".3f") -> str:
@@ -194,6 +212,7 @@ def _protocol_rows(m: dict[str, Any]) -> list[tuple[str, str]]:
 
 def register(app: typer.Typer) -> None:
     """Add ``simulate`` to the application."""
+    from ugvnet.plugins import CHANNELS, MOBILITY, PROTOCOLS, names
 
     @app.command("simulate")
     def simulate_command(
@@ -202,10 +221,10 @@ def register(app: typer.Typer) -> None:
             None,
             "--protocol",
             "-p",
-            help="Protocol: aodv, locpred, locpred-let; several (a,b) run paired.",
+            help=f"Protocol: {names(PROTOCOLS)}; several (a,b) run paired.",
         ),
         mobility: str = typer.Option(
-            None, "--mobility", "-m", help="Mobility: rwp, gauss-markov, static, trace."
+            None, "--mobility", "-m", help=f"Mobility: {names(MOBILITY)} (rwp)."
         ),
         duration: float = typer.Option(None, "--duration", "-d", help="Simulated seconds (200)."),
         seed: int = typer.Option(None, "--seed", "-s", help="Seed of every random stream (1)."),
@@ -213,7 +232,7 @@ def register(app: typer.Typer) -> None:
         pause: float = typer.Option(None, "--pause", help="RWP pause at waypoints, s (0)."),
         trace: Path = typer.Option(None, "--trace", help="ns-2 setdest file (--mobility trace)."),
         range_m: float = typer.Option(None, "--range", help="Radio range in metres (250)."),
-        channel: str = typer.Option(None, "--channel", help="unit-disk (default) or rician."),
+        channel: str = typer.Option(None, "--channel", help=f"{names(CHANNELS)} (unit-disk)."),
         k_factor: float = typer.Option(None, "--k-factor", help="Rician K (linear; 0 Rayleigh)."),
         pairs: int = typer.Option(None, "--pairs", help="Random (src, dst) flows (1)."),
         flows: list[str] = typer.Option(None, "--flow", help="Flow SRC:DST (repeatable)."),

@@ -53,6 +53,7 @@ path a run on one realization reproduces that realization of a batched run bit f
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -64,6 +65,9 @@ from ugvnet.estimation.base import (
     MeasurementModel,
     StepOutput,
 )
+
+if TYPE_CHECKING:
+    from ugvnet.estimation.registry import EstimatorOptions
 
 
 @dataclass
@@ -553,3 +557,15 @@ class ExtendedKalmanFilter(Estimator):
             x0=np.broadcast_to(np.asarray(x0, dtype=float), (R, np.shape(x0)[-1])).copy(),
             P0=np.asarray(P0, dtype=float),
         )
+
+
+def make_ekf(
+    transition: LinearTransition,
+    measurement: MeasurementModel,
+    *,
+    rng: np.random.Generator,
+    options: EstimatorOptions,
+) -> ExtendedKalmanFilter:
+    """The ``ekf`` estimator's registry factory (deterministic: ``rng`` and ``options`` are
+    not used)."""
+    return ExtendedKalmanFilter(transition, measurement)

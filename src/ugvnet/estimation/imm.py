@@ -45,7 +45,7 @@ from ugvnet.estimation.base import (
     StepOutput,
 )
 from ugvnet.estimation.ekf import ExtendedKalmanFilter
-from ugvnet.estimation.registry import EstimatorOptions, register
+from ugvnet.estimation.registry import EstimatorOptions
 from ugvnet.estimation.ukf import gaussian_log_likelihood, symmetrize, validate_prior
 
 #: Builds the filter of one mode from a transition with G set and the measurement model.
@@ -262,7 +262,7 @@ class InteractingMultipleModel(Estimator):
         return FilterResult.stack(steps, x0b, np.asarray(P0, dtype=float)), np.stack(mus, 1)
 
 
-def _factory(
+def make_imm(
     transition: LinearTransition,
     measurement: MeasurementModel,
     *,
@@ -277,6 +277,3 @@ def _factory(
     return InteractingMultipleModel(
         options.known_transition, measurement, options.command_levels, Pi, mu0
     )
-
-
-register("imm", _factory)

@@ -43,7 +43,7 @@ import numpy as np
 
 from ugvnet.errors import require
 from ugvnet.estimation.base import Estimator, LinearTransition, MeasurementModel, StepOutput
-from ugvnet.estimation.registry import EstimatorOptions, register
+from ugvnet.estimation.registry import EstimatorOptions
 from ugvnet.estimation.ukf import masked_covariance, symmetrize, validate_prior
 
 #: Jitter choices after resampling.
@@ -233,7 +233,7 @@ class ParticleFilter(Estimator):
         return ParticleState(particles, log_w), out
 
 
-def _factory(
+def make_pf(
     transition: LinearTransition,
     measurement: MeasurementModel,
     *,
@@ -255,7 +255,7 @@ def _factory(
     )
 
 
-def _sir_factory(
+def make_pf_sir(
     transition: LinearTransition,
     measurement: MeasurementModel,
     *,
@@ -263,8 +263,4 @@ def _sir_factory(
     options: EstimatorOptions,
 ) -> ParticleFilter:
     """Plain SIR (no jitter after resampling), for comparison with the regularised ``pf``."""
-    return _factory(transition, measurement, rng=rng, options=options, jitter="none")
-
-
-register("pf", _factory)
-register("pf-sir", _sir_factory)
+    return make_pf(transition, measurement, rng=rng, options=options, jitter="none")

@@ -36,7 +36,7 @@ from ugvnet.estimation.base import Estimator, LinearTransition, MeasurementModel
 from ugvnet.estimation.ekf import kalman_update
 from ugvnet.estimation.imm import mix_moments, require_command_chain, validate_command_chain
 from ugvnet.estimation.pf import systematic_resample, validate_resampling
-from ugvnet.estimation.registry import EstimatorOptions, register
+from ugvnet.estimation.registry import EstimatorOptions
 from ugvnet.estimation.ukf import gaussian_log_likelihood, symmetrize, validate_prior
 
 
@@ -170,7 +170,7 @@ class RaoBlackwellisedParticleFilter(Estimator):
         return RBPFState(new_levels, xs, Ps, log_w), out
 
 
-def _factory(
+def make_rbpf(
     transition: LinearTransition,
     measurement: MeasurementModel,
     *,
@@ -192,6 +192,3 @@ def _factory(
         particles=options.extra.get("rbpf_particles", 100),
         resample_threshold=options.extra.get("resample_threshold", 0.5),
     )
-
-
-register("rbpf", _factory)

@@ -1,4 +1,5 @@
-"""Estimators by name: adding an estimator is one module plus one :func:`register` call.
+"""Estimators by name, from entry-point group ``ugvnet.estimators`` (:mod:`ugvnet.plugins`):
+adding an estimator is one module plus one entry point.
 
 A factory is called as ``factory(transition, measurement, *, rng, options)`` and returns an
 :class:`~ugvnet.estimation.base.Estimator`:
@@ -11,14 +12,12 @@ A factory is called as ``factory(transition, measurement, *, rng, options)`` and
 - ``options``: :class:`EstimatorOptions`, what some estimators need beyond the two models
   (particle count; the command chain for multiple-model filters).
 
-Built-in modules (:data:`_BUILTIN_MODULES`) are imported on first lookup so that their
-``register`` calls run; a module of that list that does not exist (yet) is skipped, any other
-import error propagates.
+A module is imported when one of its estimators is first looked up; an import error inside it
+propagates.
 """
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
@@ -26,20 +25,13 @@ from typing import Any, Literal
 
 import numpy as np
 
-from ugvnet.errors import InputError
 from ugvnet.estimation.base import Estimator, LinearTransition, MeasurementModel
+from ugvnet.plugins import ESTIMATORS, Registry
 
 EstimatorFactory = Callable[..., Estimator]
 
-_FACTORIES: dict[str, EstimatorFactory] = {}
-
-#: Modules imported on first lookup; each registers its estimators when imported.
-_BUILTIN_MODULES = (
-    "ugvnet.estimation.ukf",
-    "ugvnet.estimation.pf",
-    "ugvnet.estimation.imm",
-    "ugvnet.estimation.rbpf",
-)
+#: The estimator registry.
+ESTIMATOR_REGISTRY: Registry[EstimatorFactory] = Registry(ESTIMATORS, "estimators", "estimator")
 
 
 @dataclass(frozen=True)
@@ -77,34 +69,19 @@ class EstimatorOptions:
 
 
 def register(name: str, factory: EstimatorFactory) -> None:
-    """Make ``factory`` available as estimator ``name``."""
-    _FACTORIES[name] = factory
-
-
-def _load_builtins() -> None:
-    for mod in _BUILTIN_MODULES:
-        try:
-            importlib.import_module(mod)
-        except ModuleNotFoundError as exc:
-            # Only "this module does not exist (yet)"; a missing dependency *inside* an
-            # existing module is a real error and propagates.
-            if exc.name != mod:
-                raise
+    """Make ``factory`` available as estimator ``name`` in this process only (see
+    :meth:`ugvnet.plugins.Registry.register`)."""
+    ESTIMATOR_REGISTRY.register(name, factory)
 
 
 def available() -> list[str]:
     """Names of every registered estimator, sorted."""
-    _load_builtins()
-    return sorted(_FACTORIES)
+    return ESTIMATOR_REGISTRY.available()
 
 
 def get(name: str) -> EstimatorFactory:
-    """The factory for estimator ``name``; :class:`InputError` if unknown."""
-    _load_builtins()
-    try:
-        return _FACTORIES[name]
-    except KeyError:
-        raise InputError("estimators", name, "one of " + ", ".join(sorted(_FACTORIES))) from None
+    """The factory for estimator ``name``; :class:`InputError` listing the names if unknown."""
+    return ESTIMATOR_REGISTRY.get(name)
 
 
 def create(
@@ -122,18 +99,3 @@ def create(
         rng=rng,
         options=options if options is not None else EstimatorOptions(),
     )
-
-
-def _ekf_factory(
-    transition: LinearTransition,
-    measurement: MeasurementModel,
-    *,
-    rng: np.random.Generator,
-    options: EstimatorOptions,
-) -> Estimator:
-    from ugvnet.estimation.ekf import ExtendedKalmanFilter
-
-    return ExtendedKalmanFilter(transition, measurement)
-
-
-register("ekf", _ekf_factory)

@@ -50,7 +50,7 @@ import numpy as np
 from ugvnet.errors import InputError, require
 from ugvnet.estimation.base import Estimator, LinearTransition, MeasurementModel, StepOutput
 from ugvnet.estimation.ekf import GaussianState
-from ugvnet.estimation.registry import EstimatorOptions, register
+from ugvnet.estimation.registry import EstimatorOptions
 
 # --------------------------------------------------------------------------------------
 # Helpers shared by the estimators of this package (UKF, PF, IMM)
@@ -248,7 +248,7 @@ class UnscentedKalmanFilter(Estimator):
         return GaussianState(x_post, P_post), out
 
 
-def _factory(
+def make_ukf(
     transition: LinearTransition,
     measurement: MeasurementModel,
     *,
@@ -264,6 +264,3 @@ def _factory(
         beta=extra.get("ukf_beta", 0.0),
         kappa=extra.get("ukf_kappa"),
     )
-
-
-register("ukf", _factory)

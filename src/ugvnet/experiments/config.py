@@ -21,18 +21,27 @@ from importlib import resources
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import Field, field_validator, model_validator
+from pydantic import AfterValidator, Field, field_validator, model_validator
+from pydantic_core import PydanticCustomError
 
 from ugvnet.config_io import StrictModel, build_model, read_toml
 from ugvnet.errors import InputError
 
-#: Protocols of the paper; accepted even before their modules register themselves so that a
-#: campaign file can be validated without importing the simulator.
+#: The protocols of the paper, a campaign's default.
 PAPER_PROTOCOLS = ("aodv", "locpred", "locpred-let")
 
 #: The run function used unless a campaign names another one ("module:function").
 DEFAULT_SIMULATOR = "ugvnet.experiments.netsim_run:run"
 
+
+def _registered_protocol(name: str) -> str:
+    from ugvnet.routing.registry import PROTOCOL_REGISTRY
+
+    return PROTOCOL_REGISTRY.validate(name)
+
+
+#: A name of the protocol registry (``ugvnet.protocols``).
+ProtocolName = Annotated[str, AfterValidator(_registered_protocol)]
 PositiveFloat = Annotated[float, Field(gt=0)]
 NonNegativeFloat = Annotated[float, Field(ge=0)]
 
@@ -42,20 +51,51 @@ class NetworkConfig(StrictModel):
 
     area_m: tuple[PositiveFloat, PositiveFloat] = (2000.0, 1500.0)
     range_m: PositiveFloat = 250.0
-    channel: Literal["unit-disk", "rician"] = "rician"
+    #: A registered channel model (``ugvnet.channels``).
+    channel: str = "rician"
     #: Rician K-factor (linear); None keeps the simulator's default. Rayleigh at 0.
     rician_k: NonNegativeFloat | None = None
     collisions: bool = False
     #: "csma": carrier sense with DCF-style backoff (docs/netsim.md); "none": no contention.
-    mac: Literal["none", "csma"] = "none"
+    #: Checked by the simulator's link configuration, the one owner of the MAC names.
+    mac: str = "none"
+
+    @field_validator("channel")
+    @classmethod
+    def _known_channel(cls, value: str) -> str:
+        from ugvnet.netsim.channel import CHANNEL_REGISTRY
+
+        return CHANNEL_REGISTRY.validate(value)
+
+    @field_validator("mac")
+    @classmethod
+    def _known_mac(cls, value: str) -> str:
+        from pydantic import ValidationError
+
+        from ugvnet.netsim.config import LinkConfig
+
+        try:
+            return LinkConfig.model_validate({"mac": value}).mac
+        except ValidationError as exc:
+            msg = exc.errors()[0]["msg"]
+            raise PydanticCustomError("mac", "{msg}", {"msg": msg}) from None
 
 
 class MobilityConfig(StrictModel):
     """Motion of the nodes (every node in paired mode; the RWP nodes in paper mode)."""
 
-    model: Literal["rwp", "gauss-markov", "static"] = "rwp"
+    #: A registered mobility model (``ugvnet.mobility``).
+    model: str = "rwp"
+    #: Mapped to the model's own parameters by its registration (mobility.registry).
     speed_mps: PositiveFloat = 45.0
     pause_s: NonNegativeFloat = 0.0
+
+    @field_validator("model")
+    @classmethod
+    def _known_model(cls, value: str) -> str:
+        from ugvnet.mobility.registry import MOBILITY_REGISTRY
+
+        return MOBILITY_REGISTRY.validate(value)
 
 
 class TrafficConfig(StrictModel):
@@ -104,21 +144,30 @@ class CampaignConfig(StrictModel):
     mode: Literal["paired", "paper"] = "paired"
     seed: Annotated[int, Field(ge=0, lt=2**63)] = 2016
     duration_s: PositiveFloat = 100.0
-    protocols: Annotated[list[str], Field(min_length=1)] = list(PAPER_PROTOCOLS)
+    # The simulator comes before the protocols: its module is imported first, so protocols
+    # it registers when imported are known when the protocol names are checked.
     simulator: Annotated[str, Field(pattern=r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$")] = DEFAULT_SIMULATOR
+    protocols: Annotated[list[ProtocolName], Field(min_length=1)] = list(PAPER_PROTOCOLS)
     network: NetworkConfig = NetworkConfig()
     mobility: MobilityConfig = MobilityConfig()
     traffic: TrafficConfig = TrafficConfig()
     sweep: SweepConfig = SweepConfig()
     paper: PaperModeConfig = PaperModeConfig()
 
+    @field_validator("simulator")
+    @classmethod
+    def _importable_simulator(cls, value: str) -> str:
+        from ugvnet.experiments.backends import resolve_simulator
+
+        try:
+            resolve_simulator(value)
+        except InputError as exc:
+            raise PydanticCustomError("simulator", "{allowed}", {"allowed": exc.allowed}) from None
+        return value
+
     @field_validator("protocols")
     @classmethod
     def _known_protocols(cls, value: list[str]) -> list[str]:
-        allowed = known_protocols()
-        for name in value:
-            if name not in allowed:
-                raise ValueError(f"unknown protocol {name!r}; allowed: {', '.join(allowed)}")
         if len(set(value)) != len(value):
             raise ValueError("protocols must be distinct")
         return value
@@ -134,18 +183,6 @@ class CampaignConfig(StrictModel):
         if self.paper.trajectory_s < self.paper.converged_time_s:
             raise ValueError("paper.trajectory_s must be >= paper.converged_time_s")
         return self
-
-
-def known_protocols() -> list[str]:
-    """Protocol names a campaign may use: the routing registry plus the paper's three."""
-    names = set(PAPER_PROTOCOLS)
-    try:
-        from ugvnet.routing import registry
-
-        names.update(registry.available())
-    except Exception:  # noqa: BLE001 - a half-built protocol must not break validation
-        pass
-    return sorted(names)
 
 
 def _campaign_error(exc: InputError) -> InputError:

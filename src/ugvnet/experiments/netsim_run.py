@@ -30,13 +30,12 @@ def required_services(protocol: str) -> list[dict[str, Any]]:
 
 
 def mobility_params(spec: Any) -> dict[str, Any]:
-    """The mobility registry's parameters for the campaign's mobility settings."""
+    """The mobility model's own parameters for the campaign's generic speed and pause, as
+    the model's registration maps them (:func:`ugvnet.mobility.registry.campaign_params`)."""
+    from ugvnet.mobility import registry
+
     mob = spec.mobility
-    if mob.model == "rwp":
-        return {"speed_mps": mob.speed_mps, "pause_s": mob.pause_s}
-    if mob.model == "gauss-markov":
-        return {"initial_speed_mps": mob.speed_mps, "vmax": max(mob.speed_mps, 1e-9)}
-    return {}
+    return registry.campaign_params(mob.model, mob.speed_mps, mob.pause_s)
 
 
 def simulation_config(spec: Any):

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ugvnet import __version__
+from ugvnet.errors import InputError
 from ugvnet.experiments.backends import Backend, RunOutcome, SerialBackend, resolve_simulator
 from ugvnet.experiments.config import CampaignConfig
 from ugvnet.experiments.expand import RunSpec, canonical_json, expand
@@ -39,6 +40,32 @@ class CampaignOutcome:
         return self.skipped + self.executed
 
 
+def check_worker_visible(campaign: CampaignConfig) -> None:
+    """Refuse a protocol or mobility model that worker processes cannot see.
+
+    Workers know the entry-point plug-ins (:mod:`ugvnet.plugins`) and what importing the
+    campaign's simulator module registers; a name registered at run time anywhere else (a
+    notebook, a test, ``__main__``) exists only in this process. :class:`InputError`.
+    """
+    from ugvnet.mobility.registry import MOBILITY_REGISTRY
+    from ugvnet.routing.registry import PROTOCOL_REGISTRY
+
+    simulator_module = campaign.simulator.partition(":")[0]
+    wanted = [("protocols", PROTOCOL_REGISTRY, name) for name in campaign.protocols]
+    wanted.append(("mobility.model", MOBILITY_REGISTRY, campaign.mobility.model))
+    for field_name, registry, name in wanted:
+        if not registry.is_runtime(name):
+            continue
+        if getattr(registry.get(name), "__module__", None) == simulator_module:
+            continue
+        raise InputError(
+            field_name,
+            name,
+            f"a {registry.what} that worker processes can load: declare it as an entry point "
+            f"in group {registry.group!r} (docs/extending.md) or run with --jobs 1",
+        )
+
+
 def run_campaign(
     campaign: CampaignConfig,
     out_dir: str | Path,
@@ -60,6 +87,8 @@ def run_campaign(
     """
     backend = backend or SerialBackend()
     resolve_simulator(campaign.simulator)  # a bad path is the user's mistake: fail before any run
+    if not isinstance(backend, SerialBackend):
+        check_worker_visible(campaign)
     runs = expand(campaign) if runs is None else runs
     started = time.perf_counter()
     with ResultStore(out_dir) as store:

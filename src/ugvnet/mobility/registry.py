@@ -1,9 +1,16 @@
-"""Mobility models by name: adding a model is one module plus one ``register`` call.
+"""Mobility models by name, from entry-point group ``ugvnet.mobility`` (:mod:`ugvnet.plugins`):
+adding a model is one module plus one entry point.
 
 A factory is called as ``factory(n_nodes, area, duration_s, rng, **params)`` and returns a
 :class:`~ugvnet.mobility.base.NodeMobility`. Its keyword parameters (after the four common
 ones) are the model's own options; :func:`build` rejects any other key with an
 :class:`~ugvnet.errors.InputError` that lists the allowed ones.
+
+A factory may carry two optional attributes that map the generic speed settings (``ugvnet
+simulate --speed/--pause``, a campaign's ``mobility.speed_mps``/``pause_s``) to its own
+parameters: ``speed_parameter`` (default ``"speed_mps"`` if the factory accepts it) and
+``campaign_params(speed_mps, pause_s) -> dict`` (default: the speed and ``pause_s``
+parameters the factory accepts).
 """
 
 from __future__ import annotations
@@ -22,35 +29,59 @@ from ugvnet.mobility.gauss_markov_mobility import GaussMarkovMobility
 from ugvnet.mobility.ns2_trace import TraceMobility
 from ugvnet.mobility.random_waypoint import RandomWaypoint
 from ugvnet.mobility.static import StaticMobility
+from ugvnet.plugins import MOBILITY, Registry
 
 MobilityFactory = Callable[..., NodeMobility]
 
 _COMMON = ("n_nodes", "area", "duration_s", "rng")
-_FACTORIES: dict[str, MobilityFactory] = {}
+
+#: The mobility registry.
+MOBILITY_REGISTRY: Registry[MobilityFactory] = Registry(MOBILITY, "mobility", "mobility model")
 
 
 def register(name: str, factory: MobilityFactory) -> None:
-    """Make ``factory`` available as mobility model ``name``."""
-    _FACTORIES[name] = factory
+    """Make ``factory`` available as mobility model ``name`` in this process only (see
+    :meth:`ugvnet.plugins.Registry.register`)."""
+    MOBILITY_REGISTRY.register(name, factory)
 
 
 def available() -> list[str]:
     """Names of every registered mobility model."""
-    return sorted(_FACTORIES)
+    return MOBILITY_REGISTRY.available()
 
 
 def get(name: str) -> MobilityFactory:
     """The factory for model ``name``; :class:`InputError` listing the names if unknown."""
-    try:
-        return _FACTORIES[name]
-    except KeyError:
-        raise InputError("mobility", name, "one of " + ", ".join(available())) from None
+    return MOBILITY_REGISTRY.get(name)
 
 
 def parameters(name: str) -> list[str]:
     """The model-specific parameter names that :func:`build` accepts for ``name``."""
     sig = inspect.signature(get(name))
     return [p for p in sig.parameters if p not in _COMMON]
+
+
+def speed_parameter(name: str) -> str | None:
+    """The parameter of model ``name`` that a generic speed (m/s) sets, or None if it has
+    none (``--speed`` is then refused)."""
+    factory = get(name)
+    default = "speed_mps" if "speed_mps" in parameters(name) else None
+    return getattr(factory, "speed_parameter", default)
+
+
+def campaign_params(name: str, speed_mps: float, pause_s: float) -> dict[str, Any]:
+    """Model ``name``'s parameters for a campaign's generic ``speed_mps`` and ``pause_s``."""
+    factory = get(name)
+    hook = getattr(factory, "campaign_params", None)
+    if hook is not None:
+        return dict(hook(speed_mps, pause_s))
+    params: dict[str, Any] = {}
+    speed = speed_parameter(name)
+    if speed is not None:
+        params[speed] = speed_mps
+    if "pause_s" in parameters(name):
+        params["pause_s"] = pause_s
+    return params
 
 
 def build(
@@ -81,7 +112,7 @@ def build(
 # --------------------------------------------------------------------------- built-ins
 
 
-def _rwp(
+def build_rwp(
     n_nodes: int,
     area: Area,
     duration_s: float,
@@ -90,10 +121,11 @@ def _rwp(
     pause_s: float = 0.0,
     steady_state: bool = False,
 ) -> NodeMobility:
+    """Random Waypoint (:class:`RandomWaypoint`); speeds in m/s, pauses in s."""
     return RandomWaypoint(n_nodes, rng, duration_s, area, speed_mps, pause_s, steady_state)
 
 
-def _gauss_markov(
+def build_gauss_markov(
     n_nodes: int,
     area: Area,
     duration_s: float,
@@ -105,6 +137,7 @@ def _gauss_markov(
     p_stay: float = 0.8,
     initial_speed_mps: float | tuple[float, float] = 45.0,
 ) -> NodeMobility:
+    """Gauss-Markov nodes (Eq. 1-3) with uniformly switching Markov commands."""
     model = GaussMarkovModel(
         T=T,
         alpha=alpha,
@@ -115,13 +148,14 @@ def _gauss_markov(
     return GaussMarkovMobility(n_nodes, rng, duration_s, area, model, initial_speed_mps)
 
 
-def _static(
+def build_static(
     n_nodes: int,
     area: Area,
     duration_s: float,
     rng: np.random.Generator,
     positions: list[tuple[float, float]] | None = None,
 ) -> NodeMobility:
+    """Static nodes at ``positions`` (metres), or uniformly placed if None."""
     if positions is None:
         return StaticMobility.uniform(rng, n_nodes, area, duration_s)
     mob = StaticMobility(np.asarray(positions, dtype=float), duration_s)
@@ -130,19 +164,22 @@ def _static(
     return mob
 
 
-def _trace(
+def build_trace(
     n_nodes: int,
     area: Area,
     duration_s: float,
     rng: np.random.Generator,
     path: str | Path | None = None,
 ) -> NodeMobility:
+    """Motion read from the ns-2 ``setdest`` trace file at ``path``."""
     if path is None:
         raise InputError("mobility.path", None, "the path of an ns-2 setdest trace file")
     return TraceMobility.from_file(path, n_nodes=n_nodes, duration_s=duration_s)
 
 
-register("rwp", _rwp)
-register("gauss-markov", _gauss_markov)
-register("static", _static)
-register("trace", _trace)
+build_gauss_markov.speed_parameter = "initial_speed_mps"  # type: ignore[attr-defined]
+# A campaign's speed is both the initial speed and the cap of the Gauss-Markov velocity.
+build_gauss_markov.campaign_params = lambda speed_mps, pause_s: {  # type: ignore[attr-defined]
+    "initial_speed_mps": speed_mps,
+    "vmax": max(speed_mps, 1e-9),
+}

@@ -23,17 +23,22 @@ Log-distance path loss with Rician fading
     searched up to ``candidate_radius_m = R * g_max^(1/n)`` where ``P(g > g_max) = 1e-6``
     (from the non-central chi-square law of ``2 (K+1) g``); farther receptions, rarer than
     one in a million per candidate, are ignored.
+
+Models are found by name in entry-point group ``ugvnet.channels`` (:mod:`ugvnet.plugins`);
+an entry point names a function ``(ChannelConfig) -> Channel``.
 """
 
 from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 
 import numpy as np
 from scipy import stats
 
 from ugvnet.netsim.config import ChannelConfig
+from ugvnet.plugins import CHANNELS, Registry
 
 #: Tail probability of the fading gain beyond which receivers are not searched.
 FADING_TAIL_PROBABILITY = 1e-6
@@ -121,10 +126,19 @@ class RicianChannel(Channel):
         return gain >= (distances_m / self.range_m) ** self.path_loss_exponent
 
 
-def build_channel(config: ChannelConfig) -> Channel:
-    """The channel model a configuration names."""
-    if config.model == "unit-disk":
-        return UnitDiskChannel(config.range_m)
+ChannelFactory = Callable[[ChannelConfig], Channel]
+
+#: The channel registry (``channel.model``).
+CHANNEL_REGISTRY: Registry[ChannelFactory] = Registry(CHANNELS, "channel.model", "channel")
+
+
+def build_unit_disk(config: ChannelConfig) -> Channel:
+    """The ``unit-disk`` channel of a configuration."""
+    return UnitDiskChannel(config.range_m)
+
+
+def build_rician(config: ChannelConfig) -> Channel:
+    """The ``rician`` channel of a configuration."""
     return RicianChannel(
         config.range_m,
         config.k_factor,
@@ -133,3 +147,8 @@ def build_channel(config: ChannelConfig) -> Channel:
         config.frequency_hz,
         config.reference_distance_m,
     )
+
+
+def build_channel(config: ChannelConfig) -> Channel:
+    """The channel model a configuration names."""
+    return CHANNEL_REGISTRY.get(config.model)(config)

@@ -40,12 +40,9 @@ class MobilityConfig(StrictModel):
     @field_validator("model")
     @classmethod
     def _known_model(cls, v: str) -> str:
-        from ugvnet.mobility.registry import available
+        from ugvnet.mobility.registry import MOBILITY_REGISTRY
 
-        names = available()
-        if v not in names:
-            raise ValueError(f"unknown mobility model {v!r}; one of {', '.join(names)}")
-        return v
+        return MOBILITY_REGISTRY.validate(v)
 
 
 class ChannelConfig(StrictModel):
@@ -57,7 +54,7 @@ class ChannelConfig(StrictModel):
     calibrated so that without fading the range is exactly ``range_m`` (docs/netsim.md).
     """
 
-    model: Literal["unit-disk", "rician"] = "unit-disk"
+    model: str = "unit-disk"
     range_m: float = Field(250.0, gt=0)
     k_factor: float = Field(6.0, ge=0)
     path_loss_exponent: float = Field(3.0, gt=0)
@@ -65,6 +62,13 @@ class ChannelConfig(StrictModel):
     frequency_hz: float = Field(2.412e9, gt=0)
     reference_distance_m: float = Field(1.0, gt=0)
     propagation_speed_mps: float = Field(299_792_458.0, gt=0)
+
+    @field_validator("model")
+    @classmethod
+    def _known_model(cls, v: str) -> str:
+        from ugvnet.netsim.channel import CHANNEL_REGISTRY
+
+        return CHANNEL_REGISTRY.validate(v)
 
 
 class LinkConfig(StrictModel):
@@ -132,6 +136,13 @@ class ProtocolConfig(StrictModel):
 
     name: str = "aodv"
     params: dict[str, Any] = Field(default_factory=dict)
+
+    @field_validator("name")
+    @classmethod
+    def _known_protocol(cls, v: str) -> str:
+        from ugvnet.routing.registry import PROTOCOL_REGISTRY
+
+        return PROTOCOL_REGISTRY.validate(v)
 
 
 class ServiceConfig(StrictModel):

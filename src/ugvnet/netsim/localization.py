@@ -36,7 +36,7 @@ from ugvnet.estimation import registry as estimators
 from ugvnet.estimation.ekf import GaussianState
 from ugvnet.estimation.models import gauss_markov_transition
 from ugvnet.mobility.gauss_markov import GaussMarkovModel
-from ugvnet.netsim.services import NodeService, ServiceContext, register
+from ugvnet.netsim.services import NodeService, ServiceContext
 from ugvnet.routing.base import Event, LocationEstimate, Router
 from ugvnet.sensing.layouts import custom_layout, grid_layout
 from ugvnet.sensing.rssi import RssiSensor
@@ -326,10 +326,8 @@ def _summary(x: np.ndarray) -> dict[str, Any]:
     }
 
 
-def _factory(params: dict[str, Any], context: ServiceContext) -> LocalizationService:
+def make_service(params: dict[str, Any], context: ServiceContext) -> LocalizationService:
+    """The ``localization`` service's registry factory (entry point ``ugvnet.services``)."""
     return LocalizationService(
         build_model(LocalizationParams, dict(params), prefix="services.localization"), context
     )
-
-
-register(SERVICE_NAME, _factory)

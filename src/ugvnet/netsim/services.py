@@ -4,7 +4,8 @@ A service (for example on-board localization, :mod:`ugvnet.netsim.localization`)
 on its own periodic timer with the simulated time and the *true* state of every node, and
 returns events for chosen nodes' routers (typically one
 :class:`~ugvnet.routing.base.LocationEstimate` per node). The simulator knows nothing else
-about it: adding a service is one module plus one :func:`register` call.
+about it: adding a service is one module plus one entry point in group ``ugvnet.services``
+(:mod:`ugvnet.plugins`).
 
 Contract (all times in seconds, positions in metres, velocities in m/s):
 
@@ -32,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from ugvnet.errors import InputError
+from ugvnet.plugins import SERVICES, Registry
 from ugvnet.routing.base import Event, Router
 
 
@@ -68,39 +69,21 @@ class NodeService(ABC):
 
 ServiceFactory = Callable[[dict[str, Any], ServiceContext], NodeService]
 
-_FACTORIES: dict[str, ServiceFactory] = {}
-
-#: Modules imported on first lookup so that their ``register`` calls run.
-_BUILTIN_MODULES = ("ugvnet.netsim.localization",)
+#: The service registry (``[[services]] name``).
+SERVICE_REGISTRY: Registry[ServiceFactory] = Registry(SERVICES, "services.name", "service")
 
 
 def register(name: str, factory: ServiceFactory) -> None:
-    """Make ``factory`` available as service ``name`` (``[[services]] name = ...``)."""
-    _FACTORIES[name] = factory
-
-
-def _load_builtins() -> None:
-    import importlib
-
-    for mod in _BUILTIN_MODULES:
-        try:
-            importlib.import_module(mod)
-        except ImportError:  # pragma: no cover - optional module still being written
-            pass
+    """Make ``factory`` available as service ``name`` in this process only (see
+    :meth:`ugvnet.plugins.Registry.register`)."""
+    SERVICE_REGISTRY.register(name, factory)
 
 
 def available() -> list[str]:
     """Names of every registered service."""
-    _load_builtins()
-    return sorted(_FACTORIES)
+    return SERVICE_REGISTRY.available()
 
 
 def get(name: str) -> ServiceFactory:
-    """The factory for service ``name``; :class:`InputError` if unknown."""
-    _load_builtins()
-    try:
-        return _FACTORIES[name]
-    except KeyError:
-        raise InputError(
-            "services.name", name, "one of " + (", ".join(sorted(_FACTORIES)) or "(none)")
-        ) from None
+    """The factory for service ``name``; :class:`InputError` listing the names if unknown."""
+    return SERVICE_REGISTRY.get(name)

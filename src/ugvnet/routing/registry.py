@@ -1,46 +1,37 @@
-"""Routing protocols by name: adding a protocol is one module plus one ``register`` call.
+"""Routing protocols by name, from entry-point group ``ugvnet.protocols``
+(:mod:`ugvnet.plugins`): adding a protocol is one module plus one entry point.
 
 A factory takes ``(address, params)`` and returns a :class:`~ugvnet.routing.base.Router`;
-``params`` is the protocol's own parameter object (or None for its defaults).
+``params`` is the protocol's own parameter object, a plain mapping of its fields
+(``[protocol.params]``) or None for its defaults. A factory may carry
+``required_services`` (service name -> default params) for the simulator.
 """
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Callable
 from typing import Any
 
-from ugvnet.errors import InputError
+from ugvnet.plugins import PROTOCOLS, Registry
 from ugvnet.routing.base import Router
 
 RouterFactory = Callable[[int, Any], Router]
 
-_FACTORIES: dict[str, RouterFactory] = {}
-
-#: Modules imported on first lookup so that their ``register`` calls run.
-_BUILTIN_MODULES = ("ugvnet.routing.aodv", "ugvnet.routing.locpred")
+#: The protocol registry; :func:`get` and :func:`available` are its two common questions.
+PROTOCOL_REGISTRY: Registry[RouterFactory] = Registry(PROTOCOLS, "protocol", "protocol")
 
 
 def register(name: str, factory: RouterFactory) -> None:
-    """Make ``factory`` available as protocol ``name``."""
-    _FACTORIES[name] = factory
-
-
-def _load_builtins() -> None:
-    for mod in _BUILTIN_MODULES:
-        importlib.import_module(mod)
+    """Make ``factory`` available as protocol ``name`` in this process only (see
+    :meth:`ugvnet.plugins.Registry.register`)."""
+    PROTOCOL_REGISTRY.register(name, factory)
 
 
 def available() -> list[str]:
     """Names of every registered protocol."""
-    _load_builtins()
-    return sorted(_FACTORIES)
+    return PROTOCOL_REGISTRY.available()
 
 
 def get(name: str) -> RouterFactory:
-    """The factory for protocol ``name``; :class:`InputError` if unknown."""
-    _load_builtins()
-    try:
-        return _FACTORIES[name]
-    except KeyError:
-        raise InputError("protocol", name, "one of " + ", ".join(sorted(_FACTORIES))) from None
+    """The factory for protocol ``name``; :class:`InputError` listing the names if unknown."""
+    return PROTOCOL_REGISTRY.get(name)

@@ -1,9 +1,9 @@
 """AODV (RFC 3561) as a sans-IO router: :class:`AodvRouter` with :class:`AodvParams`.
 
-Registered as protocol ``"aodv"``; the factory accepts an :class:`AodvParams`, a plain
-mapping of its fields (``[protocol.params]`` of a configuration file; a bad value raises
-:class:`~ugvnet.errors.InputError` naming ``protocol.params.<field>``) or None for the
-RFC defaults. See docs/aodv.md.
+Protocol ``"aodv"`` (entry point ``ugvnet.protocols``: :func:`make_router`) accepts an
+:class:`AodvParams`, a plain mapping of its fields (``[protocol.params]`` of a configuration
+file; a bad value raises :class:`~ugvnet.errors.InputError` naming
+``protocol.params.<field>``) or None for the RFC defaults. See docs/aodv.md.
 """
 
 from __future__ import annotations
@@ -12,7 +12,6 @@ from collections.abc import Mapping
 from typing import Any
 
 from ugvnet.config_io import build_model
-from ugvnet.routing import registry
 from ugvnet.routing.aodv.messages import (
     Extension,
     MessageError,
@@ -42,11 +41,10 @@ def coerce_params(params: Any) -> AodvParams:
     )
 
 
-def _factory(address: int, params: Any) -> AodvRouter:
+def make_router(address: int, params: Any = None) -> AodvRouter:
+    """The ``aodv`` protocol's registry factory: an :class:`AodvRouter` for ``address``."""
     return AodvRouter(address, coerce_params(params))
 
-
-registry.register("aodv", _factory)
 
 __all__ = [
     "AodvParams",
@@ -60,6 +58,7 @@ __all__ = [
     "coerce_params",
     "decode",
     "encode",
+    "make_router",
     "ipv4_to_node",
     "node_to_ipv4",
 ]

@@ -1,7 +1,7 @@
 """AODV-LocPred (paper §4.2): contact-time routing, local forwarding on link breaks and,
 beyond the paper, EKF-predicted link lifetimes.
 
-Registers two protocols with :mod:`ugvnet.routing.registry`:
+Provides two protocols (entry points ``ugvnet.protocols``, :mod:`ugvnet.routing.registry`):
 
 - ``locpred``: :class:`~.router.LocPredRouter` with :class:`~.router.LocPredParams`
   (options ranked by contact time, Eq. 7-8);
@@ -19,7 +19,6 @@ from __future__ import annotations
 from typing import Any
 
 from ugvnet.config_io import build_model
-from ugvnet.routing import registry
 from ugvnet.routing.locpred.router import LocPredLetParams, LocPredParams, LocPredRouter
 
 __all__ = ["LocPredLetParams", "LocPredParams", "LocPredRouter", "REQUIRED_SERVICES"]
@@ -55,6 +54,3 @@ class _Factory:
 
 locpred_factory = _Factory(LocPredParams, {})
 locpred_let_factory = _Factory(LocPredLetParams, REQUIRED_SERVICES)
-
-registry.register("locpred", locpred_factory)
-registry.register("locpred-let", locpred_let_factory)
