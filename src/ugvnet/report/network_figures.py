@@ -14,14 +14,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from ugvnet.report.aggregate import BASELINE, CampaignTable  # noqa: E402
-from ugvnet.report.stats import Estimate  # noqa: E402
+from ugvnet.report.aggregate import BASELINE, CampaignTable
+from ugvnet.report.stats import Estimate
 
 #: The paper's figure numbers by network size.
 PDR_FIGURES = {50: 7, 75: 8, 100: 9, 125: 10}
@@ -38,12 +36,19 @@ def label(protocol: str) -> str:
     return LABELS.get(protocol, protocol)
 
 
-def _save(fig: plt.Figure, out_dir: Path, stem: str) -> Path:
+def _figure(**kwargs) -> Figure:
+    """A figure on its own Agg canvas: no pyplot, no global backend switch (notebooks keep
+    theirs), nothing to close."""
+    fig = Figure(**kwargs)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _save(fig: Figure, out_dir: Path, stem: str) -> Path:
     out_dir.mkdir(parents=True, exist_ok=True)
     png = out_dir / f"{stem}.png"
     fig.savefig(png, dpi=110, bbox_inches="tight", metadata={"Software": None})
     fig.savefig(out_dir / f"{stem}.svg", bbox_inches="tight", metadata={"Date": None})
-    plt.close(fig)
     return png
 
 
@@ -58,7 +63,8 @@ def per_distribution_figure(
     table: CampaignTable, metric: str, size: int, out_dir: Path, stem: str, title: str
 ) -> Path:
     """Bars per spatial distribution, one bar per protocol, 95 % CI over the pairs."""
-    fig, ax = plt.subplots(figsize=(6.4, 3.6))
+    fig = _figure(figsize=(6.4, 3.6))
+    ax = fig.subplots()
     dists = np.arange(1, table.distributions + 1)
     width = 0.8 / len(table.protocols)
     for i, protocol in enumerate(table.protocols):
@@ -83,8 +89,14 @@ def per_distribution_figure(
 def versus_n_figure(
     table: CampaignTable, metric: str, out_dir: Path, stem: str, ylabel: str, title: str
 ) -> Path:
-    """Average over distributions and pairs against N, 95 % t-intervals."""
-    fig, ax = plt.subplots(figsize=(6.4, 3.6))
+    """Average over distributions and pairs against N, 95 % t-intervals (saved)."""
+    return _save(versus_n_plot(table, metric, ylabel, title), out_dir, stem)
+
+
+def versus_n_plot(table: CampaignTable, metric: str, ylabel: str, title: str) -> Figure:
+    """Average of ``metric`` over distributions and pairs against N, 95 % t-intervals."""
+    fig = _figure(figsize=(6.4, 3.6))
+    ax = fig.subplots()
     sizes = np.asarray(table.sizes, dtype=float)
     # Small horizontal offsets so the protocols' error bars do not hide each other.
     step = 0.012 * (np.ptp(sizes) or sizes[0])
@@ -101,14 +113,15 @@ def versus_n_figure(
     ax.set_title(title, fontsize=10)
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
-    return _save(fig, out_dir, stem)
+    return fig
 
 
 def relative_figure(table: CampaignTable, out_dir: Path, stem: str = "relative_difference") -> Path:
     """LocPred vs AODV, % change of mean PDR and mean delay per N and overall, with CIs,
     next to the paper's +8 % (PDR) and +5 % (delay)."""
     others = [p for p in table.protocols if p != BASELINE]
-    fig, axes = plt.subplots(1, 2, figsize=(10.0, 3.8), layout="constrained")
+    fig = _figure(figsize=(10.0, 3.8), layout="constrained")
+    axes = fig.subplots(1, 2)
     groups = [*map(str, table.sizes), "all"]
     x = np.arange(len(groups))
     width = 0.8 / max(len(others), 1)
