@@ -124,3 +124,29 @@ def test_a_protocol_registered_by_the_simulator_module_is_visible_to_workers(
     )
     check_worker_visible(campaign)  # no error: workers import the simulator module too
     sys.modules.pop("ugvnet_sim_with_protocol")
+
+
+def test_a_registered_channel_is_built_by_the_simulator(monkeypatch) -> None:
+    from ugvnet.netsim.channel import UnitDiskChannel
+    from ugvnet.netsim.channel_registry import CHANNEL_REGISTRY
+    from ugvnet.netsim.config import config_from_dict
+    from ugvnet.netsim.simulation import simulate
+
+    monkeypatch.setattr(CHANNEL_REGISTRY, "_runtime", {})
+    # Half the configured range: the 200 m hops of the chain below no longer connect.
+    CHANNEL_REGISTRY.register("half-disk", lambda cfg: UnitDiskChannel(cfg.range_m / 2))
+    base = {
+        "nodes": 3,
+        "duration_s": 4.0,
+        "mobility": {"model": "static", "params": {"positions": [[0, 0], [200, 0], [400, 0]]}},
+        "traffic": {"flows": [{"src": 0, "dst": 2}]},
+    }
+    full = simulate(config_from_dict({**base, "channel": {"model": "unit-disk"}}))
+    half = simulate(config_from_dict({**base, "channel": {"model": "half-disk"}}))
+    assert full.metrics["pdr"] == 1.0 and half.metrics["received"] == 0
+    assert half.metrics["channel"] == "half-disk"
+    with pytest.raises(InputError) as info:
+        config_from_dict({**base, "channel": {"model": "free-space"}})
+    assert (
+        info.value.field == "channel.model" and "half-disk, rician, unit-disk" in info.value.allowed
+    )

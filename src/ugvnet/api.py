@@ -29,6 +29,7 @@ from ugvnet.errors import InputError
 if TYPE_CHECKING:
     import pandas as pd
     from matplotlib.figure import Figure
+    from pydantic import BaseModel
 
     from ugvnet.estimation.config import TrackingConfig
     from ugvnet.estimation.study import TrackingStudy
@@ -54,7 +55,7 @@ def _pandas() -> Any:
     return pandas
 
 
-def _base_dict(config: Any, model: type, load: Any) -> dict[str, Any]:
+def _base_dict(config: Any, model: type[BaseModel], load: Any) -> dict[str, Any]:
     """``config`` as a plain dict: None, a model instance, a mapping or a TOML path."""
     if config is None:
         return {}

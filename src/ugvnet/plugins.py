@@ -136,15 +136,25 @@ class Registry(Generic[T]):
         if name not in self._loaded:
             point = self._entry_points().get(name)
             if point is None:
-                raise InputError(self.field, name, "one of " + (", ".join(self.available())))
+                raise InputError(self.field, name, self._allowed())
             self._loaded[name] = point.load()
         return self._loaded[name]
 
     def check(self, name: str) -> str:
         """``name`` if it is registered (without importing it); InputError otherwise."""
         if name not in self._entry_points() and name not in self._runtime:
-            raise InputError(self.field, name, "one of " + (", ".join(self.available())))
+            raise InputError(self.field, name, self._allowed())
         return name
+
+    def _allowed(self) -> str:
+        names = self.available()
+        if names:
+            return "one of " + ", ".join(names)
+        # Nothing at all: the installed metadata lacks even ugvnet's own entry points.
+        return (
+            f"a {self.what} of entry-point group {self.group!r}, but none is registered "
+            "(reinstall ugvnet: pip install -e .)"
+        )
 
     def help(self) -> str:
         """The names as a comma-separated list, for command-line help."""
@@ -154,5 +164,5 @@ class Registry(Generic[T]):
         """For pydantic validators: ``name`` if registered, else an error whose message is
         the list of registered names (the config loader reports it as what is allowed)."""
         if name not in self.available():
-            raise PydanticCustomError("unknown_name", "one of {names}", {"names": self.help()})
+            raise PydanticCustomError("unknown_name", "{allowed}", {"allowed": self._allowed()})
         return name

@@ -6,11 +6,10 @@ import numpy as np
 import pytest
 
 from ugvnet.cli.app import main
-from ugvnet.estimation import registry
 
 SMALL = ["--runs", "4", "--duration", "40"]
-#: The EKF plus, when registered, a second estimator: the tables are generic over the registry.
-ESTIMATORS = ["ekf", "ukf"] if "ukf" in registry.available() else ["ekf"]
+#: The EKF plus a second estimator: the tables are generic over the registry.
+ESTIMATORS = ["ekf", "ukf"]
 
 
 def _run(argv, capsys):
@@ -131,3 +130,48 @@ def test_missing_config_file_is_one_line_and_exit_2(tmp_path) -> None:
     assert len(proc.stderr.strip().splitlines()) == 1
     assert "config" in proc.stderr and "nope.toml" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def _pf_summary(tmp_path, capsys, name: str, config_text: str, *extra: str) -> dict:
+    out_dir = tmp_path / name
+    code, _, err = _run(
+        [
+            "track",
+            *SMALL,
+            "--config",
+            _config(tmp_path, config_text),
+            "--estimators",
+            "pf",
+            "--out",
+            str(out_dir),
+            *extra,
+        ],
+        capsys,
+    )
+    assert code == 0, err
+    return json.loads((out_dir / "summary.json").read_text())["estimators"]["pf"]
+
+
+def test_estimator_settings_from_the_cli_and_from_toml_are_the_same(tmp_path, capsys) -> None:
+    default = _pf_summary(tmp_path, capsys, "default", "particles = 300\n")
+    flag = _pf_summary(
+        tmp_path, capsys, "flag", "particles = 300\n", "--estimator-param", "pf.particles=40"
+    )
+    table = _pf_summary(tmp_path, capsys, "table", "[estimator_params.pf]\nparticles = 40\n")
+    # 40 instead of 300 particles: another filter; the flag and the TOML table: the same one.
+    assert flag["rmse_after_convergence"] != default["rmse_after_convergence"]
+    timing = ("elapsed_s", "cost_per_step_us")
+    assert {k: v for k, v in flag.items() if k not in timing} == {
+        k: v for k, v in table.items() if k not in timing
+    }
+
+
+def test_estimator_settings_are_checked_against_the_estimator(tmp_path, capsys) -> None:
+    code, _, err = _run(
+        ["track", *SMALL, "--estimators", "pf", "--estimator-param", "pf.particle=40"], capsys
+    )
+    assert code == 2 and "particles, resample_threshold" in err
+    code, _, err = _run(["track", *SMALL, "--estimator-param", "ukf.ukf_alpha=0.1"], capsys)
+    assert code == 2 and "estimator_params" in err
+    code, _, err = _run(["track", *SMALL, "--estimator-param", "pf-particles"], capsys)
+    assert code == 2 and "NAME.KEY=VALUE" in err

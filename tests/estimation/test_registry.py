@@ -51,3 +51,18 @@ def test_every_builtin_estimator_is_declared_and_imports() -> None:
     assert registry.available() == ["ekf", "imm", "pf", "pf-sir", "rbpf", "ukf"]
     for name in registry.available():
         assert callable(registry.get(name))
+
+
+def test_an_estimator_refuses_settings_it_does_not_declare() -> None:
+    tr, sensor = _models()
+    rng = np.random.default_rng(0)
+    pf = registry.create(
+        "pf", tr, sensor, rng=rng, options=registry.EstimatorOptions(extra={"particles": 7})
+    )
+    assert pf.n_particles == 7
+    with pytest.raises(InputError) as info:
+        registry.create(
+            "ekf", tr, sensor, rng=rng, options=registry.EstimatorOptions(extra={"q": 1})
+        )
+    assert info.value.field == "estimator_params.ekf.q" and "(none)" in info.value.allowed
+    assert registry.settings("ukf") == ("ukf_alpha", "ukf_beta", "ukf_kappa")

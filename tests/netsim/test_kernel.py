@@ -45,8 +45,8 @@ def test_cancelled_entries_do_not_run_and_are_not_counted() -> None:
     kernel = Kernel()
     seen: list[int] = []
     entries = [kernel.schedule(float(i), seen.append, i) for i in range(5)]
-    Kernel.cancel(entries[1])
-    Kernel.cancel(entries[3])
+    entries[1].cancel()
+    entries[3].cancel()
     kernel.run()
     assert seen == [0, 2, 4]
     assert kernel.events_processed == 3
@@ -69,3 +69,18 @@ def test_scheduling_in_the_past_is_refused() -> None:
     kernel.schedule(1.0, lambda _: kernel.schedule(0.5, print))
     with pytest.raises(ValueError, match="before now"):
         kernel.run()
+
+
+def test_a_handle_cancels_only_its_own_entry_and_cancelling_twice_is_harmless() -> None:
+    kernel = Kernel()
+    seen: list[int] = []
+    first = kernel.schedule(1.0, seen.append, 1)
+    second = kernel.schedule(1.0, seen.append, 2)
+    assert (first.time_s, first.cancelled) == (1.0, False)
+    first.cancel()
+    first.cancel()
+    assert first.cancelled and not second.cancelled
+    kernel.run()
+    assert seen == [2] and kernel.events_processed == 1
+    second.cancel()  # after it ran: nothing to undo
+    assert seen == [2]

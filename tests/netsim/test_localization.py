@@ -110,3 +110,26 @@ def test_unknown_estimator_is_an_input_error():
         BatchedLocalizer(
             LocalizationParams(estimator="nope"), 2, 2000, 1500, np.random.default_rng(0)
         )
+
+
+def test_the_services_estimator_takes_its_own_settings() -> None:
+    from ugvnet.netsim.config import config_from_dict
+    from ugvnet.netsim.simulation import simulate
+
+    def run(estimator_params: dict, estimator: str = "pf") -> dict:
+        params = {"estimator": estimator, "particles": 200, "estimator_params": estimator_params}
+        cfg = config_from_dict(
+            {
+                "nodes": 4,
+                "duration_s": 6.0,
+                "protocol": {"name": "locpred-let"},
+                "services": [{"name": "localization", "params": params}],
+            }
+        )
+        return simulate(cfg).metrics["services"]["localization"]
+
+    # 30 particles instead of the service's 200: another filter, other errors.
+    assert run({"particles": 30})["position_rmse_m"] != run({})["position_rmse_m"]
+    with pytest.raises(InputError) as info:
+        run({"particles": 30}, estimator="ekf")
+    assert info.value.field == "estimator_params.ekf.particles"

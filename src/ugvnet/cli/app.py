@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import importlib
 import sys
+from typing import Any
 
 import typer
 
@@ -17,8 +18,8 @@ from ugvnet import __version__
 from ugvnet.errors import InputError
 
 # Typer vendors its own copy of click; take the exception classes from the public ones.
-_UsageError = typer.BadParameter.__mro__[1]
-_ClickException = typer.BadParameter.__mro__[2]
+_UsageError: Any = typer.BadParameter.__mro__[1]
+_ClickException: Any = typer.BadParameter.__mro__[2]
 
 COMMAND_MODULES = (
     "ugvnet.cli.track",

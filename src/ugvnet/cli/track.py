@@ -16,6 +16,8 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from ugvnet.errors import InputError
+
 DEFAULT_OUT = Path("results/track")
 
 
@@ -127,6 +129,25 @@ def claims_table(summary: dict[str, Any]) -> Table:
     return t
 
 
+def parse_estimator_params(items: list[str]) -> dict[str, dict[str, Any]]:
+    """``["pf.particles=500", "pf.jitter=roughen"]`` -> ``{"pf": {"particles": 500, ...}}``;
+    a value is read as a TOML value (number, boolean, quoted string) or else kept as text."""
+    import tomllib
+
+    out: dict[str, dict[str, Any]] = {}
+    for item in items:
+        target, sep, text = item.partition("=")
+        name, dot, key = target.strip().partition(".")
+        if not (sep and dot and name and key and text.strip()):
+            raise InputError("estimator-param", item, "NAME.KEY=VALUE, e.g. pf.particles=500")
+        try:
+            value = tomllib.loads(f"v = {text.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = text.strip()
+        out.setdefault(name, {})[key.strip()] = value
+    return out
+
+
 def track(
     runs: int | None = typer.Option(None, "--runs", help="Monte Carlo realizations [100]."),
     seed: int | None = typer.Option(None, "--seed", help="Seed of every random draw [2016]."),
@@ -143,6 +164,11 @@ def track(
         None, "--estimators", help="Comma-separated registered estimators [ekf]."
     ),
     particles: int | None = typer.Option(None, "--particles", help="Particles [1000]."),
+    estimator_param: list[str] | None = typer.Option(
+        None,
+        "--estimator-param",
+        help="An estimator's own setting NAME.KEY=VALUE, e.g. pf.particles=500 (repeatable).",
+    ),
 ) -> None:
     """Run the §5.1 tracking study: EKF (and other estimators) on RSSI, every §3.4 index."""
     from ugvnet.estimation.config import load_tracking_config
@@ -158,6 +184,7 @@ def track(
         names = [n.strip() for n in estimators.split(",") if n.strip()]
     cfg = load_tracking_config(
         str(config) if config is not None else None,
+        estimator_settings=parse_estimator_params(estimator_param or []),
         runs=runs,
         seed=seed,
         duration_s=duration,

@@ -8,12 +8,14 @@ p_ij, Eq. 9, Eq. 10, 100 realizations) and documented choices elsewhere (docs/tr
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal, cast
 
 import numpy as np
-from pydantic import Field, field_validator
+from pydantic import Field, ValidationInfo, field_validator
+from pydantic_core import PydanticCustomError
 
 from ugvnet.config_io import StrictModel, build_model, read_toml
+from ugvnet.errors import InputError
 from ugvnet.mobility.gauss_markov import DEFAULT_LEVELS, SECTION51_X0
 
 PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
@@ -22,7 +24,9 @@ Probability = Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)]
 Point = tuple[float, float]
 
 #: x(0|0) of Eq. 9: [x, vx, ax, y, vy, ay] in m, m/s, m/s^2.
-EQ9_X0 = tuple(float(v) for v in SECTION51_X0)
+EQ9_X0 = cast(
+    "tuple[float, float, float, float, float, float]", tuple(float(v) for v in SECTION51_X0)
+)
 #: P(0|0) of Eq. 10: diag(400^2, 15^2, 5^2, 400^2, 15^2, 5^2).
 EQ10_P0 = tuple(
     tuple(float(v) for v in row) for row in np.diag([400.0, 15.0, 5.0, 400.0, 15.0, 5.0]) ** 2
@@ -48,7 +52,9 @@ class TrackingConfig(StrictModel):
     area_m: tuple[float, float, float, float] | None = None
     command: Literal["known", "unknown"] = "known"
     command_process: Literal["scripted", "random"] = "scripted"
-    command_levels: Annotated[list[Point], Field(min_length=1)] = [tuple(v) for v in DEFAULT_LEVELS]
+    command_levels: Annotated[list[Point], Field(min_length=1)] = [
+        (float(v[0]), float(v[1])) for v in DEFAULT_LEVELS
+    ]
     p_stay: Probability = 0.8
     #: The scripted §5.1 command: one level held for turn_duration_s at each turn time.
     turn_times_s: list[NonNegativeFloat] = [150.0, 200.0]
@@ -76,6 +82,10 @@ class TrackingConfig(StrictModel):
     seed: Annotated[int, Field(ge=0, lt=2**63)] = 2016
     estimators: Annotated[list[str], Field(min_length=1)] = ["ekf"]
     particles: Annotated[int, Field(ge=1)] = 1000
+    #: Each estimator's own settings (``[estimator_params.pf] particles = 500``; the names
+    #: an estimator takes: :func:`ugvnet.estimation.registry.settings`). Only for
+    #: estimators in ``estimators``.
+    estimator_params: dict[str, dict[str, Any]] = {}
 
     # --- performance indices
     #: Steps before this time are the transient: excluded from the tests and from the
@@ -89,6 +99,31 @@ class TrackingConfig(StrictModel):
     #: dwell_s seconds.
     convergence_factor: Annotated[float, Field(gt=1)] = 2.0
     convergence_dwell_s: NonNegativeFloat = 10.0
+
+    @field_validator("estimator_params")
+    @classmethod
+    def _known_estimator_params(
+        cls, value: dict[str, dict[str, Any]], info: ValidationInfo
+    ) -> dict[str, dict[str, Any]]:
+        from ugvnet.estimation import registry
+
+        estimators = info.data.get("estimators", [])
+        for name, values in value.items():
+            if name not in estimators:
+                raise PydanticCustomError(
+                    "estimator_params",
+                    "settings for an estimator of this study: {names}",
+                    {"names": ", ".join(estimators)},
+                )
+            try:
+                registry.check_settings(name, values, f"estimator_params.{name}")
+            except InputError as exc:
+                raise PydanticCustomError(
+                    "estimator_params",
+                    "{field}: {allowed}",
+                    {"field": exc.field, "allowed": exc.allowed},
+                ) from None
+        return value
 
     @field_validator("stations")
     @classmethod
@@ -151,8 +186,18 @@ class TrackingConfig(StrictModel):
         return int(np.ceil(self.duration_s / self.period_s - 1e-9))
 
 
-def load_tracking_config(path: str | None = None, **overrides) -> TrackingConfig:
-    """TrackingConfig from an optional TOML file, then ``overrides`` (None values ignored)."""
+def load_tracking_config(
+    path: str | None = None,
+    estimator_settings: dict[str, dict[str, Any]] | None = None,
+    **overrides: Any,
+) -> TrackingConfig:
+    """TrackingConfig from an optional TOML file, then ``overrides`` (None values ignored);
+    ``estimator_settings`` are merged key by key into the file's ``estimator_params``."""
     data = read_toml(path) if path is not None else {}
     data.update({k: v for k, v in overrides.items() if v is not None})
+    if estimator_settings:
+        merged = {k: dict(v) for k, v in (data.get("estimator_params") or {}).items()}
+        for name, values in estimator_settings.items():
+            merged.setdefault(name, {}).update(values)
+        data["estimator_params"] = merged
     return build_model(TrackingConfig, data)

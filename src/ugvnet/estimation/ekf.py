@@ -390,7 +390,6 @@ class ExtendedKalmanFilter(Estimator):
         self.transition = transition
         self.measurement = measurement
         self._F = np.asarray(transition.F, dtype=float)
-        self._Ft = self._F.T.copy()
         self._F_half = 0.5 * self._F
         self._Q = np.asarray(transition.Q, dtype=float)
         self._R = np.asarray(measurement.noise_cov, dtype=float)
@@ -419,15 +418,6 @@ class ExtendedKalmanFilter(Estimator):
                 np.empty((m, m, batch)),
             )
         return self._scratch_arrays
-
-    def predict(self, state: GaussianState, u: np.ndarray | None = None) -> GaussianState:
-        """Time update: x(k|k-1) = F x + G u + offset, P(k|k-1) = F P F^T + Q."""
-        x = self.transition.predict_mean(state.x, u)
-        B, n = x.shape
-        # F P F^T as two 2-D products: (P F^T) then F (P F^T) = ((P F^T)^T F^T), P symmetric.
-        PFt = (np.ascontiguousarray(state.P).reshape(B * n, n) @ self._Ft).reshape(B, n, n)
-        FPFt = (_t(PFt).reshape(B * n, n) @ self._Ft).reshape(B, n, n)
-        return GaussianState(x=x, P=_sym(FPFt + self._Q))
 
     def _predict_batch_last(
         self, x: np.ndarray, P: np.ndarray, u: np.ndarray | None, P_out: np.ndarray
@@ -472,11 +462,12 @@ class ExtendedKalmanFilter(Estimator):
         z = np.asarray(z, dtype=float)
         z_pred = self.measurement.h(x_rows)  # (B, m)
         innovation = np.ascontiguousarray((z - z_pred).T)  # (m, B)
-        cols = None if self._R_inv_diag is None else _reduced_columns(H)
-        if cols is not None:
+        r_inv_diag = self._R_inv_diag
+        cols = None if r_inv_diag is None else _reduced_columns(H)
+        if cols is not None and r_inv_diag is not None:
             observed = np.isfinite(innovation)
             nu = np.where(observed, innovation, 0.0)
-            w = np.where(observed, self._R_inv_diag[:, None], 0.0)
+            w = np.where(observed, r_inv_diag[:, None], 0.0)
             Hr = np.stack([H[:, :, c].T for c in cols])  # (2, m, B), contiguous
             work_nn, _, work_mm = self._scratch(x.shape[0], x.shape[1])
             x_post = _reduced_update_batch_last(

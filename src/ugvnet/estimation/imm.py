@@ -87,14 +87,14 @@ def validate_command_chain(
     )
     Pi = np.asarray(mode_transition, dtype=float)
     require(
-        Pi.shape == (L, L) and np.all(Pi >= 0) and np.allclose(Pi.sum(axis=1), 1.0),
+        bool(Pi.shape == (L, L) and np.all(Pi >= 0) and np.allclose(Pi.sum(axis=1), 1.0)),
         "mode_transition",
         Pi.shape,
         f"a row-stochastic ({L}, {L}) matrix",
     )
     mu0 = np.asarray(initial_probabilities, dtype=float)
     require(
-        mu0.shape == (L,) and np.all(mu0 >= 0) and np.isclose(mu0.sum(), 1.0),
+        bool(mu0.shape == (L,) and np.all(mu0 >= 0) and np.isclose(mu0.sum(), 1.0)),
         "initial_probabilities",
         mu0.shape,
         f"({L},) non-negative probabilities summing to 1",
@@ -102,21 +102,21 @@ def validate_command_chain(
     return levels, Pi, mu0
 
 
-def require_command_chain(options: EstimatorOptions, estimator: str) -> None:
-    """Multiple-model filters need the command chain in the registry options."""
-    chain = (
-        options.known_transition,
-        options.command_levels,
-        options.command_transition,
-        options.command_initial,
-    )
-    if any(part is None for part in chain):
+def require_command_chain(
+    options: EstimatorOptions, estimator: str
+) -> tuple[LinearTransition, np.ndarray, np.ndarray, np.ndarray]:
+    """Multiple-model filters need the command chain in the registry options: returns
+    ``(known_transition, command_levels, command_transition, command_initial)``."""
+    transition, levels = options.known_transition, options.command_levels
+    Pi, mu0 = options.command_transition, options.command_initial
+    if transition is None or levels is None or Pi is None or mu0 is None:
         raise InputError(
             "estimators",
             estimator,
             "a scenario that supplies the command chain (known_transition, command_levels, "
             "command_transition, command_initial)",
         )
+    return transition, levels, Pi, mu0
 
 
 @dataclass
@@ -272,8 +272,5 @@ def make_imm(
     """Registry factory: the modes come from ``options.known_transition`` and the command
     chain (``command_levels``, ``command_transition``, ``command_initial``); the
     ``transition`` argument (possibly with the command folded into the noise) is not used."""
-    require_command_chain(options, "imm")
-    Pi, mu0 = options.command_transition, options.command_initial
-    return InteractingMultipleModel(
-        options.known_transition, measurement, options.command_levels, Pi, mu0
-    )
+    known, levels, Pi, mu0 = require_command_chain(options, "imm")
+    return InteractingMultipleModel(known, measurement, levels, Pi, mu0)

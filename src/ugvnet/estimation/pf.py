@@ -241,14 +241,14 @@ def make_pf(
     options: EstimatorOptions,
     jitter: str = "regularise",
 ) -> ParticleFilter:
-    """Registry factory: ``options.particles``; ``options.extra`` may set
-    ``resample_threshold``, ``jitter``, ``roughening_k``."""
+    """Registry factory: ``options.particles``; ``options.extra`` may set ``particles``
+    (overrides it), ``resample_threshold``, ``jitter``, ``roughening_k``."""
     extra = options.extra
     return ParticleFilter(
         transition,
         measurement,
         rng=rng,
-        particles=options.particles,
+        particles=extra.get("particles", options.particles),
         resample_threshold=extra.get("resample_threshold", 0.5),
         jitter=extra.get("jitter", jitter),
         roughening_k=extra.get("roughening_k", 0.2),
@@ -264,3 +264,12 @@ def make_pf_sir(
 ) -> ParticleFilter:
     """Plain SIR (no jitter after resampling), for comparison with the regularised ``pf``."""
     return make_pf(transition, measurement, rng=rng, options=options, jitter="none")
+
+
+make_pf.settings = (  # type: ignore[attr-defined]
+    "particles",
+    "resample_threshold",
+    "jitter",
+    "roughening_k",
+)
+make_pf_sir.settings = ("particles", "resample_threshold")  # type: ignore[attr-defined]

@@ -96,6 +96,8 @@ class RaoBlackwellisedParticleFilter(Estimator):
         self._R = np.asarray(measurement.noise_cov, dtype=float)
         # transition rows with an extra "before the first step" row -1 -> initial probabilities
         self._rows = np.vstack([Pi, mu0[None, :]])
+        #: G u for every command level, (L, n): the levels' offsets of the prediction.
+        self._level_offsets = levels @ transition.G.T
 
     @property
     def n_modes(self) -> int:
@@ -122,7 +124,7 @@ class RaoBlackwellisedParticleFilter(Estimator):
         xp = state.x @ tr.F.T
         if tr.offset is not None:
             xp = xp + tr.offset
-        xp = xp[:, :, None, :] + (self.levels @ tr.G.T)[None, None]  # (B, Np, L, n)
+        xp = xp[:, :, None, :] + self._level_offsets[None, None]  # (B, Np, L, n)
         Pp = symmetrize(tr.F @ state.P @ tr.F.T + tr.Q)  # (B, Np, n, n), same for all levels
         Pp = np.broadcast_to(Pp[:, :, None], (B, Np, L, n, n))
         flat_x = xp.reshape(-1, n)
@@ -180,15 +182,17 @@ def make_rbpf(
     """Registry factory: the command chain as for the IMM; ``options.extra`` may set
     ``rbpf_particles`` (default 100: each particle costs L EKF steps, so ``options.particles``,
     sized for the bootstrap PF, is not used) and ``resample_threshold``."""
-    require_command_chain(options, "rbpf")
-    Pi, mu0 = options.command_transition, options.command_initial
+    known, levels, Pi, mu0 = require_command_chain(options, "rbpf")
     return RaoBlackwellisedParticleFilter(
-        options.known_transition,
+        known,
         measurement,
-        options.command_levels,
+        levels,
         Pi,
         mu0,
         rng=rng,
         particles=options.extra.get("rbpf_particles", 100),
         resample_threshold=options.extra.get("resample_threshold", 0.5),
     )
+
+
+make_rbpf.settings = ("rbpf_particles", "resample_threshold")  # type: ignore[attr-defined]

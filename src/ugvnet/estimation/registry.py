@@ -10,7 +10,9 @@ A factory is called as ``factory(transition, measurement, *, rng, options)`` and
 - ``rng``: a seeded :class:`numpy.random.Generator`, the estimator's only randomness
   (particle filters); deterministic filters ignore it;
 - ``options``: :class:`EstimatorOptions`, what some estimators need beyond the two models
-  (particle count; the command chain for multiple-model filters).
+  (particle count; the command chain for multiple-model filters; ``extra``: the
+  estimator's own settings, whose names the factory declares in its ``settings`` attribute,
+  see :func:`settings`).
 
 A module is imported when one of its estimators is first looked up; an import error inside it
 propagates.
@@ -25,6 +27,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from ugvnet.errors import InputError
 from ugvnet.estimation.base import Estimator, LinearTransition, MeasurementModel
 from ugvnet.plugins import ESTIMATORS, Registry
 
@@ -84,6 +87,24 @@ def get(name: str) -> EstimatorFactory:
     return ESTIMATOR_REGISTRY.get(name)
 
 
+def settings(name: str) -> tuple[str, ...]:
+    """The names of estimator ``name``'s own settings (``EstimatorOptions.extra`` keys;
+    ``[estimator_params.<name>]`` in a tracking TOML file), declared by its factory."""
+    return tuple(getattr(get(name), "settings", ()))
+
+
+def check_settings(name: str, values: Mapping[str, Any], field: str) -> None:
+    """InputError naming ``<field>.<key>`` for a key that estimator ``name`` does not take."""
+    allowed = settings(name)
+    for key, value in values.items():
+        if key not in allowed:
+            raise InputError(
+                f"{field}.{key}",
+                value,
+                f"a setting of estimator {name!r}: " + (", ".join(allowed) or "(none)"),
+            )
+
+
 def create(
     name: str,
     transition: LinearTransition,
@@ -92,10 +113,8 @@ def create(
     rng: np.random.Generator,
     options: EstimatorOptions | None = None,
 ) -> Estimator:
-    """Build estimator ``name`` from the two models."""
-    return get(name)(
-        transition,
-        measurement,
-        rng=rng,
-        options=options if options is not None else EstimatorOptions(),
-    )
+    """Build estimator ``name`` from the two models; a key of ``options.extra`` that the
+    estimator does not declare (:func:`settings`) is an :class:`InputError`."""
+    options = options if options is not None else EstimatorOptions()
+    check_settings(name, options.extra, "estimator_params." + name)
+    return get(name)(transition, measurement, rng=rng, options=options)

@@ -17,11 +17,13 @@ part of any array.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 import zlib
 from dataclasses import dataclass
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -421,8 +423,11 @@ def run_tracking_study(config: TrackingConfig) -> TrackingStudy:
     u = commands if config.command == "known" else None
     outcomes: dict[str, EstimatorOutcome] = {}
     for name in config.estimators:
+        own = dataclasses.replace(
+            options, extra=MappingProxyType(dict(config.estimator_params.get(name, {})))
+        )
         est = registry.create(
-            name, transition, sensor, rng=estimator_rng(config.seed, name), options=options
+            name, transition, sensor, rng=estimator_rng(config.seed, name), options=own
         )
         start = time.perf_counter()
         result = est.run(z, x0_hat, P0, u)

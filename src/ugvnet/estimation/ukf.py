@@ -264,3 +264,6 @@ def make_ukf(
         beta=extra.get("ukf_beta", 0.0),
         kappa=extra.get("ukf_kappa"),
     )
+
+
+make_ukf.settings = ("ukf_alpha", "ukf_beta", "ukf_kappa")  # type: ignore[attr-defined]

@@ -63,7 +63,7 @@ class NetworkConfig(StrictModel):
     @field_validator("channel")
     @classmethod
     def _known_channel(cls, value: str) -> str:
-        from ugvnet.netsim.channel import CHANNEL_REGISTRY
+        from ugvnet.netsim.channel_registry import CHANNEL_REGISTRY
 
         return CHANNEL_REGISTRY.validate(value)
 
@@ -157,12 +157,16 @@ class CampaignConfig(StrictModel):
     @field_validator("simulator")
     @classmethod
     def _importable_simulator(cls, value: str) -> str:
-        from ugvnet.experiments.backends import resolve_simulator
+        # Imported now: a simulator module may register protocols of its own when imported.
+        import importlib
 
+        module = value.partition(":")[0]
         try:
-            resolve_simulator(value)
-        except InputError as exc:
-            raise PydanticCustomError("simulator", "{allowed}", {"allowed": exc.allowed}) from None
+            importlib.import_module(module)
+        except ImportError as exc:
+            raise PydanticCustomError(
+                "simulator", "an importable 'module:function' ({error})", {"error": str(exc)}
+            ) from None
         return value
 
     @field_validator("protocols")

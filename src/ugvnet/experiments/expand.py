@@ -29,12 +29,12 @@ from ugvnet.experiments.config import (
     NetworkConfig,
     TrafficConfig,
 )
-
-#: Stream tags of the spawn keys (first element), one per independent random stream.
-STREAM_MOBILITY = 0  # node placement and motion: one per (N, distribution)
-STREAM_PAIR = 1  # choice of (s, d) and, in paper mode, of the fixed destination position
-STREAM_SIMULATION = 2  # channel fading, jitter, everything inside the simulator
-STREAM_TRACKING = 3  # the single Gauss-Markov trajectory + EKF of paper mode
+from ugvnet.experiments.seeds import (
+    STREAM_MOBILITY,
+    STREAM_PAIR,
+    STREAM_SIMULATION,
+    derive_seed,
+)
 
 #: Protocols that use location prediction; in paper mode they get the §5.2.1 LocPred setup.
 LOCPRED_PROTOCOLS = ("locpred", "locpred-let")
@@ -93,16 +93,6 @@ def canonical_json(run: RunSpec) -> str:
 def config_hash(run: RunSpec) -> str:
     """SHA-256 (hex) of :func:`canonical_json`; the run's id in the result store."""
     return hashlib.sha256(canonical_json(run).encode("utf-8")).hexdigest()
-
-
-def derive_seed(campaign_seed: int, *key: int) -> int:
-    """A 63-bit seed from the campaign seed and integer coordinates ``key``.
-
-    ``SeedSequence(campaign_seed, spawn_key=key)`` gives statistically independent streams
-    for distinct keys; the first 64 bits of its state, masked to 63, make a plain int seed.
-    """
-    seq = np.random.SeedSequence(entropy=campaign_seed, spawn_key=tuple(int(k) for k in key))
-    return int(seq.generate_state(1, dtype=np.uint64)[0] & np.uint64(2**63 - 1))
 
 
 def choose_pair(pair_seed: int, n_nodes: int) -> tuple[int, int]:

@@ -43,7 +43,7 @@ def ekf_source_fix(
     at the converged sample k_c of the one Gauss-Markov trajectory."""
     from ugvnet.estimation.ekf import ExtendedKalmanFilter
     from ugvnet.estimation.models import gauss_markov_transition
-    from ugvnet.experiments.expand import STREAM_TRACKING, derive_seed
+    from ugvnet.experiments.seeds import STREAM_TRACKING, derive_seed
     from ugvnet.mobility.gauss_markov import GaussMarkovModel
     from ugvnet.netsim.localization import LocalizationParams
     from ugvnet.sensing.layouts import grid_layout

@@ -10,6 +10,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from ugvnet import __version__
 from ugvnet.errors import InputError
@@ -17,6 +18,7 @@ from ugvnet.experiments.backends import Backend, RunOutcome, SerialBackend, reso
 from ugvnet.experiments.config import CampaignConfig
 from ugvnet.experiments.expand import RunSpec, canonical_json, expand
 from ugvnet.experiments.store import ResultStore
+from ugvnet.plugins import Registry
 
 ProgressCallback = Callable[[RunOutcome], None]
 
@@ -51,6 +53,7 @@ def check_worker_visible(campaign: CampaignConfig) -> None:
     from ugvnet.routing.registry import PROTOCOL_REGISTRY
 
     simulator_module = campaign.simulator.partition(":")[0]
+    wanted: list[tuple[str, Registry[Any], str]]
     wanted = [("protocols", PROTOCOL_REGISTRY, name) for name in campaign.protocols]
     wanted.append(("mobility.model", MOBILITY_REGISTRY, campaign.mobility.model))
     for field_name, registry, name in wanted:

@@ -66,7 +66,7 @@ def noise_gain(T: float) -> np.ndarray:
 def validate_area(area: ArrayLike, field_name: str = "area") -> Area:
     """Return ``area`` as ``(xmin, xmax, ymin, ymax)`` floats (metres) or raise InputError."""
     try:
-        xmin, xmax, ymin, ymax = (float(v) for v in area)  # type: ignore[union-attr]
+        xmin, xmax, ymin, ymax = (float(v) for v in area)  # type: ignore[union-attr, arg-type]
     except (TypeError, ValueError):
         raise InputError(field_name, area, "(xmin, xmax, ymin, ymax) in metres") from None
     require(

@@ -24,21 +24,21 @@ Log-distance path loss with Rician fading
     (from the non-central chi-square law of ``2 (K+1) g``); farther receptions, rarer than
     one in a million per candidate, are ignored.
 
-Models are found by name in entry-point group ``ugvnet.channels`` (:mod:`ugvnet.plugins`);
-an entry point names a function ``(ChannelConfig) -> Channel``.
+Models are found by name in entry-point group ``ugvnet.channels``
+(:mod:`ugvnet.netsim.channel_registry`); an entry point names a function
+``(ChannelConfig) -> Channel`` such as :func:`build_rician`.
 """
 
 from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from collections.abc import Callable
 
 import numpy as np
 from scipy import stats
 
+from ugvnet.netsim.channel_registry import CHANNEL_REGISTRY
 from ugvnet.netsim.config import ChannelConfig
-from ugvnet.plugins import CHANNELS, Registry
 
 #: Tail probability of the fading gain beyond which receivers are not searched.
 FADING_TAIL_PROBABILITY = 1e-6
@@ -124,12 +124,6 @@ class RicianChannel(Channel):
         gain = self.fading_gain(rng, distances_m.size)
         # P_r(d, g) >= P_th  <=>  g >= (d / R)^n   (docs above)
         return gain >= (distances_m / self.range_m) ** self.path_loss_exponent
-
-
-ChannelFactory = Callable[[ChannelConfig], Channel]
-
-#: The channel registry (``channel.model``).
-CHANNEL_REGISTRY: Registry[ChannelFactory] = Registry(CHANNELS, "channel.model", "channel")
 
 
 def build_unit_disk(config: ChannelConfig) -> Channel:

@@ -66,7 +66,7 @@ class ChannelConfig(StrictModel):
     @field_validator("model")
     @classmethod
     def _known_model(cls, v: str) -> str:
-        from ugvnet.netsim.channel import CHANNEL_REGISTRY
+        from ugvnet.netsim.channel_registry import CHANNEL_REGISTRY
 
         return CHANNEL_REGISTRY.validate(v)
 

@@ -1,12 +1,15 @@
 """A small deterministic discrete-event kernel.
 
 The kernel knows nothing about radios, routing or traffic: it keeps a binary heap of
-``[time_s, seq, callback, arg]`` entries and calls ``callback(arg)`` in time order. ``seq``
+scheduled entries ``(time_s, seq, callback, arg)`` and calls ``callback(arg)`` in time order.
+:meth:`Kernel.schedule` hands out the entry as an opaque :class:`Handle` whose only
+operation is :meth:`Handle.cancel` (as SimPy's event objects); nothing outside this module
+reads or writes heap entries. ``seq``
 comes from a monotone counter, so events scheduled for the same time run in the order they
 were scheduled (FIFO tie-breaking, as SimPy's ``(time, priority, event_id)`` key does). The
 clock is simulated time only; nothing reads the wall clock.
 
-Cancellation is lazy: :meth:`Kernel.cancel` blanks the entry's callback and the entry is
+Cancellation is lazy: :meth:`Handle.cancel` blanks the entry's callback and the entry is
 discarded when it reaches the top of the heap (cheaper than removing it from the middle of
 the heap). Cancelled entries are not counted as processed events.
 
@@ -23,8 +26,30 @@ import math
 from collections.abc import Callable
 from typing import Any
 
-#: A scheduled entry: ``[time_s, seq, callback, arg]``; callback ``None`` once cancelled.
-Entry = list[Any]
+
+class Handle(list):
+    """A scheduled callback, returned by :meth:`Kernel.schedule`; :meth:`cancel` it.
+
+    It is the heap entry itself (a list ``[time_s, seq, callback, arg]``, so that heap order
+    is the C-level list comparison of ``(time_s, seq)``); only this module reads its items.
+    """
+
+    __slots__ = ()
+
+    def cancel(self) -> None:
+        """Cancel the callback (no-op if it already ran or was cancelled)."""
+        self[2] = None
+        self[3] = None
+
+    @property
+    def time_s(self) -> float:
+        """When the callback runs (or would have run), simulated seconds."""
+        return self[0]
+
+    @property
+    def cancelled(self) -> bool:
+        """True once :meth:`cancel` was called."""
+        return self[2] is None
 
 
 class Kernel:
@@ -34,38 +59,23 @@ class Kernel:
     :meth:`run`). Scheduling in the past is a programming error and raises ``ValueError``.
     """
 
-    __slots__ = ("now", "events_processed", "_heap", "_seq", "_stopped")
+    __slots__ = ("now", "events_processed", "_heap", "_seq")
 
     def __init__(self) -> None:
         self.now = 0.0
         self.events_processed = 0
-        self._heap: list[Entry] = []
+        self._heap: list[Handle] = []
         self._seq = 0
-        self._stopped = False
 
-    def schedule(self, at_s: float, callback: Callable[[Any], None], arg: Any = None) -> Entry:
-        """Call ``callback(arg)`` at absolute simulated time ``at_s``; return a handle for
-        :meth:`cancel`."""
+    def schedule(self, at_s: float, callback: Callable[[Any], None], arg: Any = None) -> Handle:
+        """Call ``callback(arg)`` at absolute simulated time ``at_s``; the returned
+        :class:`Handle` cancels it."""
         if at_s < self.now:
             raise ValueError(f"cannot schedule at {at_s} s, before now ({self.now} s)")
         self._seq += 1
-        entry = [at_s, self._seq, callback, arg]
+        entry = Handle((at_s, self._seq, callback, arg))
         heapq.heappush(self._heap, entry)
         return entry
-
-    @staticmethod
-    def cancel(entry: Entry) -> None:
-        """Cancel a scheduled entry (no-op if it already ran or was cancelled)."""
-        entry[2] = None
-        entry[3] = None
-
-    def stop(self) -> None:
-        """Make :meth:`run` return after the current event."""
-        self._stopped = True
-
-    def pending(self) -> int:
-        """Number of entries in the heap, cancelled ones included."""
-        return len(self._heap)
 
     def run(self, until_s: float = math.inf) -> None:
         """Process events in (time, insertion) order while their time is <= ``until_s``.
@@ -76,7 +86,6 @@ class Kernel:
         heap = self._heap
         pop = heapq.heappop
         processed = self.events_processed
-        self._stopped = False
         while heap:
             entry = heap[0]
             t = entry[0]
@@ -89,8 +98,6 @@ class Kernel:
             self.now = t
             processed += 1
             callback(entry[3])
-            if self._stopped:
-                break
         self.events_processed = processed
-        if not self._stopped and math.isfinite(until_s) and (not heap or heap[0][0] > until_s):
+        if math.isfinite(until_s) and (not heap or heap[0][0] > until_s):
             self.now = max(self.now, until_s)

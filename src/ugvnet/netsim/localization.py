@@ -26,6 +26,7 @@ positions and velocities, which is how the closed-form link-lifetime test is run
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from types import MappingProxyType
 from typing import Any, Literal
 
 import numpy as np
@@ -78,6 +79,9 @@ class LocalizationParams(StrictModel):
     #: the command is unknown to it, multiple-model filters use the default command chain.
     estimator: str = "ekf"
     particles: int = Field(1000, ge=1)
+    #: The estimator's own settings (``ugvnet.estimation.registry.settings``), e.g.
+    #: ``{resample_threshold = 0.3}`` for ``pf``; checked when the service is built.
+    estimator_params: dict[str, Any] = Field(default_factory=dict)
 
 
 def true_states(positions_m: np.ndarray, velocities_mps: np.ndarray) -> np.ndarray:
@@ -113,7 +117,7 @@ class BatchedLocalizer:
         self.n_nodes = n_nodes
         self.rng = rng
         if params.layout == "custom":
-            stations = custom_layout(params.stations_m, "services.localization.stations_m")
+            stations = custom_layout(params.stations_m or [], "services.localization.stations_m")
         else:
             stations = grid_layout((0.0, width_m, 0.0, height_m), params.spacing_m)
         self.sensor = RssiSensor.create(
@@ -133,6 +137,7 @@ class BatchedLocalizer:
             command_levels=motion.command.levels,
             command_transition=motion.command.transition,
             command_initial=motion.command.initial,
+            extra=MappingProxyType(dict(params.estimator_params)),
         )
         # The filter draws from its own child stream, so switching estimators leaves the
         # measurements and initial errors (drawn from ``rng``) unchanged.

@@ -47,7 +47,7 @@ from ugvnet.routing.base import (
 )
 
 if TYPE_CHECKING:
-    from ugvnet.netsim.kernel import Kernel
+    from ugvnet.netsim.kernel import Handle, Kernel
     from ugvnet.netsim.link import Medium
     from ugvnet.netsim.metrics import MetricsCollector
 
@@ -110,7 +110,7 @@ class NodeDriver:
         self.queue: deque[Frame] = deque()
         self.queue_frames = queue_frames
         self.busy = False
-        self.timers: dict[Hashable, list] = {}
+        self.timers: dict[Hashable, Handle] = {}
 
     # ------------------------------------------------------------------ events in
     def start(self, now: float) -> None:
@@ -163,7 +163,7 @@ class NodeDriver:
                 timers = self.timers
                 old = timers.get(action.key)
                 if old is not None:
-                    old[2] = None  # Kernel.cancel, inlined on the hot path
+                    old.cancel()
                 at = action.at_s
                 kernel = self.kernel
                 timers[action.key] = kernel.schedule(
@@ -186,7 +186,7 @@ class NodeDriver:
             elif kind is CancelTimer:
                 old = self.timers.pop(action.key, None)
                 if old is not None:
-                    old[2] = None
+                    old.cancel()
             elif kind is Deliver:
                 self.metrics.deliver(action.packet, self.address, now)
             elif kind is Drop:
