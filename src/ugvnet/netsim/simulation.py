@@ -11,7 +11,7 @@ configuration gives identical metrics (``wall_s`` aside) and a byte-identical pc
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -77,6 +77,21 @@ def build_mobility(config: SimulationConfig, rng: np.random.Generator) -> NodeMo
     )
 
 
+def with_channel_range(factory: RouterFactory, params: Any, range_m: float) -> Any:
+    """``params`` with ``range_m`` set to the channel's range (metres) when the protocol's
+    parameter class has a ``range_m`` (LocPred's link-lifetime prediction) and the
+    configuration leaves it unset: the radio range is the simulator's knowledge, so a
+    protocol predicts with the range it actually runs on. A params object or an explicit
+    ``range_m`` is passed unchanged."""
+    params_class = getattr(factory, "params_class", None)
+    fields = getattr(params_class, "model_fields", {})
+    if "range_m" not in fields or not (params is None or isinstance(params, Mapping)):
+        return params
+    if params is not None and "range_m" in params:
+        return params
+    return {**(params or {}), "range_m": range_m}
+
+
 def simulate(
     config: SimulationConfig,
     *,
@@ -113,6 +128,7 @@ def simulate(
         raise InputError("mobility", f"{mobility.n_nodes} nodes", f"{config.nodes} nodes (nodes)")
     factory = router_factory or routing_registry.get(config.protocol.name)
     params = protocol_params if protocol_params is not None else (config.protocol.params or None)
+    params = with_channel_range(factory, params, config.channel.range_m)
 
     channel = build_channel(config.channel)
     topology = PositionTable(
