@@ -140,12 +140,6 @@ class Registry(Generic[T]):
             self._loaded[name] = point.load()
         return self._loaded[name]
 
-    def check(self, name: str) -> str:
-        """``name`` if it is registered (without importing it); InputError otherwise."""
-        if name not in self._entry_points() and name not in self._runtime:
-            raise InputError(self.field, name, self._allowed())
-        return name
-
     def _allowed(self) -> str:
         names = self.available()
         if names:
@@ -155,10 +149,6 @@ class Registry(Generic[T]):
             f"a {self.what} of entry-point group {self.group!r}, but none is registered "
             "(reinstall ugvnet: pip install -e .)"
         )
-
-    def help(self) -> str:
-        """The names as a comma-separated list, for command-line help."""
-        return ", ".join(self.available())
 
     def validate(self, name: str) -> str:
         """For pydantic validators: ``name`` if registered, else an error whose message is
