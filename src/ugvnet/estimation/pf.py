@@ -43,7 +43,7 @@ import numpy as np
 
 from ugvnet.errors import require
 from ugvnet.estimation.base import Estimator, LinearTransition, MeasurementModel, StepOutput
-from ugvnet.estimation.registry import EstimatorOptions, register
+from ugvnet.estimation.registry import EstimatorOptions
 from ugvnet.estimation.ukf import masked_covariance, symmetrize, validate_prior
 
 #: Jitter choices after resampling.
@@ -233,7 +233,7 @@ class ParticleFilter(Estimator):
         return ParticleState(particles, log_w), out
 
 
-def _factory(
+def make_pf(
     transition: LinearTransition,
     measurement: MeasurementModel,
     *,
@@ -241,21 +241,21 @@ def _factory(
     options: EstimatorOptions,
     jitter: str = "regularise",
 ) -> ParticleFilter:
-    """Registry factory: ``options.particles``; ``options.extra`` may set
-    ``resample_threshold``, ``jitter``, ``roughening_k``."""
+    """Registry factory: ``options.particles``; ``options.extra`` may set ``particles``
+    (overrides it), ``resample_threshold``, ``jitter``, ``roughening_k``."""
     extra = options.extra
     return ParticleFilter(
         transition,
         measurement,
         rng=rng,
-        particles=options.particles,
+        particles=extra.get("particles", options.particles),
         resample_threshold=extra.get("resample_threshold", 0.5),
         jitter=extra.get("jitter", jitter),
         roughening_k=extra.get("roughening_k", 0.2),
     )
 
 
-def _sir_factory(
+def make_pf_sir(
     transition: LinearTransition,
     measurement: MeasurementModel,
     *,
@@ -263,8 +263,13 @@ def _sir_factory(
     options: EstimatorOptions,
 ) -> ParticleFilter:
     """Plain SIR (no jitter after resampling), for comparison with the regularised ``pf``."""
-    return _factory(transition, measurement, rng=rng, options=options, jitter="none")
+    return make_pf(transition, measurement, rng=rng, options=options, jitter="none")
 
 
-register("pf", _factory)
-register("pf-sir", _sir_factory)
+make_pf.settings = (  # type: ignore[attr-defined]
+    "particles",
+    "resample_threshold",
+    "jitter",
+    "roughening_k",
+)
+make_pf_sir.settings = ("particles", "resample_threshold")  # type: ignore[attr-defined]

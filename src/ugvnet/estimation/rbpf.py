@@ -36,7 +36,7 @@ from ugvnet.estimation.base import Estimator, LinearTransition, MeasurementModel
 from ugvnet.estimation.ekf import kalman_update
 from ugvnet.estimation.imm import mix_moments, require_command_chain, validate_command_chain
 from ugvnet.estimation.pf import systematic_resample, validate_resampling
-from ugvnet.estimation.registry import EstimatorOptions, register
+from ugvnet.estimation.registry import EstimatorOptions
 from ugvnet.estimation.ukf import gaussian_log_likelihood, symmetrize, validate_prior
 
 
@@ -96,6 +96,8 @@ class RaoBlackwellisedParticleFilter(Estimator):
         self._R = np.asarray(measurement.noise_cov, dtype=float)
         # transition rows with an extra "before the first step" row -1 -> initial probabilities
         self._rows = np.vstack([Pi, mu0[None, :]])
+        #: G u for every command level, (L, n): the levels' offsets of the prediction.
+        self._level_offsets = levels @ transition.G.T
 
     @property
     def n_modes(self) -> int:
@@ -122,7 +124,7 @@ class RaoBlackwellisedParticleFilter(Estimator):
         xp = state.x @ tr.F.T
         if tr.offset is not None:
             xp = xp + tr.offset
-        xp = xp[:, :, None, :] + (self.levels @ tr.G.T)[None, None]  # (B, Np, L, n)
+        xp = xp[:, :, None, :] + self._level_offsets[None, None]  # (B, Np, L, n)
         Pp = symmetrize(tr.F @ state.P @ tr.F.T + tr.Q)  # (B, Np, n, n), same for all levels
         Pp = np.broadcast_to(Pp[:, :, None], (B, Np, L, n, n))
         flat_x = xp.reshape(-1, n)
@@ -170,7 +172,7 @@ class RaoBlackwellisedParticleFilter(Estimator):
         return RBPFState(new_levels, xs, Ps, log_w), out
 
 
-def _factory(
+def make_rbpf(
     transition: LinearTransition,
     measurement: MeasurementModel,
     *,
@@ -180,12 +182,11 @@ def _factory(
     """Registry factory: the command chain as for the IMM; ``options.extra`` may set
     ``rbpf_particles`` (default 100: each particle costs L EKF steps, so ``options.particles``,
     sized for the bootstrap PF, is not used) and ``resample_threshold``."""
-    require_command_chain(options, "rbpf")
-    Pi, mu0 = options.command_transition, options.command_initial
+    known, levels, Pi, mu0 = require_command_chain(options, "rbpf")
     return RaoBlackwellisedParticleFilter(
-        options.known_transition,
+        known,
         measurement,
-        options.command_levels,
+        levels,
         Pi,
         mu0,
         rng=rng,
@@ -194,4 +195,4 @@ def _factory(
     )
 
 
-register("rbpf", _factory)
+make_rbpf.settings = ("rbpf_particles", "resample_threshold")  # type: ignore[attr-defined]

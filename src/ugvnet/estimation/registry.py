@@ -1,4 +1,5 @@
-"""Estimators by name: adding an estimator is one module plus one :func:`register` call.
+"""Estimators by name, from entry-point group ``ugvnet.estimators`` (:mod:`ugvnet.plugins`):
+adding an estimator is one module plus one entry point.
 
 A factory is called as ``factory(transition, measurement, *, rng, options)`` and returns an
 :class:`~ugvnet.estimation.base.Estimator`:
@@ -9,16 +10,16 @@ A factory is called as ``factory(transition, measurement, *, rng, options)`` and
 - ``rng``: a seeded :class:`numpy.random.Generator`, the estimator's only randomness
   (particle filters); deterministic filters ignore it;
 - ``options``: :class:`EstimatorOptions`, what some estimators need beyond the two models
-  (particle count; the command chain for multiple-model filters).
+  (particle count; the command chain for multiple-model filters; ``extra``: the
+  estimator's own settings, whose names the factory declares in its ``settings`` attribute,
+  see :func:`settings`).
 
-Built-in modules (:data:`_BUILTIN_MODULES`) are imported on first lookup so that their
-``register`` calls run; a module of that list that does not exist (yet) is skipped, any other
-import error propagates.
+A module is imported when one of its estimators is first looked up; an import error inside it
+propagates.
 """
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
@@ -28,18 +29,12 @@ import numpy as np
 
 from ugvnet.errors import InputError
 from ugvnet.estimation.base import Estimator, LinearTransition, MeasurementModel
+from ugvnet.plugins import ESTIMATORS, Registry
 
 EstimatorFactory = Callable[..., Estimator]
 
-_FACTORIES: dict[str, EstimatorFactory] = {}
-
-#: Modules imported on first lookup; each registers its estimators when imported.
-_BUILTIN_MODULES = (
-    "ugvnet.estimation.ukf",
-    "ugvnet.estimation.pf",
-    "ugvnet.estimation.imm",
-    "ugvnet.estimation.rbpf",
-)
+#: The estimator registry.
+ESTIMATOR_REGISTRY: Registry[EstimatorFactory] = Registry(ESTIMATORS, "estimators", "estimator")
 
 
 @dataclass(frozen=True)
@@ -77,34 +72,37 @@ class EstimatorOptions:
 
 
 def register(name: str, factory: EstimatorFactory) -> None:
-    """Make ``factory`` available as estimator ``name``."""
-    _FACTORIES[name] = factory
-
-
-def _load_builtins() -> None:
-    for mod in _BUILTIN_MODULES:
-        try:
-            importlib.import_module(mod)
-        except ModuleNotFoundError as exc:
-            # Only "this module does not exist (yet)"; a missing dependency *inside* an
-            # existing module is a real error and propagates.
-            if exc.name != mod:
-                raise
+    """Make ``factory`` available as estimator ``name`` in this process only (see
+    :meth:`ugvnet.plugins.Registry.register`)."""
+    ESTIMATOR_REGISTRY.register(name, factory)
 
 
 def available() -> list[str]:
     """Names of every registered estimator, sorted."""
-    _load_builtins()
-    return sorted(_FACTORIES)
+    return ESTIMATOR_REGISTRY.available()
 
 
 def get(name: str) -> EstimatorFactory:
-    """The factory for estimator ``name``; :class:`InputError` if unknown."""
-    _load_builtins()
-    try:
-        return _FACTORIES[name]
-    except KeyError:
-        raise InputError("estimators", name, "one of " + ", ".join(sorted(_FACTORIES))) from None
+    """The factory for estimator ``name``; :class:`InputError` listing the names if unknown."""
+    return ESTIMATOR_REGISTRY.get(name)
+
+
+def settings(name: str) -> tuple[str, ...]:
+    """The names of estimator ``name``'s own settings (``EstimatorOptions.extra`` keys;
+    ``[estimator_params.<name>]`` in a tracking TOML file), declared by its factory."""
+    return tuple(getattr(get(name), "settings", ()))
+
+
+def check_settings(name: str, values: Mapping[str, Any], field: str) -> None:
+    """InputError naming ``<field>.<key>`` for a key that estimator ``name`` does not take."""
+    allowed = settings(name)
+    for key, value in values.items():
+        if key not in allowed:
+            raise InputError(
+                f"{field}.{key}",
+                value,
+                f"a setting of estimator {name!r}: " + (", ".join(allowed) or "(none)"),
+            )
 
 
 def create(
@@ -115,25 +113,8 @@ def create(
     rng: np.random.Generator,
     options: EstimatorOptions | None = None,
 ) -> Estimator:
-    """Build estimator ``name`` from the two models."""
-    return get(name)(
-        transition,
-        measurement,
-        rng=rng,
-        options=options if options is not None else EstimatorOptions(),
-    )
-
-
-def _ekf_factory(
-    transition: LinearTransition,
-    measurement: MeasurementModel,
-    *,
-    rng: np.random.Generator,
-    options: EstimatorOptions,
-) -> Estimator:
-    from ugvnet.estimation.ekf import ExtendedKalmanFilter
-
-    return ExtendedKalmanFilter(transition, measurement)
-
-
-register("ekf", _ekf_factory)
+    """Build estimator ``name`` from the two models; a key of ``options.extra`` that the
+    estimator does not declare (:func:`settings`) is an :class:`InputError`."""
+    options = options if options is not None else EstimatorOptions()
+    check_settings(name, options.extra, "estimator_params." + name)
+    return get(name)(transition, measurement, rng=rng, options=options)

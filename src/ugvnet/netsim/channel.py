@@ -23,6 +23,10 @@ Log-distance path loss with Rician fading
     searched up to ``candidate_radius_m = R * g_max^(1/n)`` where ``P(g > g_max) = 1e-6``
     (from the non-central chi-square law of ``2 (K+1) g``); farther receptions, rarer than
     one in a million per candidate, are ignored.
+
+Models are found by name in entry-point group ``ugvnet.channels``
+(:mod:`ugvnet.netsim.channel_registry`); an entry point names a function
+``(ChannelConfig) -> Channel`` such as :func:`build_rician`.
 """
 
 from __future__ import annotations
@@ -33,6 +37,7 @@ from abc import ABC, abstractmethod
 import numpy as np
 from scipy import stats
 
+from ugvnet.netsim.channel_registry import CHANNEL_REGISTRY
 from ugvnet.netsim.config import ChannelConfig
 
 #: Tail probability of the fading gain beyond which receivers are not searched.
@@ -124,10 +129,13 @@ class RicianChannel(Channel):
         return gain >= (distances_m / self.range_m) ** self.path_loss_exponent
 
 
-def build_channel(config: ChannelConfig) -> Channel:
-    """The channel model a configuration names."""
-    if config.model == "unit-disk":
-        return UnitDiskChannel(config.range_m, config.tx_power_dbm)
+def build_unit_disk(config: ChannelConfig) -> Channel:
+    """The ``unit-disk`` channel of a configuration."""
+    return UnitDiskChannel(config.range_m, config.tx_power_dbm)
+
+
+def build_rician(config: ChannelConfig) -> Channel:
+    """The ``rician`` channel of a configuration."""
     return RicianChannel(
         config.range_m,
         config.k_factor,
@@ -136,3 +144,8 @@ def build_channel(config: ChannelConfig) -> Channel:
         config.frequency_hz,
         config.reference_distance_m,
     )
+
+
+def build_channel(config: ChannelConfig) -> Channel:
+    """The channel model a configuration names."""
+    return CHANNEL_REGISTRY.get(config.model)(config)

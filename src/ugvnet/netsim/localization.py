@@ -26,6 +26,7 @@ positions and velocities, which is how the closed-form link-lifetime test is run
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from types import MappingProxyType
 from typing import Any, Literal
 
 import numpy as np
@@ -36,7 +37,7 @@ from ugvnet.estimation import registry as estimators
 from ugvnet.estimation.ekf import GaussianState
 from ugvnet.estimation.models import gauss_markov_transition
 from ugvnet.mobility.gauss_markov import GaussMarkovModel
-from ugvnet.netsim.services import NodeService, ServiceContext, register
+from ugvnet.netsim.services import NodeService, ServiceContext
 from ugvnet.routing.base import Event, LocationEstimate, Router
 from ugvnet.sensing.layouts import custom_layout, grid_layout
 from ugvnet.sensing.rssi import RssiSensor
@@ -78,6 +79,9 @@ class LocalizationParams(StrictModel):
     #: the command is unknown to it, multiple-model filters use the default command chain.
     estimator: str = "ekf"
     particles: int = Field(1000, ge=1)
+    #: The estimator's own settings (``ugvnet.estimation.registry.settings``), e.g.
+    #: ``{resample_threshold = 0.3}`` for ``pf``; checked when the service is built.
+    estimator_params: dict[str, Any] = Field(default_factory=dict)
 
 
 def true_states(positions_m: np.ndarray, velocities_mps: np.ndarray) -> np.ndarray:
@@ -94,7 +98,7 @@ def true_states(positions_m: np.ndarray, velocities_mps: np.ndarray) -> np.ndarr
 def station_layout(params: LocalizationParams, width_m: float, height_m: float) -> np.ndarray:
     """The base-station coordinates (M, 2) in metres of ``params`` over the area."""
     if params.layout == "custom":
-        return custom_layout(params.stations_m, "services.localization.stations_m")
+        return custom_layout(params.stations_m or [], "services.localization.stations_m")
     return grid_layout((0.0, width_m, 0.0, height_m), params.spacing_m)
 
 
@@ -137,6 +141,7 @@ class BatchedLocalizer:
             command_levels=motion.command.levels,
             command_transition=motion.command.transition,
             command_initial=motion.command.initial,
+            extra=MappingProxyType(dict(params.estimator_params)),
         )
         # The filter draws from its own child stream, so switching estimators leaves the
         # measurements and initial errors (drawn from ``rng``) unchanged.
@@ -330,10 +335,8 @@ def _summary(x: np.ndarray) -> dict[str, Any]:
     }
 
 
-def _factory(params: dict[str, Any], context: ServiceContext) -> LocalizationService:
+def make_service(params: dict[str, Any], context: ServiceContext) -> LocalizationService:
+    """The ``localization`` service's registry factory (entry point ``ugvnet.services``)."""
     return LocalizationService(
         build_model(LocalizationParams, dict(params), prefix="services.localization"), context
     )
-
-
-register(SERVICE_NAME, _factory)
