@@ -25,6 +25,8 @@ COMMAND_MODULES = (
     "ugvnet.cli.simulate",
     "ugvnet.cli.campaign",
     "ugvnet.cli.reproduce",
+    "ugvnet.cli.emulate",
+    "ugvnet.cli.node",
 )
 
 app = typer.Typer(
