@@ -9,11 +9,12 @@ from tests.live.tshark import TSHARK, aodv_rows
 
 pytestmark = needs_netns
 
-BREAK_S = 7.0
+BREAK_S = 5.0
 OUT_OF_RANGE_S = 0.4
-# 0 - 1 - 2 - 3 on a line 200 m apart; node 4 arrives near 2 by 2.5 s (the other path
-# 1 - 4 - 3, links of 233 m); at BREAK_S the relay 2 leaves at 500 m/s (out of range of
-# 1, 3 and 4 within 0.3 s).
+# 0 - 1 - 2 - 3 on a line 200 m apart; node 4 arrives near 2 by 2 s (the other path
+# 1 - 4 - 3, links of 233 m; out of everyone's range before 1.8 s, so the discovery at 1 s
+# finds 0-1-2-3 only); at BREAK_S the relay 2 leaves at 500 m/s (out of range of 1, 3 and 4
+# within 0.3 s).
 TRACE = f"""
 $node_(0) set X_ 0.0
 $node_(0) set Y_ 500.0
@@ -40,7 +41,7 @@ def test_relay_moves_away_rerr_and_traffic_resumes(tmp_path, run_id, clean_host)
     cfg = config_from_dict(
         {
             "nodes": 5,
-            "duration_s": 13.0,
+            "duration_s": 9.5,
             "mobility": {"model": "trace", "params": {"path": str(trace)}},
             "traffic": {"flows": [{"src": 0, "dst": 3}], "rate_pps": 10.0},
         }

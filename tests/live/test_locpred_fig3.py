@@ -10,10 +10,11 @@ pytestmark = needs_netns
 
 I, U, V, J, X, Y, Z = range(7)
 FIG3_LINKS = [(I, U), (U, V), (V, J), (I, X), (X, Y), (Y, Z), (X, U)]
-# (i, u) from 0 s, (x, y) from 2 s and (i, x) from 3 s: i routes via u (largest contact
+# (i, u) from 0 s, (x, y) from 1 s and (i, x) from 2 s: i routes via u (largest contact
 # time) and x prefers u over y. (i, u) breaks at BREAK_S.
-LATE = {(X, Y): 2.0, (I, X): 3.0}
-BREAK_S = 8.0
+LATE = {(X, Y): 1.0, (I, X): 2.0}
+START_S = 3.0
+BREAK_S = 6.0
 #: Hello loss: the neighbour expires ALLOWED_HELLO_LOSS x HELLO_INTERVAL = 2 s after the
 #: last Hello, so packets sent in that window go to u and are lost (no link-layer feedback).
 DETECT_S = 2.0
@@ -30,9 +31,9 @@ def test_fig3_break_delivers_by_local_forwarding_without_rreq(run_id, clean_host
     cfg = config_from_dict(
         {
             "nodes": 7,
-            "duration_s": 13.0,
+            "duration_s": 10.0,
             "protocol": {"name": "locpred"},
-            "traffic": {"flows": [{"src": I, "dst": J}], "start_s": 5.0},
+            "traffic": {"flows": [{"src": I, "dst": J}], "start_s": START_S},
         }
     )
     with Emulation(cfg, run_id=run_id, links=links) as emu:
@@ -41,7 +42,7 @@ def test_fig3_break_delivers_by_local_forwarding_without_rreq(run_id, clean_host
     assert before and all(p == [I, U, V, J] for p in before)
     late = [(c, p) for _, c, _, p in emu.deliveries if c > BREAK_S + DETECT_S + 0.2]
     # every packet generated once the break is detected arrives, over i -> x -> u -> v -> j
-    expected = [t for t in (5.0 + k / 4.0 for k in range(32)) if t > BREAK_S + DETECT_S + 0.2]
+    expected = [t for t in (START_S + k / 4.0 for k in range(28)) if t > BREAK_S + DETECT_S + 0.2]
     assert len(late) == len(expected)
     assert all(p == [I, X, U, V, J] for _, p in late)
     # ... without a new route discovery: only the one at the start

@@ -43,6 +43,7 @@ import socket
 import struct
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -182,18 +183,35 @@ def _owner(run_id: str) -> int | None:
         return None
 
 
+def _ip_netns(verb: str, name: str) -> None:
+    """``ip netns add|del NAME`` (iproute2 owns the /run/netns mounts; it also serialises
+    concurrent creations correctly, which pyroute2's ``netns.create`` does not)."""
+    done = subprocess.run(["ip", "netns", verb, name], capture_output=True, text=True)
+    if done.returncode != 0 and not (verb == "del" and not (NETNS_DIR / name).exists()):
+        raise EmulationError(f"ip netns {verb} {name}: {done.stderr.strip()}")
+
+
+def _ip_batch(namespace: str, commands: list[str]) -> None:
+    """Run ``ip`` commands in ``namespace`` in one ``ip -batch`` process."""
+    done = subprocess.run(
+        ["ip", "-n", namespace, "-batch", "-"],
+        input="\n".join(commands) + "\n",
+        capture_output=True,
+        text=True,
+    )
+    if done.returncode != 0:
+        raise EmulationError(f"ip -n {namespace}: {done.stderr.strip()}")
+
+
 def remove_namespace(name: str) -> None:
     """Kill every process left in namespace ``name``, then delete it."""
-    from pyroute2 import netns
-
     for pid in pids_in_netns(name):
         with contextlib.suppress(ProcessLookupError):
             os.kill(pid, signal.SIGKILL)
     deadline = time.monotonic() + 5.0
     while pids_in_netns(name) and time.monotonic() < deadline:
         time.sleep(0.02)
-    with contextlib.suppress(FileNotFoundError):
-        netns.remove(name)
+    _ip_netns("del", name)
 
 
 def cleanup(run_id: str | None = None) -> list[str]:
@@ -267,10 +285,16 @@ class Emulation:
     mobility: NodeMobility | None = field(default=None, init=False)
     link_updates: int = field(default=0, init=False)
     link_update_late_s: list[float] = field(default_factory=list, init=False)
+    #: After :meth:`run`: ``(uid, created s, received s, hop path)`` of each delivered CBR
+    #: packet (times since the start, path from the daemons' reports, [] if unknown).
+    deliveries: list[tuple[int, float, float, list[int]]] = field(default_factory=list, init=False)
+    #: Wall-clock (``time.time()``) instant of the run's time 0 (for reading a capture).
+    t0_wall: float | None = field(default=None, init=False)
     _procs: list[subprocess.Popen] = field(default_factory=list, init=False)
     _capture: subprocess.Popen | None = field(default=None, init=False)
     _current: frozenset[Pair] | None = field(default=None, init=False)
     _closed: bool = field(default=False, init=False)
+    _old_sigterm: Any = field(default=signal.SIG_DFL, init=False)
 
     # ---------------------------------------------------------------- names
     @property
@@ -288,6 +312,9 @@ class Emulation:
     # ---------------------------------------------------------------- build
     def __enter__(self) -> Emulation:
         validate_run_id(self.run_id)
+        if threading.current_thread() is threading.main_thread():
+            # SIGTERM during setup or teardown must still end in close(), not kill us
+            self._old_sigterm = signal.signal(signal.SIGTERM, _terminated)
         if list_run_namespaces(self.run_id):
             raise InputError("prefix", self.run_id, "a run id not in use (or run --cleanup)")
         cfg = self.config
@@ -316,34 +343,29 @@ class Emulation:
         self.close()
 
     def _build_medium(self) -> None:
-        from pyroute2 import IPRoute, netns
-
+        # iproute2 in batch mode (one process per namespace): it resolves the /run/netns
+        # names itself; pyroute2's netns helpers race with it on the /run/netns mounts.
         n = self.config.nodes
-        netns.create(self.medium_ns)
+        _ip_netns("add", self.medium_ns)
         for i in range(n):
-            netns.create(self.node_ns(i))
-        with IPRoute(netns=self.medium_ns) as med:
-            med.link("add", ifname="br0", kind="bridge")
-            br = med.link_lookup(ifname="br0")[0]
-            # no STP, no forwarding delay: ports forward at once
-            med.link("set", index=br, state="up")
-            for i in range(n):
-                med.link(
-                    "add",
-                    ifname=f"p{i}",
-                    kind="veth",
-                    peer={"ifname": "eth0", "net_ns_fd": self.node_ns(i)},
-                )
-                port = med.link_lookup(ifname=f"p{i}")[0]
-                med.link("set", index=port, master=br, state="up")
+            _ip_netns("add", self.node_ns(i))
+        medium = ["link add br0 type bridge", "link set br0 up"]
         for i in range(n):
-            with IPRoute(netns=self.node_ns(i)) as ipr:
-                lo = ipr.link_lookup(ifname="lo")[0]
-                ipr.link("set", index=lo, state="up")
-                eth = ipr.link_lookup(ifname="eth0")[0]
-                ipr.link("set", index=eth, address=node_mac(i))
-                ipr.addr("add", index=eth, address=node_to_ipv4(i), prefixlen=32)
-                ipr.link("set", index=eth, state="up")
+            medium += [
+                f"link add p{i} type veth peer name eth0 netns {self.node_ns(i)}",
+                f"link set p{i} master br0 up",
+            ]
+        _ip_batch(self.medium_ns, medium)
+        for i in range(n):
+            _ip_batch(
+                self.node_ns(i),
+                [
+                    "link set lo up",
+                    f"link set eth0 address {node_mac(i)}",
+                    f"addr add {node_to_ipv4(i)}/32 dev eth0",
+                    "link set eth0 up",
+                ],
+            )
         ruleset = (
             f"table bridge {NFT_TABLE} {{\n"
             "  set links { type ifname . ifname; }\n"
@@ -508,6 +530,7 @@ class Emulation:
         generated: list[tuple[int, int, int, int, float]] = []
         sinks = self._open_sinks(flows, received, loop)
         t0 = time.monotonic()
+        self.t0_wall = time.time()
         uid = [0]
         for f in flows:
             f.sock = _netns_socket(self.node_ns(f.src), socket.AF_INET, socket.SOCK_DGRAM)
@@ -527,6 +550,8 @@ class Emulation:
                 s.close()
             loop.remove_signal_handler(signal.SIGINT)
             loop.remove_signal_handler(signal.SIGTERM)
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+            signal.signal(signal.SIGTERM, _terminated)
         wall_s = time.perf_counter() - wall0
         if why:
             self.close()
@@ -645,6 +670,7 @@ class Emulation:
                     metrics.hop(packet, a, b, t_rx - t0)
                 packet.first_tx_s = first_tx.get(uid)
                 metrics.deliver(packet, dst, t_rx - t0)
+                self.deliveries.append((uid, created, t_rx - t0, path))
             elif uid in dropped:
                 reason, node = dropped[uid]
                 metrics.drop(packet, reason, node, duration_s)
@@ -696,6 +722,18 @@ class Emulation:
         if self._closed:
             return
         self._closed = True
+        in_main = threading.current_thread() is threading.main_thread()
+        if in_main:  # a second signal must not cut the teardown short
+            old_int = signal.signal(signal.SIGINT, signal.SIG_IGN)
+            signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        try:
+            self._teardown()
+        finally:
+            if in_main:
+                signal.signal(signal.SIGINT, old_int)
+                signal.signal(signal.SIGTERM, self._old_sigterm)
+
+    def _teardown(self) -> None:
         for p in self._procs:
             if p.poll() is None:
                 p.send_signal(signal.SIGTERM)
@@ -717,6 +755,10 @@ class Emulation:
             if tmp.exists() and self.pcap is not None:
                 shutil.copyfile(tmp, self.pcap)
         cleanup(self.run_id)
+
+
+def _terminated(signum: int, frame: object) -> None:
+    raise EmulationError("stopped by SIGTERM")
 
 
 def _toml_value(value: Any) -> str:

@@ -1,0 +1,128 @@
+"""Every way `ugvnet emulate` can end leaves the host as it was: a normal exit (whose PDR
+and hop counts also match the simulator on the same static topology), Ctrl-C, SIGTERM, the
+crash of one node daemon, and kill -9 of the emulator followed by ``--cleanup``."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from tests.live.conftest import needs_netns
+
+pytestmark = needs_netns
+
+SRC = str(Path(__file__).resolve().parents[2] / "src")
+# a T: 0 - 1 - 2 with 3 hanging off 1 (200 m links, 283 m between 0/2 and 3)
+T_TOPOLOGY = """
+nodes = 4
+[mobility]
+model = "static"
+[mobility.params]
+positions = [[0.0, 0.0], [200.0, 0.0], [400.0, 0.0], [200.0, 200.0]]
+[traffic]
+flows = [{src = 0, dst = 2}, {src = 3, dst = 0}]
+"""
+
+
+def _cli(*args: str, config: Path | None = None, **kw) -> subprocess.Popen:
+    env = {**os.environ, "PYTHONPATH": SRC + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    code = "from ugvnet.cli.app import main; main()"
+    cmd = [sys.executable, "-c", code, *args]
+    if config is not None:
+        cmd += ["--config", str(config)]
+    return subprocess.Popen(cmd, env=env, text=True, **kw)
+
+
+def _start(tmp_path: Path, run_id: str, duration: float, *extra: str) -> subprocess.Popen:
+    cfg = tmp_path / "t.toml"
+    cfg.write_text(T_TOPOLOGY)
+    proc = _cli(
+        "emulate", "--duration", str(duration), "--prefix", run_id, *extra,
+        config=cfg, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+    )  # fmt: skip
+    return proc
+
+
+def _wait_up(proc: subprocess.Popen) -> None:
+    assert proc.stderr is not None
+    for line in proc.stderr:
+        if "daemons up" in line:
+            return
+    raise AssertionError(f"emulator ended before its daemons were up: {proc.wait()}")
+
+
+def test_normal_exit_agrees_with_simulator(tmp_path, run_id, clean_host):
+    from tests.live.test_chain import ideal_mac
+
+    from ugvnet.config_io import read_toml
+    from ugvnet.netsim.config import config_from_dict
+    from ugvnet.netsim.simulation import simulate
+
+    proc = _start(tmp_path, run_id, 6.0, "--json")
+    out, err = proc.communicate(timeout=90)
+    assert proc.returncode == 0, err
+    m = json.loads(out)
+    data = read_toml(tmp_path / "t.toml")
+    data.update(duration_s=6.0, link={"mac": ideal_mac()})
+    s = simulate(config_from_dict(data)).metrics
+    assert m["sent"] == s["sent"] == 40
+    assert abs(m["pdr"] - s["pdr"]) <= 0.02
+    for fm, fs in zip(m["flows"], s["flows"], strict=True):
+        assert abs(fm["pdr"] - fs["pdr"]) <= 0.02
+    assert m["hops_histogram"].keys() == s["hops_histogram"].keys() == {"2"}
+
+
+@pytest.mark.parametrize(
+    ("how", "status"),
+    [("sigint", 130), ("sigterm", 1), ("node-crash", 1)],
+)
+def test_interrupted_runs_remove_everything(tmp_path, run_id, clean_host, how, status):
+    from ugvnet.live.emulate import pids_in_netns
+
+    proc = _start(tmp_path, run_id, 60.0)
+    _wait_up(proc)
+    time.sleep(0.5)
+    if how == "sigint":
+        proc.send_signal(signal.SIGINT)
+    elif how == "sigterm":
+        proc.send_signal(signal.SIGTERM)
+    else:
+        (daemon,) = pids_in_netns(f"ugvemu-{run_id}-1")
+        os.kill(daemon, signal.SIGKILL)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == status, err
+    last = err.strip().splitlines()[-1]
+    if how == "node-crash":
+        assert "node 1 daemon exited with status -9" in last
+
+
+def test_kill_9_then_cleanup(tmp_path, run_id, clean_host):
+    from ugvnet.live.emulate import list_run_namespaces
+
+    proc = _start(tmp_path, run_id, 60.0)
+    _wait_up(proc)
+    proc.kill()
+    proc.wait()
+    assert len(list_run_namespaces(run_id)) == 5  # medium + 4 nodes left behind
+    done = _cli("emulate", "--cleanup", "--prefix", run_id, stdout=subprocess.PIPE)
+    out, _ = done.communicate(timeout=60)
+    assert done.returncode == 0
+    assert out.startswith("removed 5 namespaces")
+
+
+def test_without_net_admin_one_line_and_status_2(tmp_path):
+    cmd = ["setpriv", "--bounding-set=-net_admin", "--inh-caps=-net_admin", "--"]
+    env = {**os.environ, "PYTHONPATH": SRC}
+    code = "from ugvnet.cli.app import main; main()"
+    for sub in (["emulate", "--nodes", "3"], ["node", "--iface", "lo"]):
+        done = subprocess.run(
+            [*cmd, sys.executable, "-c", code, *sub], capture_output=True, text=True, env=env
+        )
+        assert done.returncode == 2
+        assert done.stderr.count("\n") == 1 and "CAP_NET_ADMIN" in done.stderr
