@@ -15,6 +15,7 @@ from typing import Any
 import typer
 
 from ugvnet.cli.simulate import _fmt, build_config_dict
+from ugvnet.errors import InputError
 
 
 def _print_summary(m: dict[str, Any]) -> None:
@@ -75,6 +76,9 @@ def register(app: typer.Typer) -> None:
         prefix: str = typer.Option(
             None, "--prefix", help="Run id in the namespace names ugvemu-ID-* (default: pid)."
         ),
+        rt_priority: int = typer.Option(
+            0, "--rt-priority", help="Run emulator and daemons under SCHED_RR (1-99; 0 off)."
+        ),
         cleanup: bool = typer.Option(
             False, "--cleanup", help="Remove what killed runs left (all dead runs, or --prefix)."
         ),
@@ -111,9 +115,13 @@ def register(app: typer.Typer) -> None:
         )
         cfg = config_from_dict(data)
         run_id = validate_run_id(prefix) if prefix is not None else default_run_id()
+        if not 0 <= rt_priority <= 99:
+            raise InputError("rt-priority", rt_priority, "0 (off) or a priority 1-99")
         log = (lambda line: None) if as_json else (lambda line: sys.stderr.write(line + "\n"))
         try:
-            with Emulation(cfg, run_id=run_id, pcap=pcap, log=log) as emu:
+            with Emulation(
+                cfg, run_id=run_id, pcap=pcap, log=log, realtime_priority=rt_priority
+            ) as emu:
                 result = emu.run()
         except EmulationError as exc:
             sys.stderr.write(f"ugvnet: error: {exc} (everything removed)\n")

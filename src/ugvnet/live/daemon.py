@@ -11,6 +11,7 @@ from __future__ import annotations
 import asyncio
 import json
 import logging
+import os
 import signal
 from pathlib import Path
 from typing import Any
@@ -39,7 +40,10 @@ class NodeConfig(StrictModel):
 
     ``jitter_max_s``: broadcast jitter bound (s, RFC 5148). ``seed``: seed of the jitter
     generator. ``cbr_port``: UDP port whose packets are recorded as CBR (emulator metrics).
-    ``tun_name``: name of the TUN device.
+    ``tun_name``: name of the TUN device. ``realtime_priority``: 0 (default) runs the daemon
+    as an ordinary process; 1-99 runs it under ``SCHED_RR`` with that priority, so that its
+    timers fire on time on a busy host (needs CAP_SYS_NICE; the kernel's RT throttling
+    still leaves 5 % of each CPU to other processes).
     """
 
     protocol: NodeProtocol = Field(default_factory=NodeProtocol)
@@ -47,6 +51,7 @@ class NodeConfig(StrictModel):
     seed: int = Field(1, ge=0)
     cbr_port: int = Field(9, ge=1, le=65535)
     tun_name: str = Field("ugv0", min_length=1, max_length=15)
+    realtime_priority: int = Field(0, ge=0, le=99)
 
 
 def run_node(
@@ -72,6 +77,8 @@ def run_node(
         config.cbr_port,
         on_route_change=lambda line: log.info("%s %s", node_to_ipv4(node), line),
     )
+    if config.realtime_priority:
+        os.sched_setscheduler(0, os.SCHED_RR, os.sched_param(config.realtime_priority))
     plane.open()
     try:
         asyncio.run(_serve(driver, iface, config.protocol.name))

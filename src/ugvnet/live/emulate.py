@@ -281,6 +281,9 @@ class Emulation:
     links: LinkSchedule | None = None
     pcap: Path | None = None
     link_interval_s: float = 0.1
+    #: 0: ordinary processes; 1-99: the emulator and every daemon run under SCHED_RR with
+    #: this priority (``live.daemon.NodeConfig.realtime_priority``).
+    realtime_priority: int = 0
     log: Callable[[str], None] = lambda line: None
     mobility: NodeMobility | None = field(default=None, init=False)
     link_updates: int = field(default=0, init=False)
@@ -450,7 +453,11 @@ class Emulation:
         node_toml = self.run_dir / "node.toml"
         node_toml.write_text(
             _toml_node_config(
-                cfg.protocol.name, cfg.protocol.params, cfg.link.jitter_max_s, cfg.traffic.port
+                cfg.protocol.name,
+                cfg.protocol.params,
+                cfg.link.jitter_max_s,
+                cfg.traffic.port,
+                self.realtime_priority,
             )
         )
         seeds = np.random.SeedSequence(cfg.seed).spawn(cfg.nodes + 1)[1:]
@@ -511,7 +518,15 @@ class Emulation:
         """Run for ``duration_s`` (default ``config.duration_s``) seconds of wall-clock time
         and return the metrics. SIGINT/SIGTERM stop the run early (KeyboardInterrupt /
         :class:`EmulationError` after the daemons are stopped)."""
-        return asyncio.run(self._run(self.config.duration_s if duration_s is None else duration_s))
+        seconds = self.config.duration_s if duration_s is None else duration_s
+        if not self.realtime_priority:
+            return asyncio.run(self._run(seconds))
+        policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
+        os.sched_setscheduler(0, os.SCHED_RR, os.sched_param(self.realtime_priority))
+        try:
+            return asyncio.run(self._run(seconds))
+        finally:
+            os.sched_setscheduler(0, policy, param)
 
     async def _run(self, duration_s: float) -> dict[str, Any]:
         loop = asyncio.get_running_loop()
@@ -771,9 +786,16 @@ def _toml_value(value: Any) -> str:
     raise InputError("protocol.params", value, "numbers, strings, booleans or lists of them")
 
 
-def _toml_node_config(protocol: str, params: dict[str, Any], jitter_s: float, port: int) -> str:
+def _toml_node_config(
+    protocol: str, params: dict[str, Any], jitter_s: float, port: int, rt_priority: int
+) -> str:
     """The node daemons' TOML (``live.daemon.NodeConfig``)."""
-    lines = [f"jitter_max_s = {_toml_value(jitter_s)}", f"cbr_port = {port}", "[protocol]"]
+    lines = [
+        f"jitter_max_s = {_toml_value(jitter_s)}",
+        f"cbr_port = {port}",
+        f"realtime_priority = {rt_priority}",
+        "[protocol]",
+    ]
     lines.append(f"name = {_toml_value(protocol)}")
     lines.append("[protocol.params]")
     lines += [f"{k} = {_toml_value(v)}" for k, v in params.items()]
