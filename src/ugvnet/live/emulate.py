@@ -58,6 +58,7 @@ from ugvnet.mobility import registry as mobility_registry
 from ugvnet.mobility.base import NodeMobility
 from ugvnet.netsim.config import SimulationConfig
 from ugvnet.netsim.metrics import MetricsCollector, reachability
+from ugvnet.netsim.traffic import flow_pairs, generation_times
 from ugvnet.routing.aodv.messages import node_to_ipv4, node_to_ipv4_int
 from ugvnet.routing.base import DataPacket
 
@@ -111,7 +112,9 @@ def range_links(mobility: NodeMobility, range_m: float, duration_s: float) -> Li
     return links_at
 
 
-def scheduled_links(initial: Iterable[Pair], changes: Iterable[tuple[float, Pair, bool]]):
+def scheduled_links(
+    initial: Iterable[Pair], changes: Iterable[tuple[float, Pair, bool]]
+) -> LinkSchedule:
     """A :data:`LinkSchedule` from an initial link set and ``(time s, pair, up)`` changes."""
     base = frozenset((min(a, b), max(a, b)) for a, b in initial)
     steps = sorted(((t, (min(a, b), max(a, b)), up) for t, (a, b), up in changes))
@@ -315,15 +318,15 @@ class Emulation:
     # ---------------------------------------------------------------- build
     def __enter__(self) -> Emulation:
         validate_run_id(self.run_id)
+        if list_run_namespaces(self.run_id):
+            raise InputError("prefix", self.run_id, "a run id not in use (or run --cleanup)")
         if threading.current_thread() is threading.main_thread():
             # SIGTERM during setup or teardown must still end in close(), not kill us
             self._old_sigterm = signal.signal(signal.SIGTERM, _terminated)
-        if list_run_namespaces(self.run_id):
-            raise InputError("prefix", self.run_id, "a run id not in use (or run --cleanup)")
         cfg = self.config
         if self.links is None:
             area = (0.0, cfg.area.width_m, 0.0, cfg.area.height_m)
-            rng = np.random.default_rng(np.random.SeedSequence(cfg.seed).spawn(1)[0])
+            rng = np.random.default_rng(_seed_streams(cfg.seed)["mobility"])
             self.mobility = mobility_registry.build(
                 cfg.mobility.model, cfg.nodes, area, cfg.duration_s, rng, **cfg.mobility.params
             )
@@ -460,7 +463,7 @@ class Emulation:
                 self.realtime_priority,
             )
         )
-        seeds = np.random.SeedSequence(cfg.seed).spawn(cfg.nodes + 1)[1:]
+        seeds = _seed_streams(cfg.seed)["jitter"].spawn(cfg.nodes)
         for i in range(cfg.nodes):
             logfile = (self.run_dir / f"node-{i}.log").open("w")
             cmd = [
@@ -577,10 +580,8 @@ class Emulation:
         return self._metrics(generated, received, reports, t0, wall_s, duration_s)
 
     def _flows(self, duration_s: float) -> list[_Flow]:
-        from ugvnet.netsim.traffic import flow_pairs, generation_times
-
         cfg = self.config
-        rng = np.random.default_rng(np.random.SeedSequence(cfg.seed).spawn(2)[1])
+        rng = np.random.default_rng(_seed_streams(cfg.seed)["traffic"])
         stop = min(cfg.traffic_stop_s, duration_s)
         times = generation_times(cfg.traffic.start_s, stop, cfg.traffic.rate_pps)
         return [_Flow(k, s, d, times) for k, (s, d) in enumerate(flow_pairs(cfg, rng))]
@@ -770,6 +771,13 @@ class Emulation:
             if tmp.exists() and self.pcap is not None:
                 shutil.copyfile(tmp, self.pcap)
         cleanup(self.run_id)
+
+
+def _seed_streams(seed: int) -> dict[str, np.random.SeedSequence]:
+    """Independent seed sequences of a run: mobility, traffic pairs, per-node jitter (the
+    daemons' seeds are the children of ``jitter``)."""
+    names = ("mobility", "traffic", "jitter")
+    return dict(zip(names, np.random.SeedSequence(seed).spawn(len(names)), strict=True))
 
 
 def _terminated(signum: int, frame: object) -> None:
