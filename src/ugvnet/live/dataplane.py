@@ -116,7 +116,14 @@ class TunDataPlane:
         from pyroute2 import IPRoute
 
         own = node_to_ipv4(self.address)
-        self._tun = pytun.TunTapDevice(name=self.tun_name, flags=pytun.IFF_TUN | pytun.IFF_NO_PI)
+        try:
+            self._tun = pytun.TunTapDevice(
+                name=self.tun_name, flags=pytun.IFF_TUN | pytun.IFF_NO_PI
+            )
+        except pytun.Error as exc:
+            raise InputError(
+                "tun_name", self.tun_name, f"a free TUN name (another ugvnet node? {exc})"
+            ) from None
         os.set_blocking(self.fd, False)
         _write_sysctl(Path(f"/proc/sys/net/ipv6/conf/{self.tun_name}/disable_ipv6"), "1")
         try:
