@@ -53,6 +53,7 @@ from typing import Any
 import numpy as np
 
 from ugvnet.errors import InputError
+from ugvnet.live.driver import IP_RECVTTL
 from ugvnet.live.wire import cbr_header, cbr_payload
 from ugvnet.mobility import registry as mobility_registry
 from ugvnet.mobility.base import NodeMobility
@@ -69,7 +70,8 @@ _RUN_ID = re.compile(r"^[a-z0-9]{1,16}$")
 NFT_TABLE = "ugvnet"
 #: Seconds a node daemon may take to come up (import, TUN, routes) before the run fails.
 READY_TIMEOUT_S = 60.0
-IP_RECVTTL = 12
+#: One daemon process per node: beyond this a host runs out of CPU long before namespaces.
+MAX_NODES = 200
 
 Pair = tuple[int, int]
 #: Links at time t (s since the start): a set of unordered pairs (a < b) that hear each other.
@@ -318,6 +320,8 @@ class Emulation:
     # ---------------------------------------------------------------- build
     def __enter__(self) -> Emulation:
         validate_run_id(self.run_id)
+        if self.config.nodes > MAX_NODES:
+            raise InputError("nodes", self.config.nodes, f"at most {MAX_NODES} emulated nodes")
         if list_run_namespaces(self.run_id):
             raise InputError("prefix", self.run_id, "a run id not in use (or run --cleanup)")
         if threading.current_thread() is threading.main_thread():
@@ -540,6 +544,7 @@ class Emulation:
             why.append(name)
             stop.set()
 
+        before = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
         loop.add_signal_handler(signal.SIGINT, on_signal, "SIGINT")
         loop.add_signal_handler(signal.SIGTERM, on_signal, "SIGTERM")
         cfg = self.config
@@ -566,10 +571,9 @@ class Emulation:
             for s in sinks:
                 loop.remove_reader(s.fileno())
                 s.close()
-            loop.remove_signal_handler(signal.SIGINT)
-            loop.remove_signal_handler(signal.SIGTERM)
-            signal.signal(signal.SIGINT, signal.default_int_handler)
-            signal.signal(signal.SIGTERM, _terminated)
+            for sig, handler in before.items():  # asyncio resets them to the defaults
+                loop.remove_signal_handler(sig)
+                signal.signal(sig, handler)
         wall_s = time.perf_counter() - wall0
         if why:
             self.close()
