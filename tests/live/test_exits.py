@@ -103,17 +103,27 @@ def test_interrupted_runs_remove_everything(tmp_path, run_id, clean_host, how, s
 
 
 def test_kill_9_then_cleanup(tmp_path, run_id, clean_host):
-    from ugvnet.live.emulate import list_run_namespaces
+    """After kill -9, ``--cleanup`` (no prefix) removes the dead run and spares a live one."""
+    from ugvnet.live.emulate import RUN_DIR, list_run_namespaces
 
     proc = _start(tmp_path, run_id, 60.0)
     _wait_up(proc)
     proc.kill()
     proc.wait()
     assert len(list_run_namespaces(run_id)) == 5  # medium + 4 nodes left behind
-    done = _cli("emulate", "--cleanup", "--prefix", run_id, stdout=subprocess.PIPE)
-    out, _ = done.communicate(timeout=60)
-    assert done.returncode == 0
-    assert out.startswith("removed 5 namespaces")
+    live = run_id + "l"  # a run whose owner (this process) is alive
+    (RUN_DIR / f"{live}.pid").write_text(f"{os.getpid()}\n")
+    subprocess.run(["ip", "netns", "add", f"ugvemu-{live}-m"], check=True)
+    try:
+        done = _cli("emulate", "--cleanup", stdout=subprocess.PIPE)
+        out, _ = done.communicate(timeout=60)
+        assert done.returncode == 0
+        assert list_run_namespaces(run_id) == []
+        assert f"ugvemu-{run_id}-m" in out and f"ugvemu-{live}-m" not in out
+        assert list_run_namespaces(live) == [f"ugvemu-{live}-m"]
+    finally:
+        subprocess.run(["ip", "netns", "del", f"ugvemu-{live}-m"], capture_output=True)
+        (RUN_DIR / f"{live}.pid").unlink(missing_ok=True)
 
 
 def test_without_net_admin_one_line_and_status_2(tmp_path):

@@ -40,7 +40,12 @@ def _wait_for(log: Path, text: str, timeout_s: float) -> None:
 
 
 def test_node_daemon_on_veth_pair(tmp_path, run_id, clean_host):
+    from ugvnet.live.emulate import RUN_DIR
+
     a, b = f"ugvemu-{run_id}-a", f"ugvemu-{run_id}-b"
+    # own the names like an emulator run, so a parallel `--cleanup` leaves them alone
+    RUN_DIR.mkdir(parents=True, exist_ok=True)
+    (RUN_DIR / f"{run_id}.pid").write_text(f"{os.getpid()}\n")
     _sh("ip", "netns", "add", a)
     _sh("ip", "netns", "add", b)
     procs: list[subprocess.Popen] = []
@@ -76,3 +81,4 @@ def test_node_daemon_on_veth_pair(tmp_path, run_id, clean_host):
                 p.wait()
         subprocess.run(["ip", "netns", "del", a], check=False)
         subprocess.run(["ip", "netns", "del", b], check=False)
+        (RUN_DIR / f"{run_id}.pid").unlink(missing_ok=True)

@@ -236,7 +236,7 @@ def cleanup(run_id: str | None = None) -> list[str]:
         if run_id is not None and run != run_id:
             continue
         owner = _owner(run)
-        if run_id is None and owner is not None and owner != os.getpid() and _alive(owner):
+        if run_id is None and owner is not None and _alive(owner):
             continue
         for name in names:
             remove_namespace(name)
@@ -244,6 +244,8 @@ def cleanup(run_id: str | None = None) -> list[str]:
         with contextlib.suppress(FileNotFoundError):
             (RUN_DIR / f"{run}.pid").unlink()
         shutil.rmtree(RUN_DIR / run, ignore_errors=True)
+    with contextlib.suppress(OSError):  # only when no other run is using it
+        RUN_DIR.rmdir()
     return removed
 
 
