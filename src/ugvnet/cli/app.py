@@ -27,6 +27,8 @@ COMMAND_MODULES = (
     "ugvnet.cli.campaign",
     "ugvnet.cli.reproduce",
     "ugvnet.cli.view",
+    "ugvnet.cli.emulate",
+    "ugvnet.cli.node",
 )
 
 app = typer.Typer(

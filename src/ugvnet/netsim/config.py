@@ -9,7 +9,7 @@ Waypoint, CBR/UDP 4 packets/s x 512 bytes, 802.11b-like 11 Mb/s link.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 from pydantic import Field, field_validator, model_validator
 
