@@ -58,7 +58,7 @@ import numpy as np
 from ugvnet.netsim.channel import Channel
 from ugvnet.netsim.config import LinkConfig
 from ugvnet.netsim.frame import CONTROL, DATA, Frame, FrameRecorder, FrameSink, dsss_airtime_s
-from ugvnet.netsim.kernel import Kernel
+from ugvnet.netsim.kernel import Handle, Kernel
 from ugvnet.netsim.metrics import MetricsCollector
 from ugvnet.netsim.phy.sinr import Signal, SinrPhy
 from ugvnet.netsim.topology import PositionTable
@@ -139,7 +139,7 @@ class DcfMac:
         self.cw = [cfg.cw_min] * n
         self.slots = [0] * n
         self.backoff_pending = [False] * n
-        self.timer: list[list | None] = [None] * n
+        self.timer: list[Handle | None] = [None] * n
         self.counting = np.zeros(n, dtype=bool)
         self.count_start = [0.0] * n
         self.tx_at = [0.0] * n
@@ -258,7 +258,7 @@ class DcfMac:
         counted and wait for the medium again."""
         if self.tx_at[i] <= t + _EPS_S:
             return  # its count ends in this very slot: it transmits too
-        Kernel.cancel(self.timer[i])
+        self.timer[i].cancel()
         self.timer[i] = None
         elapsed = t - self.count_start[i]
         if elapsed > 0:
