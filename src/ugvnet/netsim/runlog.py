@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 
 from ugvnet.mobility.ns2_trace import mobility_segments
+from ugvnet.netsim.frame import CONTROL, DATA
 from ugvnet.netsim.services import NodeService
 from ugvnet.routing.base import BROADCAST, Event, Router
 
@@ -116,9 +117,10 @@ class RunRecorder(NodeService):
     # ------------------------------------------------------------------ frame tap
     def record(self, t_s: float, frame: Any) -> None:
         """One frame put on the air at ``t_s`` (first attempt only)."""
-        if frame.payload is not None:
+        kind = frame.kind
+        if kind == CONTROL:
             self.control.append((t_s, frame.sender, frame.next_hop, frame.ttl, frame.payload))
-        else:
+        elif kind == DATA:  # ARP frames (optional ARP) are not routing traffic: not shown
             packet = frame.packet
             local = packet.extra.get("locpred_local_hops", 0)
             self.data.append((t_s, frame.sender, frame.next_hop, packet.uid, local))
