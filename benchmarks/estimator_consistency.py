@@ -55,8 +55,8 @@ def consistency_table(
             "nis_expected": s["nis"]["expected"],
             "pos_rmse_m": s["rmse_after_convergence"]["position_m"],
             "vel_rmse_mps": s["rmse_after_convergence"]["velocity_mps"],
-            "pos_ratio": s["rmse_over_sqrt_pcrlb"]["position"],
-            "vel_ratio": s["rmse_over_sqrt_pcrlb"]["velocity"],
+            "pos_ratio": s["rmse_over_sqrt_bound"]["estimator_model"]["position"],
+            "vel_ratio": s["rmse_over_sqrt_bound"]["estimator_model"]["velocity"],
             "cost_us_per_step_run": s["cost_per_step_us"],
         }
     return table

@@ -57,12 +57,12 @@ def test_reproduce_writes_a_report_with_every_figure_and_table(tmp_path) -> None
         "Fig. 7:",
         "Fig. 11:",
         "Average PDR against N",
-        "Average E2E delay (excluding discovery) against N",
-        "fraction of the reachability bound",
+        "Average end-to-end delay excluding route discovery against N",
+        "divided by its reachability bound",
     ):
         assert any(fig in c for c in captions), fig
     if len(protocols) > 1:
-        assert any("Relative difference LocPred vs AODV" in c for c in captions)
+        assert any("Relative difference mean(LocPred)" in c for c in captions)
     try:
         import ugvnet.report.tracking_figures  # noqa: F401
     except ModuleNotFoundError:
@@ -71,8 +71,10 @@ def test_reproduce_writes_a_report_with_every_figure_and_table(tmp_path) -> None
         tracking = page.split('id="tracking-figures"', 1)[1].split("</section>", 1)[0]
         assert tracking.count("<img") >= 3  # Figs 4, 5, 6 at least
     for section in (
-        "Tracking claims",
-        "Network claims",
+        "Claims",
+        "Tracking study (§5.1)",
+        "Tracking accuracy against the PCRLB",
+        "Network campaign (§5.2)",
         "Campaign configuration",
         "Runs, seeds and run times",
         "Versions and run times",
@@ -80,9 +82,13 @@ def test_reproduce_writes_a_report_with_every_figure_and_table(tmp_path) -> None
     ):
         assert section in page, section
     verdicts = re.findall(
-        r'<td class="(ok|bad|na)">(reproduced|not reproduced|not comparable)<', page
+        r'<td class="(ok|size|bad|na)">'
+        r"(reproduced|same direction, different size|not reproduced|inconclusive)<",
+        page,
     )
-    assert len(verdicts) >= 7  # the tracking claims at least, each with a verdict
+    assert len(verdicts) >= 9  # the tracking claims at least, each with a verdict
+    assert page.count("<h2>Claims</h2>") == 1  # each claim once, in one table
+    assert "&amp;#" not in page and "&amp;amp;" not in page  # escaped exactly once
     assert page.count('src="data:image/png;base64,') == len(captions)
     n_images = len(captions)
     assert chromium_image_check(out / "index.html") == f"images {n_images}/{n_images}"

@@ -77,10 +77,11 @@ def test_track_end_to_end_writes_figures_summary_and_data(tmp_path, capsys) -> N
         "nees",
         "nis",
         "rmse_after_convergence",
-        "sqrt_pcrlb_after_convergence",
+        "rmse_over_sqrt_bound",
+        "realization_checks",
         "speed_convergence_time_s",
-        "claims",
     } <= set(ekf)
+    assert set(summary["sqrt_pcrlb_after_convergence"]) == {"estimator_model", "true_model"}
     # the printed table carries the numbers of the summary
     assert f"{ekf['rmse_after_convergence']['position_m']:.3g}" in out
     assert "WSSR" in out and "NEES" in out and "zero-mean" in out

@@ -89,11 +89,10 @@ def test_summary_holds_every_reported_number() -> None:
         "nees",
         "nis",
         "rmse_after_convergence",
-        "sqrt_pcrlb_after_convergence",
-        "rmse_over_sqrt_pcrlb",
+        "rmse_over_sqrt_bound",
+        "realization_checks",
         "speed_convergence_time_s",
         "cost_per_step_us",
-        "claims",
     ):
         assert key in e
     assert len(e["zero_mean"]) == study.stations.shape[0]

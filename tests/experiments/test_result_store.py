@@ -7,7 +7,10 @@ import textwrap
 import pytest
 
 from ugvnet.errors import InputError
+from ugvnet.experiments.code_identity import CodeIdentity
 from ugvnet.experiments.store import ResultStore, export_csv, export_parquet
+
+CODE = CodeIdentity("0.1", "f" * 64)
 
 
 def _put(store: ResultStore, run_id: str, status: str = "ok", pdr: float = 0.5) -> None:
@@ -21,7 +24,7 @@ def _put(store: ResultStore, run_id: str, status: str = "ok", pdr: float = 0.5) 
         metrics={"pdr": pdr, "drops": {"queue": 2}, "status": "x"} if status == "ok" else None,
         error=None if status == "ok" else "Traceback: boom",
         duration_s=0.1,
-        version="0.1",
+        code=CODE,
     )
 
 
@@ -52,15 +55,16 @@ def test_store_killed_mid_transaction_is_still_readable(tmp_path) -> None:
     script = textwrap.dedent(
         f"""
         import os
+        from ugvnet.experiments.code_identity import CodeIdentity
         from ugvnet.experiments.store import ResultStore
         s = ResultStore({str(tmp_path)!r})
         for rid in ("r1", "r2"):
             s.put(run_id=rid, campaign="c", coordinates=(10, 0, 0, "aodv"), seed=1,
                   config={{}}, status="ok", metrics={{"pdr": 1.0}}, error=None,
-                  duration_s=0.0, version="v")
+                  duration_s=0.0, code=CodeIdentity("v", "f"))
         s._conn.execute("BEGIN IMMEDIATE")
         s._conn.execute("INSERT INTO runs VALUES ('r3','c',10,0,0,'aodv',1,'{{}}','ok',"
-                        "'{{}}',NULL,0.0,'v')")
+                        "'{{}}',NULL,0.0,'v','f')")
         os._exit(9)
         """
     )

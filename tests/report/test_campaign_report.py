@@ -8,14 +8,13 @@ from ugvnet.experiments.runner import run_campaign
 from ugvnet.experiments.store import ResultStore
 from ugvnet.report.aggregate import build_table
 from ugvnet.report.campaign_report import network_claims, write_campaign_report
-from ugvnet.report.network_figures import PAPER_PDR_GAIN
-from ugvnet.report.verdicts import NumericClaim, numeric_verdict
+from ugvnet.report.verdicts import PAPER_PDR_GAIN, NumericClaim, numeric_verdict
 
 EXPECTED_FIGURES = [f"Fig. {n}:" for n in range(7, 15)] + [
     "Average PDR against N",
-    "Average E2E delay (excluding discovery) against N",
-    "fraction of the reachability bound against N",
-    "Relative difference LocPred vs AODV",
+    "Average end-to-end delay excluding route discovery against N",
+    "divided by its reachability bound",
+    "Relative difference mean(LocPred) / mean(AODV) - 1",
 ]
 
 
@@ -45,7 +44,7 @@ def test_verdicts_follow_the_measured_numbers(paper_shaped_campaign, tmp_path, m
     run_campaign(paper_shaped_campaign, tmp_path / "a")
     table = _table(paper_shaped_campaign, tmp_path / "a")
     claims = {c.claim: c for c in network_claims(table)}
-    pdr_row = claims["AODV-LocPred vs AODV: mean PDR increases by about 8 %"]
+    pdr_row = claims["AODV-LocPred: mean PDR is about 8 % higher than AODV's"]
     expected = numeric_verdict(
         NumericClaim.approximately("", PAPER_PDR_GAIN), table.relative("pdr", "locpred")
     )
@@ -67,7 +66,7 @@ def test_verdicts_follow_the_measured_numbers(paper_shaped_campaign, tmp_path, m
     assert "-30.0 %" in claims_b[pdr_row.claim].measured
 
 
-def test_claim_rows_say_when_the_estimate_lies_outside_the_band(
+def test_an_estimate_outside_the_band_is_the_same_direction_at_a_different_size(
     paper_shaped_campaign, tmp_path, monkeypatch
 ) -> None:
     real = synthetic.run
@@ -83,8 +82,8 @@ def test_claim_rows_say_when_the_estimate_lies_outside_the_band(
     monkeypatch.setattr(synthetic, "run", doubled_delay)
     run_campaign(paper_shaped_campaign, tmp_path)
     claims = {c.claim: c for c in network_claims(_table(paper_shaped_campaign, tmp_path))}
-    delay = claims["AODV-LocPred vs AODV: mean E2E delay (excl. discovery) is about 5 % higher"]
+    delay = claims["AODV-LocPred: mean E2E delay (excl. discovery) is about 5 % higher than AODV's"]
     assert "+100.0 %" in delay.measured
-    assert "above the claimed band" in delay.note
-    pdr = claims["AODV-LocPred vs AODV: mean PDR increases by about 8 %"]
-    assert pdr.verdict == "reproduced" and "claimed band" not in pdr.note
+    assert delay.verdict == "same direction, different size"
+    pdr = claims["AODV-LocPred: mean PDR is about 8 % higher than AODV's"]
+    assert pdr.verdict == "reproduced"

@@ -19,7 +19,11 @@ if TYPE_CHECKING:
 
 
 def _progress_runner(
-    campaign: CampaignConfig, out: Path, backend: Backend, quiet: bool = False
+    campaign: CampaignConfig,
+    out: Path,
+    backend: Backend,
+    quiet: bool = False,
+    reuse_stale: bool = False,
 ) -> tuple[CampaignOutcome, Console]:
     """Run a campaign with a rich progress bar (done/total, failures, ETA) on stderr."""
     from rich.console import Console
@@ -59,7 +63,14 @@ def _progress_runner(
         progress.update(state["task"], advance=1, failed=state["failed"])
 
     with progress:
-        outcome = run_campaign(campaign, out, backend, on_result=on_result, on_start=on_start)
+        outcome = run_campaign(
+            campaign,
+            out,
+            backend,
+            on_result=on_result,
+            on_start=on_start,
+            reuse_stale=reuse_stale,
+        )
     return outcome, console
 
 
@@ -70,6 +81,7 @@ def run_with_progress(
     dask: str | None,
     resume_hint: str,
     quiet: bool = False,
+    reuse_stale: bool = False,
 ) -> CampaignOutcome:
     """Run ``campaign`` into ``out`` with the CLI's backend options and a progress bar;
     print a summary, or on Ctrl-C how to resume (exit status 130)."""
@@ -77,7 +89,9 @@ def run_with_progress(
 
     backend = make_backend(jobs=jobs, dask=dask)
     try:
-        outcome, console = _progress_runner(campaign, out, backend, quiet=quiet)
+        outcome, console = _progress_runner(
+            campaign, out, backend, quiet=quiet, reuse_stale=reuse_stale
+        )
     finally:
         backend.close()
     if outcome.interrupted:
@@ -86,6 +100,11 @@ def run_with_progress(
             f"{out / 'results.sqlite'}; resume with: {resume_hint}"
         )
         raise typer.Exit(130)
+    if outcome.stale:
+        console.print(
+            f"{outcome.stale} stored runs were made by other code: "
+            + ("kept (--reuse-stale)" if outcome.reuse_stale else "rerun")
+        )
     console.print(
         f"{outcome.total} runs ({outcome.skipped} already stored, {outcome.executed} executed, "
         f"{outcome.failed} failed) in {outcome.wall_s:.1f} s on {outcome.backend}; "
@@ -109,6 +128,12 @@ def register(app: typer.Typer) -> None:
             None, "--dask", help="Dask scheduler tcp://host:port, or local:N for a LocalCluster."
         ),
         report: bool = typer.Option(True, "--report/--no-report", help="Write figures + HTML."),
+        reuse_stale: bool = typer.Option(
+            False,
+            "--reuse-stale",
+            help="Keep stored runs made by other code (another ugvnet version or source) "
+            "instead of rerunning them; the report marks them stale.",
+        ),
     ) -> None:
         """Run (or resume) a campaign; finished runs are skipped."""
         from ugvnet.experiments.config import load_campaign
@@ -118,11 +143,13 @@ def register(app: typer.Typer) -> None:
         if jobs is not None and jobs < 1:
             raise InputError("jobs", jobs, "an integer >= 1")
         hint = " ".join(["ugvnet", *sys.argv[1:]]) if sys.argv else "the same command"
-        outcome = run_with_progress(campaign, out_dir, jobs, dask, hint)
+        outcome = run_with_progress(campaign, out_dir, jobs, dask, hint, reuse_stale=reuse_stale)
         if report:
             from ugvnet.report.campaign_report import write_campaign_report
 
-            index = write_campaign_report(campaign, out_dir, runs=outcome.runs)
+            index = write_campaign_report(
+                campaign, out_dir, runs=outcome.runs, reuse_stale=reuse_stale
+            )
             typer.echo(f"report: {index}")
 
     @config_app.command("show")
@@ -139,15 +166,20 @@ def register(app: typer.Typer) -> None:
         folder: Path = typer.Argument(..., help="Campaign output folder."),
         fmt: str = typer.Option("csv", "--format", help="csv or parquet."),
         output: Path | None = typer.Option(None, "--output", "-o", help="File to write."),
+        every: bool = typer.Option(
+            False, "--all", help="Also export runs made by other code (stale runs)."
+        ),
     ) -> None:
-        """Export every stored run (metrics flattened to columns) as CSV or Parquet."""
+        """Export the stored runs made by the running code (metrics flattened to columns) as
+        CSV or Parquet; --all adds the runs made by other code."""
+        from ugvnet.experiments.code_identity import current_code
         from ugvnet.experiments.store import ResultStore, export_csv, export_parquet
 
         if fmt not in ("csv", "parquet"):
             raise InputError("format", fmt, "csv or parquet")
         target = output or folder / f"results.{fmt}"
         with ResultStore.open_existing(folder) as store:
-            records = store.records()
+            records = store.records(current=None if every else current_code())
         (export_csv if fmt == "csv" else export_parquet)(records, target)
         typer.echo(f"{len(records)} runs -> {target}")
 

@@ -1,9 +1,11 @@
 """`ugvnet reproduce`: the whole paper in one command -> DIR/index.html.
 
-Runs the §5.1 tracking study (Figs 4-6) and the §5.2 network campaign (Figs 7-14), then
-writes one self-contained HTML report: every claim of the paper, our measured value with its
-confidence interval, and a verdict computed from the measured numbers. The campaign is
-resumable: running the same command again reuses every finished run.
+Runs (or reuses) the §5.1 tracking study (Figs 4-6, :mod:`ugvnet.experiments.tracking_run`)
+and the §5.2 network campaign (Figs 7-14), then writes one self-contained HTML report from
+the stored results: every claim of the paper once, our measured value with its interval, and
+a verdict computed from the measured numbers. Both parts are resumable: the same command
+reuses every result that the running code produced; results made by other code are rerun
+unless ``--reuse-stale`` keeps them (the report then marks them).
 """
 
 from __future__ import annotations
@@ -16,8 +18,10 @@ import typer
 
 from ugvnet.errors import InputError
 
-#: Tracking realizations: ``--quick`` keeps the study small, ``--full`` uses the paper's 100.
-TRACKING_RUNS = 100  # the paper averages over 100 realizations (about 10 s)
+#: Tracking realizations: the paper averages over 100 (a few seconds).
+TRACKING_RUNS = 100
+#: The tracking preset of the report: the paper's own §5.1 setting.
+TRACKING_PRESET = "paper"
 
 
 def reproduce(
@@ -28,53 +32,91 @@ def reproduce(
     campaign_file: Path | None = None,
     tracking_runs: int | None = None,
     resume_hint: str = "the same command",
+    reuse_stale: bool = False,
+    tracking_preset: str = TRACKING_PRESET,
 ) -> Path:
     """Run tracking + campaign and write ``out/index.html``; returns its path."""
     from ugvnet.cli.campaign import run_with_progress
+    from ugvnet.estimation.config import load_tracking_config
     from ugvnet.experiments.config import load_campaign
+    from ugvnet.experiments.tracking_run import run_stored_tracking
     from ugvnet.report import html as H
-    from ugvnet.report.campaign_report import campaign_sections, claims_table, versions_section
-    from ugvnet.report.tracking_report import run_tracking_section
+    from ugvnet.report.campaign_report import campaign_report, claims_table, versions_section
+    from ugvnet.report.tracking_figures import write_tracking_outputs
+    from ugvnet.report.tracking_report import tracking_report
+    from ugvnet.report.verdicts import LEVELS
 
     if tracking_runs is not None and tracking_runs < 1:
         raise InputError("tracking-runs", tracking_runs, "an integer >= 1")
+    tracking_config = load_tracking_config(
+        None, preset=tracking_preset, runs=tracking_runs or TRACKING_RUNS
+    )
     campaign = load_campaign(campaign_file or ("paper" if full else "quick"))
     out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
 
-    typer.echo("tracking study (§5.1, Figs 4-6) ...", err=True)
-    runs = tracking_runs or TRACKING_RUNS
-    tracking = run_tracking_section(out / "tracking", runs=runs)
+    typer.echo(f"tracking study (§5.1, Figs 4-6, preset {tracking_preset}) ...", err=True)
+    run = run_stored_tracking(
+        tracking_config, tracking_preset, out / "tracking", write_tracking_outputs, reuse_stale
+    )
+    typer.echo(
+        "  "
+        + ("run" if run.executed else "reused (stale, --reuse-stale)" if run.stale else "reused"),
+        err=True,
+    )
+    tracking = tracking_report(out / "tracking")
 
     typer.echo(f"network campaign '{campaign.name}' (§5.2, Figs 7-14) ...", err=True)
     campaign_dir = out / "campaign"
-    outcome = run_with_progress(campaign, campaign_dir, jobs, dask, resume_hint)
-    net_sections, net_claims, facts = campaign_sections(campaign, campaign_dir, outcome.runs)
+    outcome = run_with_progress(
+        campaign, campaign_dir, jobs, dask, resume_hint, reuse_stale=reuse_stale
+    )
+    network = campaign_report(campaign, campaign_dir, outcome.runs, reuse_stale=reuse_stale)
     total_s = time.perf_counter() - started
 
-    all_claims = tracking.claims + net_claims
-    counts = {
-        v: sum(c.verdict == v for c in all_claims)
-        for v in ("reproduced", "not reproduced", "not comparable")
-    }
-    intro = (
-        "<p>Thulasiraman, Clark &amp; Beach (2016), <i>Applying location estimation for "
-        "reliable routing in tactical unmanned ground vehicle networks</i>, re-run by ugvnet. "
-        f"Campaign preset: <b>{H.esc(campaign.name)}</b> ({H.esc(campaign.mode)} mode, "
-        f"{facts['runs']} runs); tracking study: {runs} realizations. Every verdict below is "
-        "computed from the numbers measured in this run (rules: docs/experiments.md).</p>"
-        f"<p>Claims: {counts['reproduced']} reproduced, {counts['not reproduced']} not "
-        f"reproduced, {counts['not comparable']} not comparable.</p>" + claims_table(all_claims)
-    )
+    all_claims = tracking.claims + network.claims
+    counts = ", ".join(f"{sum(c.verdict == level for c in all_claims)} {level}" for level in LEVELS)
+    intro = [
+        H.Paragraph(
+            "Thulasiraman, Clark & Beach (2016), Applying location estimation for reliable "
+            "routing in tactical unmanned ground vehicle networks, re-run by ugvnet. "
+            f"Tracking study: preset {tracking_preset}, {tracking_config.runs} realizations. "
+            f"Network campaign: {campaign.name} ({campaign.mode} mode, {network.runs} runs). "
+            "Every verdict is computed from the numbers stored by this code; the rules are in "
+            "docs/experiments.md (reproduced: the estimate lies in the claimed band; same "
+            "direction, different size: the interval excludes zero on the claimed side but the "
+            "estimate lies outside the band; not reproduced: the interval excludes the claimed "
+            "direction, or a criterion fails; inconclusive: the interval contains zero, or "
+            "there is no number)."
+        ),
+        H.Paragraph(f"Claims: {counts}."),
+    ]
+    if tracking.stale or network.stale:
+        intro.append(
+            H.Paragraph(
+                "Some results were made by other code and kept with --reuse-stale; they are "
+                "marked stale below.",
+                note=True,
+            )
+        )
     times = {
-        "tracking study": f"{tracking.elapsed_s:.1f} s",
+        "tracking study": f"{run.record.elapsed_s:.1f} s"
+        + ("" if run.executed else " (stored, reused)"),
         "campaign (this invocation)": f"{outcome.wall_s:.1f} s on {outcome.backend}, "
         f"{outcome.executed} runs executed, {outcome.skipped} reused",
-        "sum of stored run times": f"{facts['sum_run_time_s']:.1f} s",
+        "sum of stored run times": f"{network.sum_run_time_s:.1f} s",
         "total (this invocation)": f"{total_s:.1f} s",
-        "tracking configuration": H.esc(str(tracking.config)),
     }
-    sections = [*tracking.sections, *net_sections, versions_section(times)]
+    produced = {
+        "tracking study": {tracking.record.code.label(): 1},
+        f"campaign {campaign.name}": network.produced_by,
+    }
+    sections = [
+        H.Section("Claims", [claims_table(all_claims)], "claims"),
+        *tracking.sections,
+        *network.sections,
+        versions_section(produced, times),
+    ]
     index = out / "index.html"
     index.write_text(H.render("ugvnet: reproduction report", intro, sections), encoding="utf-8")
     return index
@@ -98,12 +140,25 @@ def register(app: typer.Typer) -> None:
             None, "--campaign", help="Use this campaign TOML (or preset) instead."
         ),
         tracking_runs: int | None = typer.Option(
-            None, "--tracking-runs", help="Realizations of the tracking study."
+            None, "--tracking-runs", help="Realizations of the tracking study [100]."
+        ),
+        tracking_preset: str = typer.Option(
+            TRACKING_PRESET,
+            "--tracking-preset",
+            help="Tracking study: paper (one noise-free §5.1 track) or random-truth.",
+        ),
+        reuse_stale: bool = typer.Option(
+            False,
+            "--reuse-stale",
+            help="Keep stored results made by other code instead of rerunning them; the "
+            "report marks them stale.",
         ),
     ) -> None:
         """Reproduce the paper (Figs 4-14) and write DIR/index.html."""
         if jobs is not None and jobs < 1:
             raise InputError("jobs", jobs, "an integer >= 1")
         hint = " ".join(["ugvnet", *sys.argv[1:]])
-        index = reproduce(out, full, jobs, dask, campaign, tracking_runs, hint)
+        index = reproduce(
+            out, full, jobs, dask, campaign, tracking_runs, hint, reuse_stale, tracking_preset
+        )
         typer.echo(f"report: {index}")

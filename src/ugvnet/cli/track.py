@@ -25,7 +25,7 @@ def _verdict(ok: bool) -> str:
 
 def _fmt(value: Any, digits: int = 3) -> str:
     if value is None:
-        return "n/a"
+        return "–"
     if isinstance(value, bool):
         return str(value)
     if isinstance(value, (int, str)):
@@ -34,11 +34,31 @@ def _fmt(value: Any, digits: int = 3) -> str:
 
 
 def tests_table(summary: dict[str, Any]) -> Table:
-    """Every test of every estimator: statistic, bound, verdict."""
+    """Every test of every estimator: the statistic compared, its limit, the pooled verdict
+    and the share of realizations that pass alone (the seed-robust verdict)."""
+    from ugvnet.report.verdicts import consistency_verdict
+
     t = Table(title="Performance indices (after the transient)", show_lines=False)
-    for col in ("estimator", "test", "statistic", "bound", "verdict", "note"):
+    for col in (
+        "estimator",
+        "test",
+        "statistic",
+        "limit",
+        "pooled",
+        "realizations pass",
+        "vs 95 %",
+    ):
         t.add_column(col)
     for name, s in summary["estimators"].items():
+
+        def alone(key: str, checks: dict[str, Any] = s["realization_checks"]) -> tuple[str, str]:
+            v = consistency_verdict(checks[key]["passed"], checks[key]["runs"])
+            share = f"{v.passed}/{v.runs} [{100 * v.low:.0f}, {100 * v.high:.0f}] %"
+            if v.verdict == "reproduced":
+                return share, "[green]consistent[/green]"
+            return share, "[bold red]below[/bold red]"
+
+        zm_share, zm_verdict = alone("zero_mean")
         for c in s["zero_mean"]:
             t.add_row(
                 name,
@@ -46,16 +66,19 @@ def tests_table(summary: dict[str, Any]) -> Table:
                 f"|{c['statistic']:+.4f}|",
                 f"< {c['bound']:.4f}",
                 _verdict(c["passed"]),
-                f"{c['realization_pass_fraction']:.0%} of runs pass alone",
+                zm_share,
+                zm_verdict,
             )
+        wh_share, wh_verdict = alone("whiteness")
         for c in s["whiteness"]:
             t.add_row(
                 name,
                 f"whiteness {c['component']}",
-                f"{c['fraction_outside']:.1%} lags out",
-                f"< {c['max_outside_fraction']:.0%} (±{c['bound']:.4f})",
+                f"{c['fraction_outside']:.1%} of lags outside ±{c['bound']:.4f}",
+                f"< {c['max_outside_fraction']:.0%}",
                 _verdict(c["passed"]),
-                f"{c['realization_pass_fraction']:.0%} of runs pass alone",
+                wh_share,
+                wh_verdict,
             )
         w = s["wssr"]
         t.add_row(
@@ -64,66 +87,89 @@ def tests_table(summary: dict[str, Any]) -> Table:
             f"max/thr {w['statistic_max_wssr_over_threshold']:.3f}",
             "< 1 (simultaneous 95 %)",
             _verdict(w["passed"]),
-            f"{w['fraction_above_pointwise_threshold']:.0%} of windows > pointwise thr",
+            *alone("wssr"),
         )
         for key, label in (("nees", "NEES x(k|k)"), ("nis", "NIS")):
             b = s[key]
             t.add_row(
                 name,
                 label,
-                f"mean {b['time_average']:.2f} ({b['fraction_outside']:.0%} out)",
-                f"[{b['lower_median']:.2f}, {b['upper_median']:.2f}], <= "
-                f"{b['max_outside_fraction']:.0%} out",
+                f"{b['fraction_outside']:.0%} of steps out (mean {b['time_average']:.2f}, "
+                f"expected {b['expected']:.2f}, above {b['fraction_above']:.0%})",
+                f"<= {b['max_outside_fraction']:.0%} out of "
+                f"[{b['lower_median']:.2f}, {b['upper_median']:.2f}]",
                 _verdict(b["passed"]),
-                f"expected {b['expected']:.2f}; above band {b['fraction_above']:.0%}",
+                *alone(key),
             )
     return t
 
 
 def accuracy_table(summary: dict[str, Any]) -> Table:
-    """RMSE after convergence next to sqrt(PCRLB), convergence time, cost."""
+    """RMSE after convergence next to both sqrt(PCRLB)s, convergence time, cost."""
     t = Table(title=f"Accuracy after {summary['transient_s']:g} s vs sqrt(PCRLB)")
     for col in (
         "estimator",
         "pos RMSE (m)",
-        "sqrt PCRLB",
+        "sqrt PCRLB est. model",
+        "ratio",
+        "sqrt PCRLB true model",
         "ratio",
         "vel RMSE (m/s)",
-        "sqrt PCRLB",
+        "sqrt PCRLB est. model",
         "ratio",
         "speed conv. (s)",
         "µs/step",
     ):
         t.add_column(col, justify="right")
+    b = summary["sqrt_pcrlb_after_convergence"]
     for name, s in summary["estimators"].items():
-        r, b, q = (
-            s["rmse_after_convergence"],
-            s["sqrt_pcrlb_after_convergence"],
-            s["rmse_over_sqrt_pcrlb"],
-        )
+        r, q = s["rmse_after_convergence"], s["rmse_over_sqrt_bound"]
         t.add_row(
             name,
             _fmt(r["position_m"]),
-            _fmt(b["position_m"]),
-            _fmt(q["position"]),
+            _fmt(b["estimator_model"]["position_m"]),
+            _fmt(q["estimator_model"]["position"]),
+            _fmt(b["true_model"]["position_m"]),
+            _fmt(q["true_model"]["position"]),
             _fmt(r["velocity_mps"]),
-            _fmt(b["velocity_mps"]),
-            _fmt(q["velocity"]),
+            _fmt(b["estimator_model"]["velocity_mps"]),
+            _fmt(q["estimator_model"]["velocity"]),
             _fmt(s["speed_convergence_time_s"]),
             _fmt(s["cost_per_step_us"]),
         )
     return t
 
 
-def claims_table(summary: dict[str, Any]) -> Table:
-    """The paper's §5.1 claims and whether they hold here, with the deciding number."""
-    t = Table(title="Paper §5.1 claims on this run")
-    for col in ("estimator", "claim", "holds", "value", "criterion"):
+def distance_table(summary: dict[str, Any]) -> Table | None:
+    """Position RMSE against the bound by distance from the stations (random truth)."""
+    rows = summary.get("distance_breakdown")
+    if not rows:
+        return None
+    t = Table(title="Position RMSE vs sqrt(PCRLB, estimator's model) by distance to stations")
+    names = list(rows[0]["rmse_position_m"])
+    for col in ("median distance (m)", "runs", "sqrt PCRLB (m)", *[f"{n} RMSE" for n in names]):
+        t.add_column(col, justify="right")
+    for r in rows:
+        lo, hi = r["median_distance_m"]
+        t.add_row(
+            f"{lo:.0f}-{hi:.0f}",
+            str(r["runs"]),
+            _fmt(r["sqrt_pcrlb_position_m"]),
+            *[_fmt(r["rmse_position_m"][n]) for n in names],
+        )
+    return t
+
+
+def claims_table(summary: dict[str, Any], preset: str) -> Table:
+    """The paper's §5.1 claims judged on this run (criteria: ugvnet.report.verdicts)."""
+    from ugvnet.report.verdicts import tracking_claims
+
+    t = Table(title=f"Paper §5.1 claims on this run (preset {preset})")
+    for col in ("estimator", "claim", "verdict", "measured", "how it is judged"):
         t.add_column(col)
-    for name, s in summary["estimators"].items():
-        for c in s["claims"]:
-            holds = "[green]yes[/green]" if c["holds"] else "[bold red]NO[/bold red]"
-            t.add_row(name, c["claim"], holds, _fmt(c["value"]), c["criterion"])
+    for name in summary["estimators"]:
+        for c in tracking_claims(summary, preset, name):
+            t.add_row(name, c.claim, c.verdict, c.measured, c.note)
     return t
 
 
@@ -143,6 +189,12 @@ def track(
         None, "--estimators", help="Comma-separated registered estimators [ekf]."
     ),
     particles: int | None = typer.Option(None, "--particles", help="Particles [1000]."),
+    preset: str = typer.Option(
+        "paper",
+        "--preset",
+        help="paper: one noise-free §5.1 track, Monte Carlo over the measurement noise; "
+        "random-truth: every realization draws its own truth from P(0|0) with sigma_w = 0.5.",
+    ),
 ) -> None:
     """Run the §5.1 tracking study: EKF (and other estimators) on RSSI, every §3.4 index."""
     from ugvnet.estimation.config import load_tracking_config
@@ -158,6 +210,7 @@ def track(
         names = [n.strip() for n in estimators.split(",") if n.strip()]
     cfg = load_tracking_config(
         str(config) if config is not None else None,
+        preset=preset,
         runs=runs,
         seed=seed,
         duration_s=duration,
@@ -171,13 +224,17 @@ def track(
     console = Console(width=None if sys.stdout.isatty() else 150)
     summary = json_ready(study.summary)
     console.print(
-        f"ugvnet track: {cfg.runs} realizations x {cfg.steps} steps (T = {cfg.period_s} s), "
+        f"ugvnet track (preset {preset}): {cfg.runs} realizations x {cfg.steps} steps "
+        f"(T = {cfg.period_s} s), "
         f"command {cfg.command} to the filter, {cfg.command_process} command process, "
         f"{study.stations.shape[0]} base stations, seed {cfg.seed}"
     )
     console.print(tests_table(summary))
     console.print(accuracy_table(summary))
-    console.print(claims_table(summary))
+    by_distance = distance_table(summary)
+    if by_distance is not None:
+        console.print(by_distance)
+    console.print(claims_table(summary, preset))
     if save_data is not None:
         console.print(f"data: {save_tracking_data(study, save_data)}")
     console.print(f"figures and summary: {paths['summary'].parent}")

@@ -14,6 +14,7 @@ import numpy as np
 from pydantic import Field, field_validator
 
 from ugvnet.config_io import StrictModel, build_model, read_toml
+from ugvnet.errors import InputError
 from ugvnet.mobility.gauss_markov import DEFAULT_LEVELS, SECTION51_X0
 
 PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
@@ -151,8 +152,31 @@ class TrackingConfig(StrictModel):
         return int(np.ceil(self.duration_s / self.period_s - 1e-9))
 
 
-def load_tracking_config(path: str | None = None, **overrides) -> TrackingConfig:
-    """TrackingConfig from an optional TOML file, then ``overrides`` (None values ignored)."""
-    data = read_toml(path) if path is not None else {}
+#: Named studies (``ugvnet track --preset NAME``): the fields each sets over the defaults.
+#:
+#: * ``paper`` - §5.1 as written: one noise-free track ("process noise is assumed to be
+#:   zero": truth sigma_w = 0) started at x(0|0) of Eq. 9, so every realization has the same
+#:   truth and the Monte Carlo is over the measurement noise only; the filter still assumes
+#:   sigma_w = 0.5 (§5.1's parameter list).
+#: * ``random-truth`` - every realization draws its own truth: x_0 from N(x(0|0), P(0|0)) and
+#:   process noise sigma_w = 0.5 (a model consistent with the filter's assumptions); tracks
+#:   drift up to kilometres from the stations.
+TRACKING_PRESETS: dict[str, dict[str, object]] = {
+    "paper": {"truth_sigma_w": 0.0, "truth_x0": "estimate"},
+    "random-truth": {"truth_sigma_w": None, "truth_x0": "sampled"},
+}
+
+
+def load_tracking_config(
+    path: str | None = None, preset: str | None = None, **overrides
+) -> TrackingConfig:
+    """TrackingConfig from a named preset (:data:`TRACKING_PRESETS`), then an optional TOML
+    file, then ``overrides`` (None values ignored)."""
+    data: dict = {}
+    if preset is not None:
+        if preset not in TRACKING_PRESETS:
+            raise InputError("preset", preset, ", ".join(TRACKING_PRESETS))
+        data.update(TRACKING_PRESETS[preset])
+    data.update(read_toml(path) if path is not None else {})
     data.update({k: v for k, v in overrides.items() if v is not None})
     return build_model(TrackingConfig, data)

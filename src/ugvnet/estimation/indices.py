@@ -54,6 +54,7 @@ class ZeroMeanTest:
     statistic: pooled sample mean of each standardised component, (m,). bound: (m,).
     passed: (m,). samples: valid samples per component, (m,). realization_pass_fraction:
     share of realizations whose own mean is inside their own bound, (m,).
+    realization_passed: that verdict per realization and component, (R, m).
     """
 
     statistic: np.ndarray
@@ -62,6 +63,7 @@ class ZeroMeanTest:
     samples: np.ndarray
     realization_pass_fraction: np.ndarray
     confidence: float
+    realization_passed: np.ndarray
 
 
 def zero_mean_test(e: np.ndarray, confidence: float = 0.95) -> ZeroMeanTest:
@@ -90,6 +92,7 @@ def zero_mean_test(e: np.ndarray, confidence: float = 0.95) -> ZeroMeanTest:
         samples=n,
         realization_pass_fraction=pass_r.mean(axis=0),
         confidence=confidence,
+        realization_passed=pass_r,
     )
 
 
@@ -102,6 +105,7 @@ class WhitenessTest:
     shape (m, N-1). bound: ±z/sqrt(N_valid), (m,). fraction_outside: share of lags with
     |rho| > bound, (m,). passed: fraction_outside < max_outside_fraction (white), (m,).
     realization_pass_fraction: share of realizations white on their own, (m,).
+    realization_passed: that verdict per realization and component, (R, m).
     """
 
     autocorrelation: np.ndarray
@@ -111,6 +115,7 @@ class WhitenessTest:
     realization_pass_fraction: np.ndarray
     max_outside_fraction: float
     confidence: float
+    realization_passed: np.ndarray
 
 
 def _autocovariance_sums(e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -160,6 +165,7 @@ def whiteness_test(
         realization_pass_fraction=(out_r < max_outside_fraction).mean(axis=0),
         max_outside_fraction=max_outside_fraction,
         confidence=confidence,
+        realization_passed=out_r < max_outside_fraction,
     )
 
 
@@ -215,6 +221,8 @@ class WssrTest:
     fraction_above: float
     realization_pass_fraction: float
     confidence: float
+    #: The per-realization verdict behind realization_pass_fraction, (R,).
+    realization_passed: np.ndarray
 
 
 def _window_sums(a: np.ndarray, window: int) -> np.ndarray:
@@ -257,6 +265,7 @@ def wssr_test(
         fraction_above=float(np.mean(mean_wssr > threshold)),
         realization_pass_fraction=float(np.mean((wssr < sim_r).all(axis=1))),
         confidence=confidence,
+        realization_passed=(wssr < sim_r).all(axis=1),
     )
 
 
@@ -283,6 +292,9 @@ class ChiSquareBandTest:
     passed: bool
     max_outside_fraction: float
     confidence: float
+    #: Per realization: at most max_outside_fraction of its own steps outside the pointwise
+    #: two-sided ``confidence`` chi^2(dof) interval of a single value, (R,).
+    realization_passed: np.ndarray
 
 
 def chi_square_band_test(
@@ -304,6 +316,10 @@ def chi_square_band_test(
     hi = stats.chi2.ppf((1.0 + confidence) / 2.0, D) / R
     above = float(np.mean(mean > hi))
     below = float(np.mean(mean < lo))
+    dof_rk = np.broadcast_to(np.asarray(dof, dtype=float), values.shape)
+    lo_rk = stats.chi2.ppf((1.0 - confidence) / 2.0, dof_rk)
+    hi_rk = stats.chi2.ppf((1.0 + confidence) / 2.0, dof_rk)
+    outside_r = ((values < lo_rk) | (values > hi_rk)).mean(axis=1)
     return ChiSquareBandTest(
         values=mean,
         lower=lo,
@@ -316,6 +332,7 @@ def chi_square_band_test(
         passed=above + below <= max_outside_fraction,
         max_outside_fraction=max_outside_fraction,
         confidence=confidence,
+        realization_passed=outside_r <= max_outside_fraction,
     )
 
 

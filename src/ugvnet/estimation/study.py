@@ -13,6 +13,13 @@ numbers. The true initial state of each realization is drawn from N(x(0|0), P(0|
 prior the filter is told; a consistent filter needs the truth to be a draw from it), unless
 ``truth_x0 = "estimate"``. Wall-clock cost per step is measured for the report but is not
 part of any array.
+
+Two PCRLBs are computed along the true trajectories (§3.4: the bound is "the best possible
+theoretical covariance that is attainable under the assumptions used to derive the
+estimator"): ``estimator_model`` with the filter's process noise sigma_w, and
+``true_model`` with the truth's (``truth_sigma_w``). They coincide when the two agree (the
+``random-truth`` preset); on the ``paper`` preset (noise-free truth) the true model's bound
+is far smaller, because a noise-free velocity is learnable without limit.
 """
 
 from __future__ import annotations
@@ -80,8 +87,10 @@ class TrackingStudy:
 
     times_s: measurement times (k+1) T, (K,). truth: true states (R, K+1, 6), truth[:, 0] =
     x_0. commands: (R, K, 2) m/s^2. measurements: RSSI (R, K, M) dB, NaN = missed.
-    stations: (M, 2) m. bound: the PCRLB along the true trajectories. outcomes: per
-    estimator, in the configured order. summary: every reported number (JSON-ready).
+    stations: (M, 2) m. bound: the PCRLB along the true trajectories under the estimator's
+    model (its sigma_w); true_bound: the same under the true model (the truth's sigma_w).
+    outcomes: per estimator, in the configured order. summary: every reported number
+    (JSON-ready).
     """
 
     config: TrackingConfig
@@ -91,6 +100,7 @@ class TrackingStudy:
     measurements: np.ndarray
     stations: np.ndarray
     bound: Pcrlb
+    true_bound: Pcrlb
     outcomes: dict[str, EstimatorOutcome]
     summary: dict[str, Any]
 
@@ -170,7 +180,11 @@ def speed_convergence_time(
 ) -> float | None:
     """First time after which the speed RMSE stays below ``factor`` x its late level for
     ``dwell_s`` seconds; the late level is the median over the second half of the run.
-    None if that never happens."""
+
+    None if that never happens, and None when the RMSE is below that level from the first
+    step on: then there is no transient above the late level to time (a filter whose late
+    error is as large as its initial one, e.g. on the random-command track), and reporting
+    the first step T as a "convergence time" would be meaningless."""
     level = float(np.median(speed_rmse[len(speed_rmse) // 2 :]))
     below = speed_rmse <= factor * level
     dwell = max(int(round(dwell_s / T)), 0) + 1
@@ -178,7 +192,9 @@ def speed_convergence_time(
         return None
     run = np.convolve(below.astype(int), np.ones(dwell, dtype=int), mode="valid")
     hits = np.flatnonzero(run == dwell)
-    return float(times_s[hits[0]]) if hits.size else None
+    if not hits.size or hits[0] == 0:
+        return None
+    return float(times_s[hits[0]])
 
 
 def _within_two_sigma(err: np.ndarray, P: np.ndarray, idx: tuple[int, ...]) -> float:
@@ -197,7 +213,7 @@ def _evaluate(
     elapsed_s: float,
     truth: np.ndarray,
     times_s: np.ndarray,
-    bound_std: np.ndarray,
+    bound_stds: dict[str, np.ndarray],
     config: TrackingConfig,
     k0: int,
 ) -> EstimatorOutcome:
@@ -224,8 +240,6 @@ def _evaluate(
     t_conv = speed_convergence_time(
         times_s, speed, config.convergence_factor, config.convergence_dwell_s, config.period_s
     )
-    pos_bound = np.sqrt(bound_std[:, POS_IDX[0]] ** 2 + bound_std[:, POS_IDX[1]] ** 2)
-    vel_bound = np.sqrt(bound_std[:, VEL_IDX[0]] ** 2 + bound_std[:, VEL_IDX[1]] ** 2)
     R, K = result.x_post.shape[:2]
     summary: dict[str, Any] = {
         "zero_mean": [
@@ -269,10 +283,6 @@ def _evaluate(
             "acceleration_mps2": _after(acc, k0),
             "per_state": {n: _after(rmse_post[:, i], k0) for i, n in enumerate(STATE_NAMES)},
         },
-        "sqrt_pcrlb_after_convergence": {
-            "position_m": _after(pos_bound, k0),
-            "velocity_mps": _after(vel_bound, k0),
-        },
         "within_two_sigma_prior": {
             "position": _within_two_sigma(err_prior[:, w], result.P_prior[:, w], POS_IDX),
             "velocity": _within_two_sigma(err_prior[:, w], result.P_prior[:, w], VEL_IDX),
@@ -283,12 +293,14 @@ def _evaluate(
         "elapsed_s": elapsed_s,
     }
     rs = summary["rmse_after_convergence"]
-    bs = summary["sqrt_pcrlb_after_convergence"]
-    summary["rmse_over_sqrt_pcrlb"] = {
-        "position": rs["position_m"] / bs["position_m"],
-        "velocity": rs["velocity_mps"] / bs["velocity_mps"],
-    }
-    summary["claims"] = paper_claims(summary)
+    summary["rmse_over_sqrt_bound"] = {}
+    for bound_name, std in bound_stds.items():
+        bs = bound_after_convergence(std, k0)
+        ratios = {n: rs["per_state"][n] / bs["per_state"][n] for n in STATE_NAMES}
+        ratios["position"] = rs["position_m"] / bs["position_m"]
+        ratios["velocity"] = rs["velocity_mps"] / bs["velocity_mps"]
+        summary["rmse_over_sqrt_bound"][bound_name] = ratios
+    summary["realization_checks"] = realization_checks(e, whiteness, wssr, nees, nis, conf)
     return EstimatorOutcome(
         name=name,
         result=result,
@@ -321,67 +333,104 @@ def _band_summary(t: ix.ChiSquareBandTest) -> dict[str, Any]:
     }
 
 
-def paper_claims(s: dict[str, Any]) -> list[dict[str, Any]]:
-    """The §5.1 claims, each with the number that decides it and the criterion used.
+def bound_after_convergence(std: np.ndarray, k0: int) -> dict[str, Any]:
+    """sqrt(PCRLB) after the transient from the bound's std (K, 6): position and velocity
+    combine x and y; per state in STATE_NAMES order. Metres, m/s, m/s^2."""
 
-    The criteria are fixed here, before any run (never tuned to pass): "about 40 s" is read
-    as at most 60 s; "acceptable offset" from the PCRLB as an RMSE at most twice sqrt(PCRLB);
-    "within the two-sigma bounds" as at least 90 % of the prior errors inside ±2 sigma (95.4 %
-    expected for a consistent Gaussian filter).
+    def pair(idx: tuple[int, ...]) -> np.ndarray:
+        return np.sqrt(std[:, idx[0]] ** 2 + std[:, idx[1]] ** 2)
+
+    return {
+        "position_m": _after(pair(POS_IDX), k0),
+        "velocity_mps": _after(pair(VEL_IDX), k0),
+        "acceleration_mps2": _after(pair(ACC_IDX), k0),
+        "per_state": {n: _after(std[:, i], k0) for i, n in enumerate(STATE_NAMES)},
+    }
+
+
+#: How each consistency test decides one realization (the report compares the share of
+#: realizations that pass with the nominal 95 %).
+REALIZATION_RULES = {
+    "zero_mean": "every station's innovation mean lies inside its Bonferroni (95 %/m) bound",
+    "whiteness": "every station is white (< 5 % of lags outside ±z/sqrt(N), z at 95 %/m)",
+    "wssr": "its WSSR stays below its simultaneous 95 % threshold in every window",
+    "nees": "at most 10 % of its steps have NEES outside the pointwise 95 % chi²(6) interval",
+    "nis": "at most 10 % of its steps have NIS outside the pointwise 95 % chi²(m) interval",
+}
+
+
+def realization_checks(
+    e: np.ndarray,
+    whiteness: ix.WhitenessTest,
+    wssr: ix.WssrTest,
+    nees: ix.ChiSquareBandTest,
+    nis: ix.ChiSquareBandTest,
+    confidence: float,
+) -> dict[str, dict[str, Any]]:
+    """Per test, how many realizations pass on their own, each judged at a family-wise
+    ``confidence`` (95 %): the per-station zero-mean and whiteness tests at the Bonferroni
+    level 1 - (1 - confidence)/m, so a consistent filter passes a realization with
+    probability >= confidence. Realizations are independent, so the count is binomial.
+
+    e: standardised innovations after the transient (R, K, m); ``whiteness`` gives the lag
+    tolerance. The WSSR, NEES and NIS per-realization verdicts come with their tests.
     """
-    t = s["speed_convergence_time_s"]
-    zm = [c["passed"] for c in s["zero_mean"]]
-    wh = [c["passed"] for c in s["whiteness"]]
-    two = s["within_two_sigma_prior"]
-    ratio = s["rmse_over_sqrt_pcrlb"]
-    nees = s["nees"]
-    return [
-        {
-            "claim": "velocity errors settle after about 40 s",
-            "value": t,
-            "criterion": "speed-error convergence time <= 60 s",
-            "holds": t is not None and t <= 60.0,
-        },
-        {
-            "claim": "errors lie within the two-sigma bounds",
-            "value": min(two.values()),
-            "criterion": ">= 90 % of prior errors within ±2 sigma (every state group)",
-            "holds": min(two.values()) >= 0.90,
-        },
-        {
-            "claim": "innovations are zero-mean",
-            "value": f"{sum(zm)}/{len(zm)} pass",
-            "criterion": f"all {len(zm)} components pass the 95 % zero-mean test",
-            "holds": all(zm),
-        },
-        {
-            "claim": "innovations are white",
-            "value": f"{sum(wh)}/{len(wh)} pass",
-            "criterion": f"all {len(wh)} components pass the whiteness test",
-            "holds": all(wh),
-        },
-        {
-            "claim": "WSSR never exceeds its threshold",
-            "value": s["wssr"]["statistic_max_wssr_over_threshold"],
-            "criterion": "max WSSR / simultaneous 95 % threshold < 1",
-            "holds": s["wssr"]["passed"],
-        },
-        {
-            "claim": "RMSE converges toward the PCRLB with an acceptable offset",
-            "value": max(ratio.values()),
-            "criterion": "position and velocity RMSE / sqrt(PCRLB) <= 2 after the transient",
-            "holds": max(ratio.values()) <= 2.0,
-        },
-        {
-            "claim": "(beyond the paper) the filter is consistent: NEES inside its 95 % band",
-            "value": nees["time_average"],
-            "criterion": (
-                f"<= {nees['max_outside_fraction']:.0%} of steps outside the band "
-                f"(expected {nees['expected']:.0f}); above: {nees['fraction_above']:.0%}"
-            ),
-            "holds": nees["passed"],
-        },
-    ]
+    m = e.shape[-1]
+    family = 1.0 - (1.0 - confidence) / m
+    passed = {
+        "zero_mean": ix.zero_mean_test(e, family).realization_passed.all(axis=1),
+        "whiteness": ix.whiteness_test(
+            e, family, whiteness.max_outside_fraction
+        ).realization_passed.all(axis=1),
+        "wssr": wssr.realization_passed,
+        "nees": nees.realization_passed,
+        "nis": nis.realization_passed,
+    }
+    return {
+        name: {
+            "passed": int(np.sum(flags)),
+            "runs": int(flags.size),
+            "rule": REALIZATION_RULES[name],
+        }
+        for name, flags in passed.items()
+    }
+
+
+def distance_breakdown(
+    study_truth: np.ndarray,
+    stations: np.ndarray,
+    k0: int,
+    outcomes: dict[str, EstimatorOutcome],
+    bound_of: Any,
+    bins: int = 4,
+) -> list[dict[str, Any]]:
+    """Position RMSE against sqrt(PCRLB) for realizations grouped by how close their track
+    passes to the stations (quartiles of the median nearest-station distance after the
+    transient). ``bound_of(indices)`` returns the estimator-model bound std (K, 6) of those
+    realizations: the PCRLB is an average over trajectories, so each group gets its own.
+    """
+    pos = study_truth[:, 1 + k0 :][..., [POS_IDX[0], POS_IDX[1]]]  # (R, K', 2)
+    dist = np.linalg.norm(pos[:, :, None, :] - stations[None, None], axis=-1).min(axis=-1)
+    median = np.median(dist, axis=1)  # (R,)
+    edges = np.quantile(median, np.linspace(0.0, 1.0, bins + 1))
+    group = np.clip(np.searchsorted(edges, median, side="right") - 1, 0, bins - 1)
+    rows = []
+    for b in range(bins):
+        idx = np.flatnonzero(group == b)
+        if idx.size == 0:
+            continue
+        bound = bound_after_convergence(bound_of(idx), k0)
+        row: dict[str, Any] = {
+            "median_distance_m": [float(edges[b]), float(edges[b + 1])],
+            "runs": int(idx.size),
+            "sqrt_pcrlb_position_m": bound["position_m"],
+            "rmse_position_m": {},
+        }
+        for name, o in outcomes.items():
+            err = study_truth[idx, 1:] - o.result.x_post[idx]
+            row["rmse_position_m"][name] = _after(ix.combined_rmse(err, POS_IDX), k0)
+        rows.append(row)
+    return rows
 
 
 def run_tracking_study(config: TrackingConfig) -> TrackingStudy:
@@ -401,11 +450,21 @@ def run_tracking_study(config: TrackingConfig) -> TrackingStudy:
     x0_hat = np.asarray(config.x0_hat, dtype=float)
     P0 = np.asarray(config.P0, dtype=float)
 
-    # The bound uses the *true* process noise and the known command: a valid lower bound
-    # for an estimator that knows the command, hence also for one that does not.
+    # Both bounds use the known command: a valid lower bound for an estimator that knows the
+    # command, hence also for one that does not. The estimator-model bound uses the filter's
+    # sigma_w (§3.4), the true-model bound the truth's; one recursion when they agree.
+    est_tr = gauss_markov_transition(filter_model, "known")
     true_tr = gauss_markov_transition(truth_model, "known")
-    bound = pcrlb(true_tr.F, true_tr.Q, sensor, truth[:, 1:], P0, config.p_miss)
-    bound_std = bound.std("filtered")
+    bound = pcrlb(est_tr.F, est_tr.Q, sensor, truth[:, 1:], P0, config.p_miss)
+    true_bound = (
+        bound
+        if np.array_equal(true_tr.Q, est_tr.Q)
+        else pcrlb(true_tr.F, true_tr.Q, sensor, truth[:, 1:], P0, config.p_miss)
+    )
+    bound_stds = {
+        "estimator_model": bound.std("filtered"),
+        "true_model": true_bound.std("filtered"),
+    }
 
     transition = gauss_markov_transition(filter_model, config.command)
     known = gauss_markov_transition(filter_model, "known")
@@ -427,24 +486,29 @@ def run_tracking_study(config: TrackingConfig) -> TrackingStudy:
         start = time.perf_counter()
         result = est.run(z, x0_hat, P0, u)
         elapsed = time.perf_counter() - start
-        outcomes[name] = _evaluate(name, result, elapsed, truth, times_s, bound_std, config, k0)
+        outcomes[name] = _evaluate(name, result, elapsed, truth, times_s, bound_stds, config, k0)
 
-    pos_b = np.sqrt(bound_std[:, POS_IDX[0]] ** 2 + bound_std[:, POS_IDX[1]] ** 2)
-    vel_b = np.sqrt(bound_std[:, VEL_IDX[0]] ** 2 + bound_std[:, VEL_IDX[1]] ** 2)
-    acc_b = np.sqrt(bound_std[:, ACC_IDX[0]] ** 2 + bound_std[:, ACC_IDX[1]] ** 2)
-    summary = {
+    summary: dict[str, Any] = {
         "parameters": config.model_dump(mode="json"),
         "runs": config.runs,
         "steps": K,
         "stations_m": station_coordinates(config).tolist(),
         "transient_s": config.transient_s,
+        "truth_varies": bool(np.ptp(truth, axis=0).max() > 0.0),
         "sqrt_pcrlb_after_convergence": {
-            "position_m": _after(pos_b, k0),
-            "velocity_mps": _after(vel_b, k0),
-            "acceleration_mps2": _after(acc_b, k0),
+            name: bound_after_convergence(std, k0) for name, std in bound_stds.items()
         },
         "estimators": {name: o.summary for name, o in outcomes.items()},
     }
+    if summary["truth_varies"] and config.runs >= 8:
+
+        def bound_of(idx: np.ndarray) -> np.ndarray:
+            sub = pcrlb(est_tr.F, est_tr.Q, sensor, truth[idx, 1:], P0, config.p_miss)
+            return sub.std("filtered")
+
+        summary["distance_breakdown"] = distance_breakdown(
+            truth, sensor.stations_m, k0, outcomes, bound_of
+        )
     return TrackingStudy(
         config=config,
         times_s=times_s,
@@ -453,6 +517,7 @@ def run_tracking_study(config: TrackingConfig) -> TrackingStudy:
         measurements=z,
         stations=sensor.stations_m.copy(),
         bound=bound,
+        true_bound=true_bound,
         outcomes=outcomes,
         summary=summary,
     )
@@ -472,6 +537,7 @@ def save_tracking_data(study: TrackingStudy, path: str | Path) -> Path:
         "stations_m": study.stations,
         "pcrlb_filtered": study.bound.filtered,
         "pcrlb_predicted": study.bound.predicted,
+        "pcrlb_true_model_filtered": study.true_bound.filtered,
         "x0_hat": np.asarray(study.config.x0_hat, dtype=float),
         "P0": np.asarray(study.config.P0, dtype=float),
         "parameters_json": np.array(json.dumps(study.config.model_dump(mode="json"))),

@@ -11,8 +11,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ugvnet import __version__
 from ugvnet.experiments.backends import Backend, RunOutcome, SerialBackend, resolve_simulator
+from ugvnet.experiments.code_identity import current_code
 from ugvnet.experiments.config import CampaignConfig
 from ugvnet.experiments.expand import RunSpec, canonical_json, expand
 from ugvnet.experiments.store import ResultStore
@@ -33,6 +33,9 @@ class CampaignOutcome:
     wall_s: float = 0.0
     backend: str = ""
     runs: list[RunSpec] = field(default_factory=list)
+    #: Runs made by other code: rerun (default) or kept (``reuse_stale``).
+    stale: int = 0
+    reuse_stale: bool = False
 
     @property
     def done(self) -> int:
@@ -46,6 +49,7 @@ def run_campaign(
     on_result: ProgressCallback | None = None,
     on_start: Callable[[int, int], None] | None = None,
     runs: list[RunSpec] | None = None,
+    reuse_stale: bool = False,
 ) -> CampaignOutcome:
     """Run every run of ``campaign`` not yet stored in ``out_dir/results.sqlite``.
 
@@ -57,6 +61,9 @@ def run_campaign(
         Called in the parent after each outcome has been committed.
     runs:
         The expansion, if the caller already has it (otherwise :func:`expand` is called).
+    reuse_stale:
+        Keep stored runs made by other code (another version or source fingerprint) instead
+        of rerunning them; the report marks them.
     """
     backend = backend or SerialBackend()
     resolve_simulator(campaign.simulator)  # a bad path is the user's mistake: fail before any run
@@ -64,8 +71,12 @@ def run_campaign(
     started = time.perf_counter()
     with ResultStore(out_dir) as store:
         store.record_campaign(campaign.name, campaign.model_dump(mode="json"))
-        finished = store.finished_ids()
+        code = current_code()
+        current = store.finished_ids(code)
+        any_code = store.finished_ids()
         by_id = {run.run_id: run for run in runs}
+        stale = sum(rid in any_code and rid not in current for rid in by_id)
+        finished = any_code if reuse_stale else current
         # Largest networks first: the longest runs start early, which shortens the tail of a
         # parallel campaign. Order never affects results (the store is keyed by run id).
         todo = sorted(
@@ -79,6 +90,8 @@ def run_campaign(
             skipped=len(by_id) - len(pending),
             backend=backend.describe(),
             runs=runs,
+            stale=stale,
+            reuse_stale=reuse_stale,
         )
         if on_start is not None:
             on_start(outcome.total, outcome.skipped)
@@ -96,7 +109,7 @@ def run_campaign(
                     metrics=res.metrics,
                     error=res.error,
                     duration_s=res.duration_s,
-                    version=__version__,
+                    code=code,
                 )
                 outcome.executed += 1
                 outcome.failed += res.status != "ok"

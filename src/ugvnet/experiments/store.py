@@ -2,8 +2,12 @@
 
 Each finished run is committed in its own transaction, so a crash (even SIGKILL) loses at
 most the runs that were still executing; SQLite's journal keeps the file readable. Rows are
-keyed by the run's configuration hash: rerunning a campaign skips every run already stored
-as ``ok`` (resume), while a changed parameter gives a new hash and a new row.
+keyed by the run's configuration hash and record the code that made them (ugvnet version and
+source fingerprint, :mod:`ugvnet.experiments.code_identity`). A run is reused only when its
+whole key matches: configuration hash, version and fingerprint. Rerunning a campaign with
+the same code skips every run already stored as ``ok`` (resume); a changed parameter gives a
+new hash and a new row; changed code reruns the run and replaces the row (unless the caller
+keeps stale runs on purpose, ``--reuse-stale``).
 
 Only the parent process writes (workers return their results to it), so results do not
 depend on the backend or on the number of workers.
@@ -19,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from ugvnet.errors import InputError
+from ugvnet.experiments.code_identity import CodeIdentity
 
 STORE_FILENAME = "results.sqlite"
 
@@ -36,7 +41,8 @@ CREATE TABLE IF NOT EXISTS runs (
     metrics_json TEXT,
     error       TEXT,
     duration_s  REAL NOT NULL,
-    version     TEXT NOT NULL
+    version     TEXT NOT NULL,
+    code_fingerprint TEXT
 );
 CREATE TABLE IF NOT EXISTS campaigns (
     name        TEXT PRIMARY KEY,
@@ -56,6 +62,7 @@ BASE_COLUMNS = {
     "status": "status",
     "run_time_s": "duration_s",
     "version": "version",
+    "code_fingerprint": "code_fingerprint",
 }
 
 
@@ -76,6 +83,13 @@ class RunRecord:
     error: str | None
     duration_s: float
     version: str
+    #: SHA-256 of the package source that produced the run; None in stores written before
+    #: fingerprints were recorded (such runs count as made by other code).
+    code_fingerprint: str | None = None
+
+    def made_by(self, code: CodeIdentity) -> bool:
+        """True when ``code`` (version and fingerprint) produced this run."""
+        return self.version == code.version and self.code_fingerprint == code.fingerprint
 
 
 class ResultStore:
@@ -90,6 +104,9 @@ class ResultStore:
             self._conn.execute("PRAGMA journal_mode=WAL")
             self._conn.execute("PRAGMA synchronous=NORMAL")
             self._conn.executescript(_SCHEMA)
+            columns = {row[1] for row in self._conn.execute("PRAGMA table_info(runs)")}
+            if "code_fingerprint" not in columns:  # a store from before fingerprints
+                self._conn.execute("ALTER TABLE runs ADD COLUMN code_fingerprint TEXT")
         except (OSError, sqlite3.DatabaseError) as exc:
             raise InputError("out", str(self.path), f"a writable result store ({exc})") from None
 
@@ -127,9 +144,15 @@ class ResultStore:
         ).fetchone()
         return json.loads(row[0]) if row else None
 
-    def finished_ids(self) -> set[str]:
-        """Run ids stored with status ``ok`` (failed runs are retried on resume)."""
-        return {r[0] for r in self._conn.execute("SELECT run_id FROM runs WHERE status = 'ok'")}
+    def finished_ids(self, code: CodeIdentity | None = None) -> set[str]:
+        """Run ids stored with status ``ok`` (failed runs are retried on resume); with
+        ``code``, only those that this code produced (the others are stale)."""
+        sql = "SELECT run_id FROM runs WHERE status = 'ok'"
+        args: tuple[Any, ...] = ()
+        if code is not None:
+            sql += " AND version = ? AND code_fingerprint = ?"
+            args = (code.version, code.fingerprint)
+        return {r[0] for r in self._conn.execute(sql, args)}
 
     def put(
         self,
@@ -143,14 +166,17 @@ class ResultStore:
         metrics: dict[str, Any] | None,
         error: str | None,
         duration_s: float,
-        version: str,
+        code: CodeIdentity,
     ) -> None:
-        """Store one run in its own transaction (replacing an earlier failed attempt)."""
+        """Store one run in its own transaction (replacing an earlier failed attempt or a
+        run made by other code)."""
         n_nodes, distribution, pair, protocol = coordinates
         with self._conn:
             self._conn.execute("BEGIN IMMEDIATE")
             self._conn.execute(
-                "INSERT OR REPLACE INTO runs VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                "INSERT OR REPLACE INTO runs (run_id, campaign, n_nodes, distribution, pair, "
+                "protocol, seed, config_json, status, metrics_json, error, duration_s, version, "
+                "code_fingerprint) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
                 (
                     run_id,
                     campaign,
@@ -164,23 +190,33 @@ class ResultStore:
                     None if metrics is None else json.dumps(metrics, sort_keys=True),
                     error,
                     duration_s,
-                    version,
+                    code.version,
+                    code.fingerprint,
                 ),
             )
 
     def records(
-        self, run_ids: Iterable[str] | None = None, campaign: str | None = None
+        self,
+        run_ids: Iterable[str] | None = None,
+        campaign: str | None = None,
+        current: CodeIdentity | None = None,
     ) -> list[RunRecord]:
-        """Stored runs sorted by (N, distribution, pair, protocol); optionally filtered."""
-        sql = "SELECT * FROM runs"
-        args: tuple[Any, ...] = ()
+        """Stored runs sorted by (N, distribution, pair, protocol); optionally filtered by
+        id, campaign, and ``current``: only runs that this code produced."""
+        sql = f"SELECT {_COLUMNS} FROM runs"
+        where, args = [], []
         if campaign is not None:
-            sql += " WHERE campaign = ?"
-            args = (campaign,)
+            where.append("campaign = ?")
+            args.append(campaign)
+        if current is not None:
+            where.append("version = ? AND code_fingerprint = ?")
+            args += [current.version, current.fingerprint]
+        if where:
+            sql += " WHERE " + " AND ".join(where)
         sql += " ORDER BY n_nodes, distribution, pair, protocol, run_id"
         wanted = None if run_ids is None else set(run_ids)
         out = []
-        for row in self._conn.execute(sql, args):
+        for row in self._conn.execute(sql, tuple(args)):
             if wanted is not None and row[0] not in wanted:
                 continue
             out.append(_record(row))
@@ -190,8 +226,14 @@ class ResultStore:
         return iter(self.records())
 
 
+_COLUMNS = (
+    "run_id, campaign, n_nodes, distribution, pair, protocol, seed, config_json, status, "
+    "metrics_json, error, duration_s, version, code_fingerprint"
+)
+
+
 def _record(row: tuple[Any, ...]) -> RunRecord:
-    (rid, camp, n, dist, pair, proto, seed, cfg, status, metrics, error, dur, ver) = row
+    (rid, camp, n, dist, pair, proto, seed, cfg, status, metrics, error, dur, ver, fp) = row
     return RunRecord(
         run_id=rid,
         campaign=camp,
@@ -206,6 +248,7 @@ def _record(row: tuple[Any, ...]) -> RunRecord:
         error=error,
         duration_s=dur,
         version=ver,
+        code_fingerprint=fp,
     )
 
 

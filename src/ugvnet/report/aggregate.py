@@ -8,12 +8,13 @@ the best any protocol could deliver on that mobility.
 
 from __future__ import annotations
 
+import zlib
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ugvnet.experiments.store import RunRecord
-from ugvnet.report.stats import Estimate, relative_difference, t_interval
+from ugvnet.report.stats import Estimate, bootstrap_mean_interval, relative_difference
 
 #: Metric name in the report -> key in the simulator's metrics.
 METRIC_KEYS = {
@@ -37,6 +38,12 @@ class CampaignTable:
     values: dict[str, np.ndarray] = field(default_factory=dict)
     failed: int = 0
     missing: int = 0
+    #: Seed of the bootstrap resamples (the campaign seed): one campaign, one report.
+    seed: int = 0
+
+    def _rng(self, *key: object) -> np.random.Generator:
+        """The bootstrap stream of one interval, independent of the order they are drawn."""
+        return np.random.default_rng([self.seed, zlib.crc32(repr(key).encode())])
 
     def metric(self, name: str, protocol: str, size: int | None = None) -> np.ndarray:
         """Shape (distributions, pairs) for one size, else (sizes, distributions, pairs)."""
@@ -44,13 +51,19 @@ class CampaignTable:
         return arr if size is None else arr[self.sizes.index(size)]
 
     def mean_ci(self, name: str, protocol: str, size: int | None = None) -> Estimate:
-        """t-interval of the metric over every (distribution, pair) of ``size`` (or all)."""
-        return t_interval(self.metric(name, protocol, size))
+        """Mean of the metric over every (distribution, pair) of ``size`` (or all) with its
+        percentile-bootstrap 95 % interval (inside the metric's range)."""
+        rng = self._rng("mean", name, protocol, size)
+        return bootstrap_mean_interval(self.metric(name, protocol, size), rng)
 
     def per_distribution(self, name: str, protocol: str, size: int) -> list[Estimate]:
-        """Figs 7-14: for each spatial distribution, the t-interval over its pairs."""
+        """Figs 7-14: for each spatial distribution, the mean over its pairs with the
+        percentile-bootstrap 95 % interval."""
         arr = self.metric(name, protocol, size)
-        return [t_interval(arr[d]) for d in range(self.distributions)]
+        return [
+            bootstrap_mean_interval(arr[d], self._rng("dist", name, protocol, size, d))
+            for d in range(self.distributions)
+        ]
 
     def relative(self, name: str, protocol: str, size: int | None = None) -> Estimate:
         """``mean(protocol) / mean(aodv) - 1`` with its paired (or, in paper mode,
@@ -68,13 +81,14 @@ def build_table(
     protocols: list[str],
     mode: str = "paired",
     run_ids: set[str] | None = None,
+    seed: int = 0,
 ) -> CampaignTable:
     """Fill a :class:`CampaignTable` from stored runs (only ``run_ids`` if given)."""
     protocols = sorted(protocols, key=lambda p: (p != BASELINE, p))
     shape = (len(sizes), distributions, pairs, len(protocols))
     values = {name: np.full(shape, np.nan) for name in (*METRIC_KEYS, "pdr_of_bound")}
     seen = np.zeros(shape, dtype=bool)
-    table = CampaignTable(sizes, distributions, pairs, protocols, mode, values)
+    table = CampaignTable(sizes, distributions, pairs, protocols, mode, values, seed=seed)
     for rec in records:
         if run_ids is not None and rec.run_id not in run_ids:
             continue
@@ -90,6 +104,8 @@ def build_table(
         for name, key in METRIC_KEYS.items():
             value = rec.metrics.get(key)
             values[name][idx] = np.nan if value is None else float(value)
+        if rec.metrics.get("sent") == 0:
+            values["pdr"][idx] = np.nan  # nothing sent: the PDR is undefined, not 0
         reach = values["reachable"][idx]
         values["pdr_of_bound"][idx] = values["pdr"][idx] / reach if reach > 0 else np.nan
     table.missing = int((~seen).sum())

@@ -100,3 +100,44 @@ def relative_difference(y, x, paired: bool = True, level: float = 0.95) -> Estim
     half = float(stats.t.ppf(0.5 + level / 2, dof) * se)
     value = float(ratio - 1.0)
     return Estimate(value, value - half, value + half, int(n), level)
+
+
+def wilson_interval(successes: int, trials: int, level: float = 0.95) -> Estimate:
+    """Share ``successes / trials`` of independent trials with the Wilson score interval
+    (always inside [0, 1], unlike the normal-approximation interval)."""
+    if trials < 1:
+        return Estimate(float("nan"), float("nan"), float("nan"), 0, level)
+    z = float(stats.norm.ppf(0.5 + level / 2))
+    p = successes / trials
+    denom = 1.0 + z * z / trials
+    centre = (p + z * z / (2 * trials)) / denom
+    half = z * np.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / denom
+    return Estimate(
+        float(p), float(max(centre - half, 0.0)), float(min(centre + half, 1.0)), trials, level
+    )
+
+
+#: Bootstrap resamples of :func:`bootstrap_mean_interval`.
+BOOTSTRAP_RESAMPLES = 2000
+
+
+def bootstrap_mean_interval(
+    values, rng: np.random.Generator, level: float = 0.95, resamples: int = BOOTSTRAP_RESAMPLES
+) -> Estimate:
+    """Mean of ``values`` (NaNs dropped) with a percentile-bootstrap interval.
+
+    Every resampled mean is a mean of observed values, so the interval stays inside the
+    range of the data: a PDR interval inside [0, 1], a delay interval >= 0. n < 2 gives NaN
+    bounds. ``rng`` is the caller's seeded generator (the report derives it from the
+    campaign seed and the figure, so one campaign always draws the same resamples).
+    """
+    arr = _finite(values)
+    n = arr.size
+    if n == 0:
+        return NAN_ESTIMATE
+    mean = float(arr.mean())
+    if n < 2:
+        return Estimate(mean, float("nan"), float("nan"), n, level)
+    means = arr[rng.integers(0, n, size=(resamples, n))].mean(axis=1)
+    low, high = np.quantile(means, [(1 - level) / 2, (1 + level) / 2])
+    return Estimate(mean, float(low), float(high), n, level)

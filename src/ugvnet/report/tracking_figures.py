@@ -102,12 +102,17 @@ def fig6_errors(study: TrackingStudy, name: str) -> Figure:
 
 
 def rmse_vs_pcrlb(study: TrackingStudy) -> Figure:
-    """Position and velocity RMSE over realizations against sqrt(PCRLB)."""
-    sd = study.bound.std("filtered")
+    """Position and velocity RMSE over realizations against both sqrt(PCRLB)s: under the
+    estimator's model and (when it differs) under the true model."""
     fig, (pos, vel) = _figure(2)
     t = study.times_s
-    pos.semilogy(t, np.hypot(sd[:, 0], sd[:, 3]), "k--", lw=1.3, label="sqrt(PCRLB)")
-    vel.semilogy(t, np.hypot(sd[:, 1], sd[:, 4]), "k--", lw=1.3, label="sqrt(PCRLB)")
+    bounds = [(study.bound, "k--", "sqrt(PCRLB), estimator's model")]
+    if study.true_bound is not study.bound:
+        bounds.append((study.true_bound, "k:", "sqrt(PCRLB), true model"))
+    for bound, style, text in bounds:
+        sd = bound.std("filtered")
+        pos.semilogy(t, np.hypot(sd[:, 0], sd[:, 3]), style, lw=1.3, label=text)
+        vel.semilogy(t, np.hypot(sd[:, 1], sd[:, 4]), style, lw=1.3, label=text)
     for name, o in study.outcomes.items():
         pos.semilogy(t, o.position_rmse, lw=0.9, label=f"{name} RMSE")
         vel.semilogy(t, o.velocity_rmse, lw=0.9, label=f"{name} RMSE")
@@ -199,8 +204,45 @@ def write_tracking_figures(study: TrackingStudy, out_dir: Path) -> dict[str, lis
     return {key: _save(fig, out / key) for key, fig in figs.items()}
 
 
+def tracking_captions(study: TrackingStudy) -> dict[str, str]:
+    """A caption per figure: what is plotted, over what (realizations, time window)."""
+    R = study.truth.shape[0]
+    k0_s = study.config.transient_s
+    names = ", ".join(study.outcomes)
+    one = (
+        "the single deterministic track (every realization has the same truth)"
+        if not study.summary.get("truth_varies", True)
+        else f"realization {SHOWN_REALIZATION} of {R}"
+    )
+    caps = {
+        "fig4_track": f"Fig. 4: true track and the estimated track x(k|k-1) ({names}) for "
+        f"{one}, with the base stations (triangles) and the start (dot).",
+        "fig5_speed": f"Fig. 5: true and estimated speed (top) and x/y velocity (bottom) "
+        f"against time, x(k|k), for {one}.",
+        "rmse_vs_pcrlb": f"Position (top) and velocity (bottom) RMSE over {R} realizations "
+        "against time, with sqrt(PCRLB) under the estimator's model (dashed) and, when it "
+        f"differs, under the true model (dotted); the grey line marks the {k0_s:g} s transient.",
+        "consistency": f"Realization-averaged NEES of x(k|k) (top) and NIS (bottom) over {R} "
+        f"realizations after the {k0_s:g} s transient, with the pointwise two-sided 95 % chi² "
+        "band of the average (grey).",
+    }
+    for name in study.outcomes:
+        caps[f"fig6_errors_{name}"] = (
+            f"Fig. 6 ({name}): errors x - x(k|k-1) of position, velocity and acceleration "
+            f"against time with ±2 sigma from P(k|k-1), for {one}."
+        )
+        caps[f"innovations_{name}"] = (
+            f"Innovation tests ({name}) after the transient: standardised innovations of "
+            f"{one} (top); realization-averaged WSSR over {R} realizations against its "
+            "pointwise and simultaneous 95 % thresholds (middle); pooled normalised "
+            "autocovariance per station against ±1.96/sqrt(N) (bottom, first lags)."
+        )
+    return caps
+
+
 def write_tracking_outputs(study: TrackingStudy, out_dir: str | Path) -> dict[str, Any]:
-    """Write the figures (PNG and SVG) and ``summary.json`` to ``out_dir``.
+    """Write the figures (PNG and SVG), ``figures.json`` (file and caption of each figure)
+    and ``summary.json`` to ``out_dir``.
 
     Returns ``{"summary": path, "figures": {figure name: [png path, svg path]}}``.
     """
@@ -209,6 +251,11 @@ def write_tracking_outputs(study: TrackingStudy, out_dir: str | Path) -> dict[st
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     figures = write_tracking_figures(study, out)
+    captions = tracking_captions(study)
+    index = {
+        key: {"png": paths[0].name, "caption": captions[key]} for key, paths in figures.items()
+    }
+    (out / "figures.json").write_text(json.dumps(index, indent=2) + "\n")
     summary_path = out / "summary.json"
     text = json.dumps(json_ready(study.summary), indent=2, allow_nan=False)
     summary_path.write_text(text + "\n")

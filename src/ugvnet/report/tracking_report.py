@@ -1,169 +1,260 @@
-"""The tracking part of the report (§5.1, Figs 4-6): run the study, embed its figures,
-and turn its claims into verdicts.
+"""The tracking part of the report (§5.1, Figs 4-6), read from a stored study.
 
-The study, its figures and the per-claim criteria belong to the tracking code
-(:func:`ugvnet.estimation.study.run_tracking_study`, ``write_tracking_outputs`` and
-``paper_claims``); here each claim's ``holds`` flag, computed from the measured numbers in
-that run, becomes a verdict (reproduced / not reproduced; not comparable when the number
-could not be measured, e.g. a speed error that never settles within the run).
+The study is run and stored by :mod:`ugvnet.experiments.tracking_run`; this module reads its
+folder (``record.json``, ``summary.json``, ``figures.json`` and the PNGs) and turns it into
+report sections. The claims and their criteria are in :mod:`ugvnet.report.verdicts`.
 """
 
 from __future__ import annotations
 
-import time
+import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from ugvnet.experiments.code_identity import current_code
+from ugvnet.experiments.tracking_run import TrackingRecord, load_record
 from ugvnet.report import html as H
-from ugvnet.report.campaign_report import ClaimResult
-from ugvnet.report.verdicts import NOT_COMPARABLE, boolean_verdict
+from ugvnet.report.toml_text import to_toml
+from ugvnet.report.verdicts import (
+    ClaimResult,
+    consistency_verdict,
+    fmt_number,
+    tracking_claims,
+)
 
 #: The estimator whose claims are the paper's.
 PAPER_ESTIMATOR = "ekf"
+STATE_LABELS = {
+    "x": "x, m",
+    "vx": "vx, m/s",
+    "ax": "ax, m/s²",
+    "y": "y, m",
+    "vy": "vy, m/s",
+    "ay": "ay, m/s²",
+}
 
 
 @dataclass
-class TrackingOutcome:
+class TrackingReport:
     sections: list[H.Section]
     claims: list[ClaimResult]
-    elapsed_s: float
-    config: dict[str, Any]
+    record: TrackingRecord
+    stale: bool
+    summary: dict[str, Any]
 
 
-def _fmt(value: Any) -> str:
-    if value is None:
-        return "n/a"
-    if isinstance(value, bool):
-        return str(value)
-    if isinstance(value, float):
-        return f"{value:.4g}"
-    return str(value)
-
-
-def tracking_claims(summary: dict[str, Any], estimator: str = PAPER_ESTIMATOR) -> list[ClaimResult]:
-    """Claims of §5.1 with verdicts, from the study summary of ``estimator``."""
-    est = summary.get("estimators", {}).get(estimator)
-    if est is None:
-        return [
-            ClaimResult(
-                "EKF tracking claims (§5.1)",
-                "hold",
-                "n/a",
-                NOT_COMPARABLE,
-                f"estimator {estimator!r} was not run",
-            )
-        ]
+def _accuracy_table(summary: dict[str, Any], est: dict[str, Any]) -> H.Table:
+    bounds = summary["sqrt_pcrlb_after_convergence"]
+    ratios = est["rmse_over_sqrt_bound"]
+    rmse = est["rmse_after_convergence"]
     rows = []
-    for claim in est.get("claims", []):
-        value = claim.get("value")
-        holds = None if value is None else claim.get("holds")
-        rows.append(
-            ClaimResult(
-                claim=f"EKF: {claim['claim']}",
-                paper="holds",
-                measured=f"{_fmt(value)} ({claim.get('criterion', '')})",
-                verdict=boolean_verdict(True, holds),
-                note=f"{summary.get('runs', '?')} realizations",
-            )
-        )
-    return rows
-
-
-def _indices_table(est: dict[str, Any]) -> str:
-    rows = []
-    for test in ("zero_mean", "whiteness"):
-        for comp in est.get(test, []):
-            stat = comp.get("statistic", comp.get("fraction_outside"))
-            rows.append(
-                [
-                    test.replace("_", "-"),
-                    comp["component"],
-                    _fmt(stat),
-                    _fmt(comp.get("bound")),
-                    "pass" if comp["passed"] else "fail",
-                ]
-            )
-    wssr = est.get("wssr", {})
-    if wssr:
+    for key, text in (("position", "position, m"), ("velocity", "velocity, m/s")):
+        unit_key = "position_m" if key == "position" else "velocity_mps"
         rows.append(
             [
-                "WSSR",
-                f"window {wssr.get('window_steps')}",
-                _fmt(wssr.get("statistic_max_wssr_over_threshold")),
-                _fmt(wssr.get("bound")),
-                "pass" if wssr.get("passed") else "fail",
+                text,
+                fmt_number(rmse[unit_key]),
+                fmt_number(bounds["estimator_model"][unit_key]),
+                fmt_number(ratios["estimator_model"][key]),
+                fmt_number(bounds["true_model"][unit_key]),
+                fmt_number(ratios["true_model"][key]),
             ]
         )
-    for band in ("nees", "nis"):
-        b = est.get(band, {})
-        if b:
-            rows.append(
-                [
-                    band.upper(),
-                    "time average",
-                    _fmt(b.get("time_average")),
-                    f"expected {_fmt(b.get('expected'))}",
-                    "pass" if b.get("passed") else "fail",
-                ]
+    for state, text in STATE_LABELS.items():
+        rows.append(
+            [
+                text,
+                fmt_number(rmse["per_state"][state]),
+                fmt_number(bounds["estimator_model"]["per_state"][state]),
+                fmt_number(ratios["estimator_model"][state]),
+                fmt_number(bounds["true_model"]["per_state"][state]),
+                fmt_number(ratios["true_model"][state]),
+            ]
+        )
+    return H.Table(
+        [
+            "state",
+            "RMSE",
+            "sqrt PCRLB, estimator's model",
+            "RMSE / bound",
+            "sqrt PCRLB, true model",
+            "RMSE / bound",
+        ],
+        rows,
+        title=f"RMSE of x(k|k) after the {summary['transient_s']:g} s transient, both bounds",
+        note="Estimator's model: the PCRLB with the filter's process noise (sigma_w = 0.5), "
+        "'under the assumptions used to derive the estimator' (§3.4). True model: the PCRLB "
+        "with the truth's process noise; on the paper preset (noise-free truth) it is far "
+        "smaller, since a noise-free velocity can be learnt without limit. Values are "
+        "sqrt of the time-averaged MSE after the transient.",
+    )
+
+
+def _tests_table(est: dict[str, Any]) -> H.Table:
+    """Each test: the statistic that is compared, the limit it is compared with, the
+    pooled result, and the share of realizations that pass on their own."""
+    rows, classes = [], []
+
+    def add(test, component, statistic, limit, passed, check=None):
+        if check is None:
+            share, verdict = "", ""
+        else:
+            v = consistency_verdict(check["passed"], check["runs"])
+            share = (
+                f"{v.passed}/{v.runs} = {100 * v.fraction:.0f} % "
+                f"[{100 * v.low:.0f}, {100 * v.high:.0f}]"
             )
-    rmse = est.get("rmse_after_convergence", {})
-    bound = est.get("sqrt_pcrlb_after_convergence", {})
-    for key, name in (("position_m", "position RMSE, m"), ("velocity_mps", "velocity RMSE, m/s")):
-        if key in rmse:
-            rows.append(
-                [
-                    name,
-                    "after the transient",
-                    _fmt(rmse[key]),
-                    f"sqrt(PCRLB) {_fmt(bound.get(key))}",
-                    "",
-                ]
+            verdict = v.verdict
+        rows.append(
+            [test, component, statistic, limit, "pass" if passed else "fail", share, verdict]
+        )
+        classes.append([None] * 6 + [H.verdict_cell_class(verdict) or None])
+
+    checks = est["realization_checks"]
+    zm = est["zero_mean"]
+    for i, c in enumerate(zm):
+        add(
+            "zero-mean",
+            c["component"],
+            f"|mean of standardised innovations| = {abs(c['statistic']):.4f}",
+            f"< {c['bound']:.4f}",
+            c["passed"],
+            checks["zero_mean"] if i == 0 else None,
+        )
+    for i, c in enumerate(est["whiteness"]):
+        add(
+            "whiteness",
+            c["component"],
+            f"{100 * c['fraction_outside']:.1f} % of lags outside ±{c['bound']:.4f}",
+            f"< {100 * c['max_outside_fraction']:.0f} % of lags",
+            c["passed"],
+            checks["whiteness"] if i == 0 else None,
+        )
+    w = est["wssr"]
+    add(
+        "WSSR",
+        f"window {w['window_steps']} steps",
+        f"max over windows of mean WSSR / simultaneous threshold = "
+        f"{w['statistic_max_wssr_over_threshold']:.3f}",
+        "< 1",
+        w["passed"],
+        checks["wssr"],
+    )
+    for key, text in (("nees", "NEES of x(k|k)"), ("nis", "NIS")):
+        b = est[key]
+        add(
+            text,
+            "realization average",
+            f"{100 * b['fraction_outside']:.0f} % of steps outside the band "
+            f"(mean {b['time_average']:.2f}, expected {b['expected']:.2f}; "
+            f"{100 * b['fraction_above']:.0f} % above, {100 * b['fraction_below']:.0f} % below)",
+            f"<= {100 * b['max_outside_fraction']:.0f} % of steps outside the pointwise 95 % "
+            f"band [{b['lower_median']:.2f}, {b['upper_median']:.2f}] (median)",
+            b["passed"],
+            checks[key],
+        )
+    return H.Table(
+        [
+            "test",
+            "component",
+            "statistic compared",
+            "limit it is compared with",
+            "pooled over realizations",
+            "realizations passing alone (Wilson 95 %)",
+            "verdict vs nominal 95 %",
+        ],
+        rows,
+        classes,
+        title="Consistency tests after the transient (§3.4)",
+        note="The pooled tests use all realizations at once and are shown for reference; the "
+        "verdict uses the share of realizations that pass on their own (rules in the claims "
+        "table), which does not change with the seed. "
+        + " ".join(f"{k}: {c['rule']}." for k, c in checks.items()),
+    )
+
+
+def _distance_table(summary: dict[str, Any]) -> H.Table | None:
+    rows = summary.get("distance_breakdown")
+    if not rows:
+        return None
+    names = list(rows[0]["rmse_position_m"])
+    body = []
+    for r in rows:
+        lo, hi = r["median_distance_m"]
+        body.append(
+            [
+                f"{lo:.0f}–{hi:.0f}",
+                r["runs"],
+                fmt_number(r["sqrt_pcrlb_position_m"]),
+                *[fmt_number(r["rmse_position_m"][n]) for n in names],
+                *[fmt_number(r["rmse_position_m"][n] / r["sqrt_pcrlb_position_m"]) for n in names],
+            ]
+        )
+    return H.Table(
+        [
+            "median distance to the nearest station, m",
+            "realizations",
+            "sqrt PCRLB (position, m)",
+            *[f"{n} RMSE, m" for n in names],
+            *[f"{n} RMSE / bound" for n in names],
+        ],
+        body,
+        title="Where the bound and the filter part ways: position RMSE by distance",
+        note="Realizations grouped by the quartiles of their track's median distance to the "
+        "nearest station after the transient; each group's bound is the PCRLB of its own "
+        "trajectories (the bound is an average of information, which the close passes "
+        "dominate).",
+    )
+
+
+def tracking_report(folder: str | Path) -> TrackingReport:
+    """The sections and claims of the study stored in ``folder``."""
+    folder = Path(folder)
+    record = load_record(folder)
+    if record is None:
+        raise FileNotFoundError(f"no stored tracking study in {folder}")
+    summary = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
+    figures = json.loads((folder / "figures.json").read_text(encoding="utf-8"))
+    stale = record.code != current_code()
+    claims = tracking_claims(summary, record.preset, PAPER_ESTIMATOR)
+    est = summary["estimators"].get(PAPER_ESTIMATOR) or next(iter(summary["estimators"].values()))
+    intro = [
+        H.Paragraph(
+            f"Preset {record.preset}: {summary['runs']} realizations × {summary['steps']} steps, "
+            f"{len(summary['stations_m'])} base stations, seed {record.config['seed']}; "
+            + (
+                "one deterministic track, Monte Carlo over the measurement noise only."
+                if not summary.get("truth_varies", True)
+                else "every realization draws its own truth."
             )
-    rows.append(["speed convergence", "time, s", _fmt(est.get("speed_convergence_time_s")), "", ""])
-    return H.table(["index", "component", "statistic", "bound", "result"], rows)
-
-
-def run_tracking_section(
-    out_dir: str | Path, runs: int | None = None, seed: int | None = None
-) -> TrackingOutcome:
-    """Run the §5.1 study (defaults of ``ugvnet track``; ``runs`` realizations if given),
-    write its figures to ``out_dir`` and build the report sections."""
-    from ugvnet.estimation.config import TrackingConfig
-    from ugvnet.estimation.study import run_tracking_study
-    from ugvnet.report.tracking_figures import write_tracking_outputs
-
-    overrides: dict[str, Any] = {}
-    if runs is not None:
-        overrides["runs"] = runs
-    if seed is not None:
-        overrides["seed"] = seed
-    config = TrackingConfig(**overrides)
-    start = time.perf_counter()
-    study = run_tracking_study(config)
-    note = ""
-    try:
-        outputs = write_tracking_outputs(study, out_dir)
-    except ModuleNotFoundError as exc:  # the figure module is optional at import time
-        if exc.name != "ugvnet.report.tracking_figures":
-            raise
-        outputs, note = {"figures": {}}, "<p>Tracking figures are not available in this build.</p>"
-    elapsed = time.perf_counter() - start
-    claims = tracking_claims(study.summary)
-    figs = []
-    for name, paths in outputs.get("figures", {}).items():
-        pngs = [
-            Path(p)
-            for p in (paths if isinstance(paths, list | tuple) else [paths])
-            if str(p).endswith(".png")
-        ]
-        figs.extend(H.figure(p, name.replace("_", " ")) for p in pngs)
-    est = study.summary.get("estimators", {}).get(PAPER_ESTIMATOR, {})
-    from ugvnet.report.campaign_report import claims_table
-
-    sections = [
-        H.Section("Tracking claims (§5.1)", claims_table(claims), "tracking-claims"),
-        H.Section("Figs 4-6: EKF tracking of one UGV", note + "".join(figs), "tracking-figures"),
-        H.Section("Tracking performance indices (§3.4)", _indices_table(est), "tracking-indices"),
+        )
     ]
-    return TrackingOutcome(sections, claims, elapsed, config.model_dump(mode="json"))
+    if stale:
+        intro.append(
+            H.Paragraph(
+                f"Stale: this study was made by ugvnet {record.code.label()}, not by the "
+                "running code; it was kept on request (--reuse-stale).",
+                note=True,
+            )
+        )
+    blocks_acc: list[Any] = [_accuracy_table(summary, est)]
+    dist = _distance_table(summary)
+    if dist is not None:
+        blocks_acc.append(dist)
+    sections = [
+        H.Section("Tracking study (§5.1)", intro, "tracking"),
+        H.Section(
+            "Figs 4-6: EKF tracking of one UGV",
+            [H.Figure(folder / f["png"], f["caption"]) for f in figures.values()],
+            "tracking-figures",
+        ),
+        H.Section("Tracking accuracy against the PCRLB", blocks_acc, "tracking-accuracy"),
+        H.Section("Tracking performance indices (§3.4)", [_tests_table(est)], "tracking-indices"),
+        H.Section(
+            "Tracking configuration",
+            [H.Pre(to_toml(record.config), title=f"preset {record.preset} (TOML)")],
+            "tracking-config",
+        ),
+    ]
+    return TrackingReport(sections, claims, record, stale, summary)
