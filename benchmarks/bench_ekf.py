@@ -28,6 +28,7 @@ on a shared, oversubscribed machine it is far less noisy than wall time) and as 
 from __future__ import annotations
 
 import argparse
+import json
 import time
 
 import numpy as np
@@ -125,10 +126,17 @@ def main() -> None:
     ap.add_argument("--sizes", default="100x600,1000x600", help="RxK list, comma-separated")
     ap.add_argument("--loop-runs", type=int, default=10, help="realizations timed in loops")
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument(
+        "--json", help="also write the rates to this JSON file (for docs/measured.json)"
+    )
     args = ap.parse_args()
+    record: dict[str, dict[str, float]] = {}
     for size in args.sizes.split(","):
         runs, steps = (int(v) for v in size.lower().split("x"))
         rates = bench(runs, steps, args.loop_runs, args.repeat)
+        record[f"{runs}x{steps}"] = {
+            f"{name}_cpu_steps_per_s": cpu for name, (cpu, _) in rates.items()
+        }
         print(f"{runs} realizations x {steps} steps (filter steps per second, CPU | wall):")
         for name, (cpu, wall) in rates.items():
             print(f"  {name:9s} {cpu:12,.0f} | {wall:12,.0f}")
@@ -141,6 +149,9 @@ def main() -> None:
             ratio = rates["batched"][0] / rates["filterpy"][0]
             verdict = "met" if ratio >= TARGET_VS_FILTERPY else "NOT met"
             print(f"  issue target >= {TARGET_VS_FILTERPY:.0f}x FilterPy (CPU): {verdict}")
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as fh:
+            json.dump(record, fh, indent=2)
 
 
 if __name__ == "__main__":

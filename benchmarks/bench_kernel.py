@@ -15,6 +15,7 @@ to each. Timings are noisy on a shared machine; run it twice.
 from __future__ import annotations
 
 import argparse
+import json
 import time
 
 import numpy as np
@@ -87,6 +88,7 @@ def main() -> None:
     parser.add_argument("--events", type=int, default=300_000)
     parser.add_argument("--chains", type=int, default=100)
     parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--json", help="also write the wall times to this JSON file")
     args = parser.parse_args()
     delays = np.random.default_rng(1).exponential(0.01, args.events)
     results = {}
@@ -104,6 +106,9 @@ def main() -> None:
             f"{name:28s} {wall:7.3f} s  {args.events / wall / 1e6:6.2f} M events/s  "
             f"ratio to ugvnet {wall / ours:5.2f}x"
         )
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as fh:
+            json.dump({"events": args.events, "wall_s": results}, fh, indent=2)
 
 
 if __name__ == "__main__":

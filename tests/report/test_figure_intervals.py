@@ -74,3 +74,20 @@ def test_bootstrap_interval_is_seeded_and_inside_the_data_range() -> None:
     assert a.value == values.mean()
     one = bootstrap_mean_interval([0.7], np.random.default_rng(1))
     assert one.value == 0.7 and not one.finite
+
+
+def test_importing_the_figure_modules_leaves_the_matplotlib_backend_alone() -> None:
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import matplotlib; matplotlib.use('svg'); "
+        "import ugvnet.report.network_figures, ugvnet.report.tracking_figures, "
+        "ugvnet.report.campaign_report; print(matplotlib.get_backend())"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=dict(os.environ)
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "svg"

@@ -10,6 +10,7 @@ def test_campaign_configuration_round_trips_through_toml() -> None:
     data = campaign.model_dump(mode="json")
     text = to_toml(data)
     assert "[network]" in text and "{" not in text  # tables, not a dict repr
+    assert "\n[sweep]\nn_nodes = [50, 75, 100, 125]\n" in text
     parsed = tomllib.loads(text)
     # None values are comments (TOML has no null): the model's default applies again.
     assert build_campaign(parsed) == campaign
@@ -23,3 +24,9 @@ def test_tracking_configuration_round_trips_and_unset_keys_are_comments() -> Non
     paper = load_tracking_config(None, "paper")
     assert tomllib.loads(to_toml(paper.model_dump(mode="json")))["truth_sigma_w"] == 0.0
     assert 'stations = "default"' in text
+
+
+def test_a_matrix_is_written_one_row_per_line() -> None:
+    text = to_toml({"P0": [[1.0, 0.0], [0.0, 2.0]]})
+    assert text == "P0 = [\n    [1.0, 0.0],\n    [0.0, 2.0],\n]\n"
+    assert tomllib.loads(text) == {"P0": [[1.0, 0.0], [0.0, 2.0]]}

@@ -392,7 +392,7 @@ def versions_section(
                 made,
                 title="Code that produced the results shown",
             ),
-            H.Table(["item", "value"], rows, title="Software running this report"),
+            H.Table(["item", "value"], rows, title="Software running this report, and run times"),
         ],
         "versions",
     )

@@ -39,6 +39,10 @@ def to_toml(data: dict[str, Any], _prefix: str = "") -> str:
             tables.append((f"{_prefix}{key}", v))
         elif v is None:
             lines.append(f"# {key}: not set (the default applies)")
+        elif isinstance(v, list | tuple) and v and all(isinstance(x, list | tuple) for x in v):
+            # A matrix: one row per line, so a 6 x 6 covariance reads as one.
+            rows = ",\n".join(f"    {_value(x)}" for x in v)
+            lines.append(f"{key} = [\n{rows},\n]")
         else:
             lines.append(f"{key} = {_value(v)}")
     for name, table in tables:

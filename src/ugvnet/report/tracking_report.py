@@ -44,6 +44,18 @@ class TrackingReport:
     summary: dict[str, Any]
 
 
+#: A bound std below this share of the RMSE is numerically zero (a state the model makes
+#: exactly known, e.g. the acceleration of a noise-free truth with a known command): its
+#: ratio is meaningless and shown as "–".
+ZERO_BOUND_SHARE = 1e-9
+
+
+def _bound_and_ratio(bound: float, ratio: float, rmse: float) -> tuple[str, str]:
+    if bound <= ZERO_BOUND_SHARE * rmse:
+        return "≈ 0 (known exactly)", "–"
+    return fmt_number(bound), fmt_number(ratio)
+
+
 def _accuracy_table(summary: dict[str, Any], est: dict[str, Any]) -> H.Table:
     bounds = summary["sqrt_pcrlb_after_convergence"]
     ratios = est["rmse_over_sqrt_bound"]
@@ -51,25 +63,31 @@ def _accuracy_table(summary: dict[str, Any], est: dict[str, Any]) -> H.Table:
     rows = []
     for key, text in (("position", "position, m"), ("velocity", "velocity, m/s")):
         unit_key = "position_m" if key == "position" else "velocity_mps"
+        r = rmse[unit_key]
         rows.append(
             [
                 text,
-                fmt_number(rmse[unit_key]),
-                fmt_number(bounds["estimator_model"][unit_key]),
-                fmt_number(ratios["estimator_model"][key]),
-                fmt_number(bounds["true_model"][unit_key]),
-                fmt_number(ratios["true_model"][key]),
+                fmt_number(r),
+                *_bound_and_ratio(
+                    bounds["estimator_model"][unit_key], ratios["estimator_model"][key], r
+                ),
+                *_bound_and_ratio(bounds["true_model"][unit_key], ratios["true_model"][key], r),
             ]
         )
     for state, text in STATE_LABELS.items():
+        r = rmse["per_state"][state]
         rows.append(
             [
                 text,
-                fmt_number(rmse["per_state"][state]),
-                fmt_number(bounds["estimator_model"]["per_state"][state]),
-                fmt_number(ratios["estimator_model"][state]),
-                fmt_number(bounds["true_model"]["per_state"][state]),
-                fmt_number(ratios["true_model"][state]),
+                fmt_number(r),
+                *_bound_and_ratio(
+                    bounds["estimator_model"]["per_state"][state],
+                    ratios["estimator_model"][state],
+                    r,
+                ),
+                *_bound_and_ratio(
+                    bounds["true_model"]["per_state"][state], ratios["true_model"][state], r
+                ),
             ]
         )
     return H.Table(

@@ -150,14 +150,18 @@ CONSISTENCY_CLAIMS = (
     (
         "zero_mean",
         "the innovations satisfy the zero-mean test",
-        "§5.1.2: 'The innovations were tested and shown to satisfy the zero-mean and "
-        "whiteness tests'",
+        "'The innovations were tested and shown to satisfy the zero-mean and whiteness "
+        "tests' (§5.1.2)",
     ),
-    ("whiteness", "the innovations satisfy the whiteness test", "§5.1.2 (same sentence)"),
+    (
+        "whiteness",
+        "the innovations satisfy the whiteness test",
+        "(the same sentence of §5.1.2)",
+    ),
     (
         "wssr",
         "the WSSR never exceeds its threshold",
-        "§5.1.2: 'the WSSR never exceeded the WSSR threshold'",
+        "'It was shown that the WSSR never exceeded the WSSR threshold' (§5.1.2)",
     ),
     ("nees", "(beyond the paper) the EKF is consistent by NEES", "not in the paper"),
     ("nis", "(beyond the paper) the EKF is consistent by NIS", "not in the paper"),
