@@ -89,6 +89,9 @@ def test_reproduce_writes_a_report_with_every_figure_and_table(tmp_path) -> None
     assert len(verdicts) >= 9  # the tracking claims at least, each with a verdict
     assert page.count("<h2>Claims</h2>") == 1  # each claim once, in one table
     assert "&amp;#" not in page and "&amp;amp;" not in page  # escaped exactly once
+    # The whiteness rows show the compared statistic and the limit it is compared with.
+    assert "% of lags outside ±" in page and "&lt; 5 % of lags" in page
+    assert "[network]" in page and "preset paper (TOML)" in page  # configurations as TOML
     assert page.count('src="data:image/png;base64,') == len(captions)
     n_images = len(captions)
     assert chromium_image_check(out / "index.html") == f"images {n_images}/{n_images}"

@@ -87,3 +87,30 @@ def test_an_estimate_outside_the_band_is_the_same_direction_at_a_different_size(
     assert delay.verdict == "same direction, different size"
     pdr = claims["AODV-LocPred: mean PDR is about 8 % higher than AODV's"]
     assert pdr.verdict == "reproduced"
+
+
+def test_a_run_that_sent_nothing_has_no_pdr(tmp_path) -> None:
+    import numpy as np
+
+    from ugvnet.experiments.code_identity import current_code
+    from ugvnet.report.campaign_report import fmt_ci
+
+    with ResultStore(tmp_path) as store:
+        for pair, sent in ((0, 0), (1, 10)):
+            store.put(
+                run_id=f"r{pair}",
+                campaign="c",
+                coordinates=(50, 0, pair, "aodv"),
+                seed=1,
+                config={},
+                status="ok",
+                metrics={"pdr": 0.0 if sent == 0 else 0.5, "sent": sent},
+                error=None,
+                duration_s=0.0,
+                code=current_code(),
+            )
+        records = store.records()
+    table = build_table(records, [50], 1, 2, ["aodv"])
+    pdr = table.metric("pdr", "aodv", 50)[0]
+    assert np.isnan(pdr[0]) and pdr[1] == 0.5  # undefined, not 0
+    assert fmt_ci(table.mean_ci("delay_ms", "aodv", 50)) == "–"  # no data at all
