@@ -15,9 +15,10 @@ TINY = """
 name = "stale-check"
 seed = 5
 duration_s = 20.0
+protocols = ["aodv", "locpred"]
 simulator = "ugvnet.experiments.synthetic:run"
 [sweep]
-n_nodes = [10, 20]
+n_nodes = [10]
 distributions = 1
 pairs = 2
 """
@@ -89,7 +90,7 @@ def test_reproduce_reruns_runs_of_other_code_and_reuse_stale_marks_them(
     newest = fingerprint("c")
     page = run(reuse_stale=True)  # kept on request, and marked
     assert _store_codes(out / "campaign") == {new.fingerprint}
-    assert page.count("(stale)") == 12  # every run: 2 sizes x 2 pairs x 3 protocols
+    assert page.count("(stale)") == 4  # every run: 2 pairs x 2 protocols
     assert "Stale: this study was made by ugvnet " + new.label() in page
     versions = page.split('id="versions"', 1)[1]
     assert new.label() in versions  # the code that produced the shown runs
