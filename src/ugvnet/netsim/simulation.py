@@ -21,13 +21,15 @@ from ugvnet.errors import InputError
 from ugvnet.mobility import registry as mobility_registry
 from ugvnet.mobility.base import NodeMobility
 from ugvnet.netsim import services as service_registry
+from ugvnet.netsim.arp import ArpLayer
 from ugvnet.netsim.channel import Channel, build_channel
 from ugvnet.netsim.config import SimulationConfig, check_config
 from ugvnet.netsim.kernel import Kernel
-from ugvnet.netsim.link import Medium
+from ugvnet.netsim.mac import registry as mac_registry
 from ugvnet.netsim.metrics import MetricsCollector, reachability
 from ugvnet.netsim.node import JitterSource, NodeDriver
 from ugvnet.netsim.pcap import PcapWriter
+from ugvnet.netsim.runlog import RunRecorder, frame_tap
 from ugvnet.netsim.services import NodeService, ServiceContext
 from ugvnet.netsim.topology import NeighbourSearch, PositionTable
 from ugvnet.netsim.traffic import flow_pairs, generation_times
@@ -59,6 +61,7 @@ class RunResult:
     channel: Channel
     generated: list[tuple[int, int, int, int, float]] = field(default_factory=list)
     delivered_uids: set[int] = field(default_factory=set)
+    drop_events: list[tuple[float, int, int, str]] = field(default_factory=list)
 
 
 def random_streams(seed: int) -> dict[str, np.random.Generator]:
@@ -85,6 +88,7 @@ def simulate(
     router_factory: RouterFactory | None = None,
     protocol_params: Any = None,
     neighbour_search: NeighbourSearch = "auto",
+    recorder: RunRecorder | None = None,
 ) -> RunResult:
     """Run one simulation.
 
@@ -104,6 +108,9 @@ def simulate(
     neighbour_search:
         ``"auto"`` (default), ``"grid"`` or ``"all"``; all give the same results
         (:class:`~ugvnet.netsim.topology.PositionTable`).
+    recorder:
+        An optional :class:`~ugvnet.netsim.runlog.RunRecorder` (for ``ugvnet view``): it sees
+        every frame put on the air and samples the routers; it changes no result.
     """
     check_config(config)
     streams = random_streams(config.seed)
@@ -115,11 +122,12 @@ def simulate(
     params = protocol_params if protocol_params is not None else (config.protocol.params or None)
 
     channel = build_channel(config.channel)
+    mac_factory = mac_registry.get(config.link.mac)
     topology = PositionTable(
         mobility,
         config.duration_s,
         config.mobility.sample_step_s,
-        channel.candidate_radius_m,
+        mac_factory.search_radius_m(config.link, channel),
         neighbour_search,
     )
     kernel = Kernel()
@@ -130,7 +138,7 @@ def simulate(
         else None
     )
     try:
-        medium = Medium(
+        medium = mac_factory(
             kernel,
             topology,
             channel,
@@ -138,8 +146,10 @@ def simulate(
             streams["channel"],
             metrics,
             config.channel.propagation_speed_mps,
-            pcap,
+            frame_tap(pcap, recorder),
         )
+        if config.link.arp.enabled:
+            medium = ArpLayer(medium, kernel, config.link.arp, metrics)
         routers = [factory(i, params) for i in range(config.nodes)]
         jitter = (
             JitterSource(streams["jitter"], config.link.jitter_max_s)
@@ -174,8 +184,12 @@ def simulate(
             kernel.schedule(0.0, _start_node, node)
         for service in all_services:
             _schedule_service(kernel, service, topology, nodes, config.duration_s)
+        if recorder is not None:  # after the services: same events, same order without it
+            _schedule_service(kernel, recorder, topology, nodes, config.duration_s)
 
         flows = flow_pairs(config, streams["traffic"])
+        if recorder is not None:
+            recorder.bind(routers, flows)
         stop_s = config.traffic_stop_s
         uid_counter = [0]
         for flow_id, (src, dst) in enumerate(flows):
@@ -217,6 +231,7 @@ def simulate(
     else:
         reach = None
     out = metrics.summary(reach)
+    out["link"].update(medium.stats())
     router_stats = _sum_stats(routers)
     out["route_discoveries"] = int(router_stats.get("route_discoveries", 0))
     out["router"] = router_stats
@@ -243,6 +258,7 @@ def simulate(
         channel=channel,
         generated=list(gen),
         delivered_uids=set(metrics.delivered),
+        drop_events=list(metrics.drop_events),
     )
 
 
