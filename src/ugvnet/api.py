@@ -251,7 +251,7 @@ class CampaignRun:
         """``metric`` (``pdr``, ``delay_ms`` or ``pdr_of_bound``) averaged over
         distributions and pairs against N, one line per protocol, 95 % t-intervals."""
         from ugvnet.report.aggregate import build_table
-        from ugvnet.report.network_figures import versus_n_plot
+        from ugvnet.report.network_figures import versus_n_figure
 
         labels = {
             "pdr": "average PDR",
@@ -270,7 +270,7 @@ class CampaignRun:
             c.mode,
             {run.run_id for run in self.outcome.runs},
         )
-        return versus_n_plot(table, metric, labels[metric], f"{c.name}: {labels[metric]}")
+        return versus_n_figure(table, metric, labels[metric], f"{c.name}: {labels[metric]}")
 
 
 def campaign(
