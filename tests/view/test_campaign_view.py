@@ -1,13 +1,11 @@
 """A campaign cell re-run for the view gives the stored metrics and a report section."""
 
-import re
-
 from ugvnet.experiments import netsim_run
 from ugvnet.experiments.backends import reproducible_metrics
 from ugvnet.experiments.config import build_campaign
 from ugvnet.experiments.expand import expand
 from ugvnet.experiments.run_view import cell_runs, save_cell_view
-from ugvnet.view.embed import report_view_section
+from ugvnet.view.embed import report_view
 from ugvnet.view.runfile import load_run
 
 
@@ -33,8 +31,8 @@ def test_recorded_cell_matches_the_campaign_run_and_embeds(tmp_path) -> None:
         assert doc["meta"]["protocol"] == spec.protocol
         assert doc["meta"]["metrics"]["pdr"] == stored["pdr"]
         assert doc["meta"]["metrics"]["control_packets"] == stored["control_packets"]
-    title, body = report_view_section(saved, tmp_path / "report", t_s=2.5)
-    assert title and 'src="data:image/png;base64,' in body
-    href = re.search(r'href="([^"]+)"', body).group(1)
-    assert href == "view/cell.html#t=2.5"
+    view = report_view(saved, tmp_path / "report", t_s=2.5)
+    assert view.link == "view/cell.html#t=2.5"
     assert (tmp_path / "report" / "view" / "cell.html").exists()
+    assert view.png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "aodv, locpred" in view.caption

@@ -72,6 +72,10 @@ def reproduce(
         campaign, campaign_dir, jobs, dask, resume_hint, reuse_stale=reuse_stale
     )
     network = campaign_report(campaign, campaign_dir, outcome.runs, reuse_stale=reuse_stale)
+    view_sections = []
+    if campaign.mode == "paired" and outcome.runs:
+        typer.echo("animated view of one campaign cell ...", err=True)
+        view_sections.append(_campaign_view_section(campaign, outcome.runs, campaign_dir, out))
     total_s = time.perf_counter() - started
 
     all_claims = tracking.claims + network.claims
@@ -115,11 +119,27 @@ def reproduce(
         H.Section("Claims", [claims_table(all_claims)], "claims"),
         *tracking.sections,
         *network.sections,
+        *view_sections,
         versions_section(produced, times),
     ]
     index = out / "index.html"
     index.write_text(H.render("ugvnet: reproduction report", intro, sections), encoding="utf-8")
     return index
+
+
+def _campaign_view_section(campaign, runs, campaign_dir: Path, out: Path):
+    """Re-run one cell of the campaign (the largest network, first distribution and pair:
+    every protocol on the same motion) with the recorder, save it beside the campaign, and
+    return the report section that shows its snapshot and links to its animated view."""
+    from ugvnet.experiments.run_view import cell_runs, save_cell_view
+    from ugvnet.report import html as H
+    from ugvnet.view.embed import report_view
+
+    n_nodes = max(campaign.sweep.n_nodes)
+    saved = save_cell_view(cell_runs(runs, n_nodes, 0, 0), campaign_dir / f"view-n{n_nodes}.run.gz")
+    view = report_view(saved, out)
+    figure = H.Figure(view.png, view.caption, link=view.link, link_text="Watch the run")
+    return H.Section("One run, animated", [figure], "view")
 
 
 def register(app: typer.Typer) -> None:

@@ -5,7 +5,7 @@ the runs of one cell (the protocols of one network size, distribution and (s, d)
 same motion, flows and seeds) and re-run them here with
 :class:`~ugvnet.netsim.runlog.RunRecorder` and paths on; the metrics come out the same as
 the stored ones (the recorder changes nothing). The report then only reads the saved file
-(:func:`ugvnet.view.embed.report_view_section`).
+(:func:`ugvnet.view.embed.report_view`).
 """
 
 from __future__ import annotations

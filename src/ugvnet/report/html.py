@@ -67,6 +67,9 @@ class Figure:
     path: Path
     caption: str
     kind: str = "figure"
+    #: Optional relative link after the caption (e.g. the animated view of the run shown).
+    link: str = ""
+    link_text: str = ""
 
     @property
     def data_uri(self) -> str:

@@ -1,16 +1,15 @@
 """What the HTML report embeds: one paired snapshot and a link to the animated view.
 
 For :mod:`ugvnet.report` (which only reads): given a saved-run file (for a campaign,
-written by :func:`ugvnet.experiments.run_view.save_cell_view`), write the view page next to
-the report and return a report section body with the snapshot inlined as base64 PNG.
+written by :func:`ugvnet.experiments.run_view.save_cell_view`), write the view page and a
+snapshot PNG next to the report and say what to show: the picture, its caption and the
+link, as plain data (the report's template does the HTML and its escaping).
 """
 
 from __future__ import annotations
 
-import base64
-import html
-import io
 import os
+from dataclasses import dataclass
 from pathlib import Path
 
 from ugvnet.view.page import write_page
@@ -18,32 +17,35 @@ from ugvnet.view.runfile import check_times, duration_s, load_run
 from ugvnet.view.snapshot import snapshot_figure
 
 
-def report_view_section(
-    saved: str | Path, report_dir: str | Path, t_s: float | None = None
-) -> tuple[str, str]:
-    """``(title, body HTML)`` of a report section for the runs in ``saved``.
+@dataclass(frozen=True)
+class ReportView:
+    """A paired snapshot (``png``) at ``t_s`` and the relative ``link`` to its view page."""
 
-    Writes ``report_dir/view/<name>.html`` (the animated page) and links to it relative to
-    ``report_dir/index.html``; the snapshot at ``t_s`` (default: mid-run) is inlined.
-    """
+    png: Path
+    caption: str
+    link: str
+    t_s: float
+
+
+def report_view(saved: str | Path, report_dir: str | Path, t_s: float | None = None) -> ReportView:
+    """Write ``report_dir/view/<name>.html`` (the animated page) and ``<name>.png`` (the
+    snapshot at ``t_s``, default mid-run) for the runs in ``saved``."""
     runs = load_run(saved)
     t = duration_s(runs[0]) / 2 if t_s is None else float(t_s)
     check_times(runs, [t], "snapshot")
-    page = Path(report_dir) / "view" / (Path(saved).name.split(".")[0] + ".html")
-    page.parent.mkdir(parents=True, exist_ok=True)
+    stem = Path(saved).name.split(".")[0]
+    view_dir = Path(report_dir) / "view"
+    view_dir.mkdir(parents=True, exist_ok=True)
+    page = view_dir / f"{stem}.html"
     write_page(page, runs)
-    buf = io.BytesIO()
-    snapshot_figure(runs, t).savefig(buf, format="png", dpi=110)
-    img = base64.b64encode(buf.getvalue()).decode("ascii")
+    png = view_dir / f"{stem}.png"
+    snapshot_figure(runs, t).savefig(png, format="png", dpi=110)
     meta = runs[0]["meta"]
-    link = os.path.relpath(page, Path(report_dir)).replace(os.sep, "/")
     protocols = ", ".join(r["meta"]["protocol"] for r in runs)
-    body = (
-        f'<figure><img alt="topology snapshot" src="data:image/png;base64,{img}">'
-        f"<figcaption>{html.escape(protocols)} on the same motion at t = {t:g} s: nodes, "
-        f"links in range (grey) and each flow's route from the routers' tables. "
-        f'<a href="{html.escape(link + f"#t={t:g}")}">Watch the run</a> '
-        f"({meta['nodes']} nodes, {meta['duration_s']:g} s, seed {meta['seed']}).</figcaption>"
-        f"</figure>"
+    caption = (
+        f"{protocols} on the same motion at t = {t:g} s ({meta['nodes']} nodes, "
+        f"{meta['duration_s']:g} s, seed {meta['seed']}): nodes, links in range (grey) and "
+        "each flow's route from the routers' tables."
     )
-    return "One run, animated", body
+    link = os.path.relpath(page, Path(report_dir)).replace(os.sep, "/") + f"#t={t:g}"
+    return ReportView(png, caption, link, t)
