@@ -75,14 +75,14 @@ def test_summary_is_readable(capsys, tmp_path) -> None:
 @pytest.mark.parametrize(
     ("args", "field"),
     [
-        (["--range", "0"], "channel.range_m"),
-        (["--range", "-5"], "channel.range_m"),
-        (["--nodes", "1"], "nodes"),
-        (["--nodes", "4", "--flow", "2:2"], "traffic.flows.0"),
-        (["--nodes", "4", "--flow", "0:9"], "traffic.flows.0.dst"),
-        (["--protocol", "no-such-protocol"], "protocol"),
-        (["--mobility", "no-such-model"], "mobility.model"),
-        (["--mobility", "trace", "--trace", "/no/such/trace.ns2"], "mobility.path"),
+        (["--range", "0"], "--range"),
+        (["--range", "-5"], "--range"),
+        (["--nodes", "1"], "--nodes"),
+        (["--nodes", "4", "--flow", "2:2"], "--flow"),
+        (["--nodes", "4", "--flow", "0:9"], "--flow"),
+        (["--protocol", "no-such-protocol"], "--protocol"),
+        (["--mobility", "no-such-model"], "--mobility"),
+        (["--mobility", "trace", "--trace", "/no/such/trace.ns2"], "--trace"),
         (["--speed", "10", "--mobility", "static"], "speed"),
     ],
 )

@@ -167,3 +167,50 @@ def test_unreadable_file_and_node_count_mismatch(tmp_path: Path) -> None:
     assert err.value.field == "nodes" and "2 nodes" in err.value.allowed
     with pytest.raises(InputError):
         TraceMobility.from_text("# nothing\n")
+
+
+def test_tiny_event_times_do_not_leak_to_time_zero() -> None:
+    # issue 16: this trace put node 1 at X = 1 already at t = 0
+    text = '$node_(0) set X_ 0\n$node_(0) set X_ 0\n$ns_ at 2.22e-16 "$node_(1) set X_ 1"\n'
+    mob = TraceMobility.from_text(text, duration_s=1.0)
+    np.testing.assert_array_equal(mob.positions(0.0), [[0.0, 0.0], [0.0, 0.0]])
+    np.testing.assert_array_equal(mob.positions(1e-16), [[0.0, 0.0], [0.0, 0.0]])
+    np.testing.assert_array_equal(mob.positions(3e-16), [[0.0, 0.0], [1.0, 0.0]])
+
+
+def test_a_slow_leg_does_not_move_another_node_early() -> None:
+    # a leg of 1e-6 m/s arrives after 1e8 s; node 1's jump at 5 s stays at 5 s
+    text = (
+        '$node_(0) set X_ 0\n$ns_ at 0 "$node_(0) setdest 100 0 1e-6"\n'
+        '$node_(1) set X_ 0\n$ns_ at 5 "$node_(1) set X_ 7"\n'
+    )
+    mob = TraceMobility.from_text(text)
+    assert mob.duration_s == pytest.approx(1e8)
+    np.testing.assert_allclose(mob.positions(4.999)[1], [0.0, 0.0])
+    np.testing.assert_allclose(mob.positions(5.0)[1], [7.0, 0.0])
+    np.testing.assert_allclose(mob.positions(5e7)[0], [50.0, 0.0])
+
+
+def test_z_does_not_cancel_the_arrival() -> None:
+    text = (
+        '$node_(0) set X_ 0\n$ns_ at 0 "$node_(0) setdest 10 0 1"\n$ns_ at 5 "$node_(0) set Z_ 3"\n'
+    )
+    mob = TraceMobility.from_text(text, duration_s=100.0)
+    np.testing.assert_allclose(mob.positions(50.0)[0], [10.0, 0.0])
+
+
+@pytest.mark.parametrize(
+    ("line", "why"),
+    [
+        ("$node_(0) set X_ 1e300", "coordinates within"),
+        ('$ns_ at 1e300 "$node_(0) setdest 1 1 1"', "event times from 0 to"),
+        ('$ns_ at 0 "$node_(0) setdest 100 0 1e-300"', "a speed of 0 or"),
+        ('$ns_ at 0 "$node_(0) setdest 100 0 1e-320"', "a speed of 0 or"),
+        ('$ns_ at 0 "$node_(0) setdest 100 0 1e7"', "a speed of 0 or"),
+        ("$node_(99999999) set X_ 1", "node indices below"),
+    ],
+)
+def test_values_beyond_the_documented_bounds_are_refused(line, why) -> None:
+    with pytest.raises(InputError, match=why) as info:
+        TraceMobility.from_text(line + "\n", source="t.ns2")
+    assert info.value.field == "t.ns2:1"

@@ -180,4 +180,4 @@ def test_cli_rejects_an_unknown_mac_with_status_2(capsys) -> None:
         cli_main(["simulate", "-n", "5", "-d", "2", "--mac", "aloha"])
     assert exit_info.value.code == 2
     err = capsys.readouterr().err
-    assert "link.mac" in err and len(err.strip().splitlines()) == 1
+    assert "--mac" in err and len(err.strip().splitlines()) == 1

@@ -239,6 +239,5 @@ def test_services_named_in_the_config_come_from_the_registry() -> None:
     res = simulate(cfg, mobility=chain(3, 100.0, 2.0), router_factory=beacon_factory({}, 0))
     assert made == [{"params": {"period_s": 1.0}, "nodes": 3}]
     assert res.metrics["services"]["counting"]["calls"] == 2  # t = 0.25 and 1.25 s
-    bad = config_from_dict({"nodes": 3, "services": [{"name": "no-such-service"}]})
-    with pytest.raises(InputError, match="services.name"):
-        simulate(bad, mobility=chain(3, 100.0, 2.0), router_factory=beacon_factory({}, 0))
+    with pytest.raises(InputError, match="services.0.name"):  # refused at the edge
+        config_from_dict({"nodes": 3, "services": [{"name": "no-such-service"}]})

@@ -14,7 +14,7 @@ import sys
 import typer
 
 from ugvnet import __version__
-from ugvnet.errors import InputError
+from ugvnet.errors import InputError, printable
 
 # Typer vendors its own copy of click; take the exception classes from the public ones.
 _UsageError = typer.BadParameter.__mro__[1]
@@ -56,9 +56,38 @@ for _name in COMMAND_MODULES:
 
 
 def fail(message: str, status: int = 2) -> None:
-    """Print one line on stderr and exit."""
-    sys.stderr.write(f"ugvnet: error: {message}\n")
+    """Print one line on stderr (control characters escaped) and exit."""
+    sys.stderr.write(f"ugvnet: error: {printable(message)}\n")
     raise SystemExit(status)
+
+
+#: click's phrases for a value of the wrong type, in plain words.
+_TYPE_WORDS = (
+    ("valid integer", "a whole number"),
+    ("valid number", "a number"),
+    ("valid float", "a number"),
+    ("valid boolean", "true or false"),
+)
+
+
+def _bad_parameter(exc: Exception, argv: list[str]) -> str | None:
+    """``--nodes: got '3.5'; allowed: a whole number`` for a value click could not convert."""
+    param = getattr(exc, "param", None)
+    opts = getattr(param, "opts", None)
+    if not opts:
+        return None
+    option = max(opts, key=len)
+    words = next((w for key, w in _TYPE_WORDS if key in exc.format_message()), None)
+    if words is None:
+        return None
+    value = None
+    for i, arg in enumerate(argv):
+        name, eq, rest = arg.partition("=")
+        if arg in opts and i + 1 < len(argv):
+            value = argv[i + 1]
+        elif eq and name in opts:
+            value = rest
+    return str(InputError(option, value, words))
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -68,6 +97,9 @@ def main(argv: list[str] | None = None) -> None:
     except InputError as exc:
         fail(str(exc))
     except _UsageError as exc:
+        plain = _bad_parameter(exc, list(sys.argv[1:] if argv is None else argv))
+        if plain is not None:
+            fail(plain)
         ctx = getattr(exc, "ctx", None)
         hint = f" (see '{ctx.command_path} --help')" if ctx is not None else ""
         fail(f"{exc.format_message()}{hint}")

@@ -94,6 +94,33 @@ def run_with_progress(
     return outcome
 
 
+#: Most worker processes per core that ``--jobs`` accepts (more only adds overhead).
+MAX_JOBS_PER_CORE = 8
+
+
+def check_jobs(jobs: int | None) -> None:
+    """Refuse a ``--jobs`` below 1 or far beyond the machine's cores."""
+    import os
+
+    limit = MAX_JOBS_PER_CORE * (os.cpu_count() or 1)
+    if jobs is not None and not 1 <= jobs <= limit:
+        raise InputError(
+            "--jobs", jobs, f"a whole number from 1 to {limit} ({MAX_JOBS_PER_CORE} per core)"
+        )
+
+
+def exit_on_failures(outcome: CampaignOutcome) -> None:
+    """Exit with status 1, naming the count, when runs of the campaign failed."""
+    failed = outcome.failed  # failed runs are retried on resume, so none hides in the store
+    if failed:
+        sys.stderr.write(
+            f"ugvnet: error: {failed} of {outcome.total} runs failed (their tracebacks are "
+            f"stored in {outcome.out_dir / 'results.sqlite'}; `ugvnet results export` lists "
+            "them)\n"
+        )
+        raise typer.Exit(1)
+
+
 def register(app: typer.Typer) -> None:
     """Add the `campaign`, `config` and `results` command groups."""
     campaign_app = typer.Typer(help="Run experiment campaigns.", no_args_is_help=True)
@@ -109,14 +136,20 @@ def register(app: typer.Typer) -> None:
             None, "--dask", help="Dask scheduler tcp://host:port, or local:N for a LocalCluster."
         ),
         report: bool = typer.Option(True, "--report/--no-report", help="Write figures + HTML."),
+        force: bool = typer.Option(
+            False, "--force", help="Run even beyond the work budget (docs/budget.md)."
+        ),
     ) -> None:
-        """Run (or resume) a campaign; finished runs are skipped."""
+        """Run (or resume) a campaign; finished runs are skipped. Exits 1 if any run
+        failed (the count is printed), 130 on Ctrl-C."""
+        from ugvnet import budget
+        from ugvnet.cli.options import check_output_dir
         from ugvnet.experiments.config import load_campaign
 
+        check_jobs(jobs)
         campaign = load_campaign(config)
-        out_dir = out or Path(campaign.name)
-        if jobs is not None and jobs < 1:
-            raise InputError("jobs", jobs, "an integer >= 1")
+        out_dir = check_output_dir(out or Path(campaign.name), "--out")
+        budget.check(budget.campaign_estimate(campaign), "campaign", force)
         hint = " ".join(["ugvnet", *sys.argv[1:]]) if sys.argv else "the same command"
         outcome = run_with_progress(campaign, out_dir, jobs, dask, hint)
         if report:
@@ -124,6 +157,7 @@ def register(app: typer.Typer) -> None:
 
             index = write_campaign_report(campaign, out_dir, runs=outcome.runs)
             typer.echo(f"report: {index}")
+        exit_on_failures(outcome)
 
     @config_app.command("show")
     def config_show(
@@ -141,12 +175,13 @@ def register(app: typer.Typer) -> None:
         output: Path | None = typer.Option(None, "--output", "-o", help="File to write."),
     ) -> None:
         """Export every stored run (metrics flattened to columns) as CSV or Parquet."""
+        from ugvnet.cli.options import check_output_file, option_names
         from ugvnet.experiments.store import ResultStore, export_csv, export_parquet
 
         if fmt not in ("csv", "parquet"):
-            raise InputError("format", fmt, "csv or parquet")
-        target = output or folder / f"results.{fmt}"
-        with ResultStore.open_existing(folder) as store:
+            raise InputError("--format", fmt, "csv or parquet")
+        target = check_output_file(output or folder / f"results.{fmt}", "--output")
+        with option_names({"out": "FOLDER"}), ResultStore.open_existing(folder) as store:
             records = store.records()
         (export_csv if fmt == "csv" else export_parquet)(records, target)
         typer.echo(f"{len(records)} runs -> {target}")

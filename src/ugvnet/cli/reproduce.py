@@ -28,17 +28,24 @@ def reproduce(
     campaign_file: Path | None = None,
     tracking_runs: int | None = None,
     resume_hint: str = "the same command",
+    force: bool = False,
 ) -> Path:
-    """Run tracking + campaign and write ``out/index.html``; returns its path."""
+    """Run tracking + campaign and write ``out/index.html``; returns its path.
+
+    Exits with status 1 after writing the report when campaign runs failed."""
+    from ugvnet import budget
     from ugvnet.cli.campaign import run_with_progress
+    from ugvnet.cli.options import check_output_dir
     from ugvnet.experiments.config import load_campaign
     from ugvnet.report import html as H
     from ugvnet.report.campaign_report import campaign_sections, claims_table, versions_section
     from ugvnet.report.tracking_report import run_tracking_section
 
-    if tracking_runs is not None and tracking_runs < 1:
-        raise InputError("tracking-runs", tracking_runs, "an integer >= 1")
+    if tracking_runs is not None and not 1 <= tracking_runs <= 1_000_000:
+        raise InputError("--tracking-runs", tracking_runs, "a whole number from 1 to 1000000")
     campaign = load_campaign(campaign_file or ("paper" if full else "quick"))
+    check_output_dir(out, "--out")
+    budget.check(budget.campaign_estimate(campaign), "reproduce", force)
     out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
 
@@ -77,6 +84,11 @@ def reproduce(
     sections = [*tracking.sections, *net_sections, versions_section(times)]
     index = out / "index.html"
     index.write_text(H.render("ugvnet: reproduction report", intro, sections), encoding="utf-8")
+    if outcome.failed:
+        from ugvnet.cli.campaign import exit_on_failures
+
+        typer.echo(f"report: {index}")
+        exit_on_failures(outcome)
     return index
 
 
@@ -100,10 +112,14 @@ def register(app: typer.Typer) -> None:
         tracking_runs: int | None = typer.Option(
             None, "--tracking-runs", help="Realizations of the tracking study."
         ),
+        force: bool = typer.Option(
+            False, "--force", help="Run even beyond the work budget (docs/budget.md)."
+        ),
     ) -> None:
         """Reproduce the paper (Figs 4-14) and write DIR/index.html."""
-        if jobs is not None and jobs < 1:
-            raise InputError("jobs", jobs, "an integer >= 1")
+        from ugvnet.cli.campaign import check_jobs
+
+        check_jobs(jobs)
         hint = " ".join(["ugvnet", *sys.argv[1:]])
-        index = reproduce(out, full, jobs, dask, campaign, tracking_runs, hint)
+        index = reproduce(out, full, jobs, dask, campaign, tracking_runs, hint, force)
         typer.echo(f"report: {index}")

@@ -13,10 +13,50 @@ from typing import Any
 
 import typer
 
+from ugvnet import budget
 from ugvnet.config_io import read_toml
 from ugvnet.errors import InputError
 
 _SPEED_PARAM = {"rwp": "speed_mps", "gauss-markov": "initial_speed_mps"}
+
+#: Configuration field (dotted) set by each command-line option, so that an error about a
+#: value the user typed names the option (``--duration``), not the key (``duration_s``).
+OPTION_FIELDS = {
+    "nodes": ("--nodes", "nodes"),
+    "duration": ("--duration", "duration_s"),
+    "seed": ("--seed", "seed"),
+    "protocol": ("--protocol", "protocol.name"),
+    "mobility": ("--mobility", "mobility.model"),
+    "speed": ("--speed", "mobility.params.speed_mps"),
+    "pause": ("--pause", "mobility.params.pause_s"),
+    "trace": ("--trace", "mobility.params.path"),
+    "range_m": ("--range", "channel.range_m"),
+    "channel": ("--channel", "channel.model"),
+    "k_factor": ("--k-factor", "channel.k_factor"),
+    "pairs": ("--pairs", "traffic.pairs"),
+    "flows": ("--flow", "traffic.flows"),
+    "rate": ("--rate", "traffic.rate_pps"),
+    "size": ("--size", "traffic.size_bytes"),
+    "mac": ("--mac", "link.mac"),
+    "pcap": ("--pcap", "outputs.pcap"),
+    "trace_out": ("--trace-out", "outputs.trace_out"),
+}
+
+
+def given_option_fields(options: dict[str, Any]) -> dict[str, str]:
+    """``{config field: option}`` for the options in ``options`` that were given."""
+    out = {}
+    for key, value in options.items():
+        if value is not None and key in OPTION_FIELDS:
+            option, field = OPTION_FIELDS[key]
+            out[field] = option
+            if key == "speed":  # gauss-markov takes the speed as its initial speed
+                out["mobility.params.initial_speed_mps"] = option
+                out["mobility.speed_mps"] = option
+                out["mobility.initial_speed_mps"] = option
+            if key == "trace":
+                out["mobility.path"] = option
+    return out
 
 
 def _parse_flow(text: str) -> dict[str, int]:
@@ -231,14 +271,17 @@ def register(app: typer.Typer) -> None:
         ),
         config: Path = typer.Option(None, "--config", help="TOML file (options override it)."),
         as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
+        force: bool = typer.Option(
+            False, "--force", help="Run even beyond the work budget (docs/budget.md)."
+        ),
     ) -> None:
         """Simulate a MANET run and report PDR, delay, overhead and the reachability bound."""
+        from ugvnet.cli.options import check_output_file, option_names
         from ugvnet.netsim.config import config_from_dict
         from ugvnet.netsim.simulation import simulate
 
-        base = read_toml(config) if config is not None else {}
-        data = build_config_dict(
-            base,
+        base = read_toml(config, field="--config") if config is not None else {}
+        options = dict(
             nodes=nodes,
             protocol=protocol,
             mobility=mobility,
@@ -251,7 +294,7 @@ def register(app: typer.Typer) -> None:
             channel=channel,
             k_factor=k_factor,
             pairs=pairs,
-            flows=flows,
+            flows=flows or None,
             rate=rate,
             size=size,
             collisions=collisions,
@@ -260,18 +303,26 @@ def register(app: typer.Typer) -> None:
             trace_out=trace_out,
         )
         names = [name.strip() for name in (protocol or "").split(",") if name.strip()]
-        if len(names) > 1:
-            _run_paired(data, names, as_json)
-            return
-        cfg = config_from_dict(data)
-        result = simulate(cfg)
+        # Errors about a value typed on the command line name its option, also when they
+        # surface while the run is built (a trace file that cannot be read).
+        with option_names(given_option_fields(options)):
+            data = build_config_dict(base, **options)
+            if len(names) > 1:
+                _run_paired(data, names, as_json, force)
+                return
+            cfg = config_from_dict(data)
+            budget.check(budget.simulation_estimate(cfg), "simulate", force)
+            for key, path in (("pcap", cfg.outputs.pcap), ("trace_out", cfg.outputs.trace_out)):
+                if path is not None:
+                    check_output_file(Path(path), f"outputs.{key}")
+            result = simulate(cfg)
         if as_json:
             typer.echo(json.dumps(result.metrics))
         else:
             _print_summary(result.metrics)
 
 
-def _run_paired(data: dict[str, Any], names: list[str], as_json: bool) -> None:
+def _run_paired(data: dict[str, Any], names: list[str], as_json: bool, force: bool) -> None:
     """Run several protocols on the same motion, flows and seeds; print them side by side."""
     from ugvnet.netsim.config import config_from_dict
     from ugvnet.netsim.simulation import build_mobility, random_streams, simulate
@@ -285,6 +336,8 @@ def _run_paired(data: dict[str, Any], names: list[str], as_json: bool) -> None:
     configs = [
         config_from_dict({**data, "protocol": {**_protocol_table(data), "name": n}}) for n in names
     ]
+    for cfg in configs:
+        budget.check(budget.simulation_estimate(cfg), "simulate", force)
     # One motion for all: the same seed already gives every protocol the same mobility,
     # traffic pairs and jitter streams; building it once also saves the work.
     mobility = build_mobility(configs[0], random_streams(configs[0].seed)["mobility"])

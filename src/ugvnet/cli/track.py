@@ -33,6 +33,12 @@ def _fmt(value: Any, digits: int = 3) -> str:
     return f"{value:.{digits}g}"
 
 
+def _f(value: float | None, spec: str) -> str:
+    """``value`` formatted with ``spec``; "n/a" when a statistic is undefined (None: e.g.
+    no measurement survived ``p_miss`` in a window)."""
+    return "n/a" if value is None else format(value, spec)
+
+
 def tests_table(summary: dict[str, Any]) -> Table:
     """Every test of every estimator: statistic, bound, verdict."""
     t = Table(title="Performance indices (after the transient)", show_lines=False)
@@ -43,39 +49,39 @@ def tests_table(summary: dict[str, Any]) -> Table:
             t.add_row(
                 name,
                 f"zero-mean {c['component']}",
-                f"|{c['statistic']:+.4f}|",
-                f"< {c['bound']:.4f}",
+                f"|{_f(c['statistic'], '+.4f')}|",
+                f"< {_f(c['bound'], '.4f')}",
                 _verdict(c["passed"]),
-                f"{c['realization_pass_fraction']:.0%} of runs pass alone",
+                f"{_f(c['realization_pass_fraction'], '.0%')} of runs pass alone",
             )
         for c in s["whiteness"]:
             t.add_row(
                 name,
                 f"whiteness {c['component']}",
-                f"{c['fraction_outside']:.1%} lags out",
-                f"< {c['max_outside_fraction']:.0%} (±{c['bound']:.4f})",
+                f"{_f(c['fraction_outside'], '.1%')} lags out",
+                f"< {_f(c['max_outside_fraction'], '.0%')} (±{_f(c['bound'], '.4f')})",
                 _verdict(c["passed"]),
-                f"{c['realization_pass_fraction']:.0%} of runs pass alone",
+                f"{_f(c['realization_pass_fraction'], '.0%')} of runs pass alone",
             )
         w = s["wssr"]
         t.add_row(
             name,
             f"WSSR (window {w['window_steps']})",
-            f"max/thr {w['statistic_max_wssr_over_threshold']:.3f}",
+            f"max/thr {_f(w['statistic_max_wssr_over_threshold'], '.3f')}",
             "< 1 (simultaneous 95 %)",
             _verdict(w["passed"]),
-            f"{w['fraction_above_pointwise_threshold']:.0%} of windows > pointwise thr",
+            f"{_f(w['fraction_above_pointwise_threshold'], '.0%')} of windows > pointwise thr",
         )
         for key, label in (("nees", "NEES x(k|k)"), ("nis", "NIS")):
             b = s[key]
             t.add_row(
                 name,
                 label,
-                f"mean {b['time_average']:.2f} ({b['fraction_outside']:.0%} out)",
-                f"[{b['lower_median']:.2f}, {b['upper_median']:.2f}], <= "
-                f"{b['max_outside_fraction']:.0%} out",
+                f"mean {_f(b['time_average'], '.2f')} ({_f(b['fraction_outside'], '.0%')} out)",
+                f"[{_f(b['lower_median'], '.2f')}, {_f(b['upper_median'], '.2f')}], <= "
+                f"{_f(b['max_outside_fraction'], '.0%')} out",
                 _verdict(b["passed"]),
-                f"expected {b['expected']:.2f}; above band {b['fraction_above']:.0%}",
+                f"expected {_f(b['expected'], '.2f')}; above band {_f(b['fraction_above'], '.0%')}",
             )
     return t
 
@@ -143,8 +149,13 @@ def track(
         None, "--estimators", help="Comma-separated registered estimators [ekf]."
     ),
     particles: int | None = typer.Option(None, "--particles", help="Particles [1000]."),
+    force: bool = typer.Option(
+        False, "--force", help="Run even beyond the work budget (docs/budget.md)."
+    ),
 ) -> None:
     """Run the §5.1 tracking study: EKF (and other estimators) on RSSI, every §3.4 index."""
+    from ugvnet import budget
+    from ugvnet.cli.options import check_output_dir, check_output_file, option_names
     from ugvnet.estimation.config import load_tracking_config
     from ugvnet.estimation.study import (
         json_ready,
@@ -156,14 +167,33 @@ def track(
     names = None
     if estimators is not None:
         names = [n.strip() for n in estimators.split(",") if n.strip()]
-    cfg = load_tracking_config(
-        str(config) if config is not None else None,
-        runs=runs,
-        seed=seed,
-        duration_s=duration,
-        command=command,
-        estimators=names,
-        particles=particles,
+    given = {
+        field: option
+        for field, option, value in (
+            ("runs", "--runs", runs),
+            ("seed", "--seed", seed),
+            ("duration_s", "--duration", duration),
+            ("command", "--command", command),
+            ("estimators", "--estimators", names),
+            ("particles", "--particles", particles),
+        )
+        if value is not None
+    }
+    with option_names(given):
+        cfg = load_tracking_config(
+            str(config) if config is not None else None,
+            runs=runs,
+            seed=seed,
+            duration_s=duration,
+            command=command,
+            estimators=names,
+            particles=particles,
+        )
+    check_output_dir(out, "--out")
+    if save_data is not None:
+        check_output_file(save_data, "--save-data")
+    estimate = budget.check(
+        budget.tracking_estimate(cfg, save_data=save_data is not None), "track", force
     )
     study = run_tracking_study(cfg)
     paths = write_tracking_outputs(study, out)
@@ -179,7 +209,10 @@ def track(
     console.print(accuracy_table(summary))
     console.print(claims_table(summary))
     if save_data is not None:
-        console.print(f"data: {save_tracking_data(study, save_data)}")
+        console.print(
+            f"data (about {budget.human_bytes(estimate.output_bytes)}): "
+            f"{save_tracking_data(study, save_data)}"
+        )
     console.print(f"figures and summary: {paths['summary'].parent}")
 
 

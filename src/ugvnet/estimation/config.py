@@ -11,15 +11,22 @@ from __future__ import annotations
 from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import Field, field_validator
+from pydantic import Field, field_validator, model_validator
 
 from ugvnet.config_io import StrictModel, build_model, read_toml
+from ugvnet.errors import InputError
 from ugvnet.mobility.gauss_markov import DEFAULT_LEVELS, SECTION51_X0
 
 PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+#: Coordinates, speeds and other magnitudes beyond this are refused (1e7 m is 10 000 km).
+MAX_MAGNITUDE = 1e7
+Finite = Annotated[float, Field(ge=-MAX_MAGNITUDE, le=MAX_MAGNITUDE)]
 NonNegativeFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 Probability = Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)]
-Point = tuple[float, float]
+Point = tuple[Finite, Finite]
+#: Fewest particles a particle filter may use: its covariance of the 6-D state needs more
+#: than 6 distinct particles to be invertible (the NEES needs its inverse).
+MIN_PARTICLES = 10
 
 #: x(0|0) of Eq. 9: [x, vx, ax, y, vy, ay] in m, m/s, m/s^2.
 EQ9_X0 = tuple(float(v) for v in SECTION51_X0)
@@ -37,58 +44,62 @@ class TrackingConfig(StrictModel):
     """All parameters of the tracking study (units in the names; see docs/tracking.md)."""
 
     # --- motion model (Eq. 1-3) and the command chain
-    period_s: PositiveFloat = 0.5
+    period_s: Annotated[float, Field(ge=1e-3, le=60.0)] = 0.5
     alpha: Probability = 0.6
-    sigma_w: NonNegativeFloat = 0.5
+    sigma_w: Annotated[float, Field(ge=0, le=1e3)] = 0.5
     #: Process-noise std of the *true* motion; None: the filter's sigma_w (consistent model).
     #: The paper's §5.1 says "process noise is assumed to be zero": set 0 to follow it.
-    truth_sigma_w: NonNegativeFloat | None = None
-    vmax_mps: PositiveFloat | None = 45.0
+    truth_sigma_w: Annotated[float, Field(ge=0, le=1e3)] | None = None
+    vmax_mps: Annotated[float, Field(gt=0, le=1e3)] | None = 45.0
     #: Optional (xmin, xmax, ymin, ymax) in metres; the true node reflects at its walls.
-    area_m: tuple[float, float, float, float] | None = None
+    area_m: tuple[Finite, Finite, Finite, Finite] | None = None
     command: Literal["known", "unknown"] = "known"
     command_process: Literal["scripted", "random"] = "scripted"
     command_levels: Annotated[list[Point], Field(min_length=1)] = [tuple(v) for v in DEFAULT_LEVELS]
     p_stay: Probability = 0.8
     #: The scripted §5.1 command: one level held for turn_duration_s at each turn time.
-    turn_times_s: list[NonNegativeFloat] = [150.0, 200.0]
+    turn_times_s: list[Annotated[float, Field(ge=0, le=1e7)]] = [150.0, 200.0]
     turn_levels: list[Point] = [(0.0, -3.5), (-3.5, 0.0)]
-    turn_duration_s: PositiveFloat = 4.0
+    turn_duration_s: Annotated[float, Field(gt=0, le=1e7)] = 4.0
 
     # --- RSSI sensing (Eq. 5)
-    eta: PositiveFloat = 3.0
-    z0_db: float | list[float] = 90.0
-    sigma_v_db: PositiveFloat = 4.0
+    eta: Annotated[float, Field(ge=1.0, le=10.0)] = 3.0
+    z0_db: (
+        Annotated[float, Field(ge=-300.0, le=300.0)]
+        | list[Annotated[float, Field(ge=-300.0, le=300.0)]]
+    ) = 90.0
+    sigma_v_db: Annotated[float, Field(gt=0, le=100.0)] = 4.0
     stations: str | list[Point] = "default"
-    p_miss: Annotated[float, Field(ge=0, lt=1, allow_inf_nan=False)] = 0.0
-    min_distance_m: PositiveFloat = 1.0
+    #: Share of missed RSSI readings; above 0.9 most windows have no measurement at all.
+    p_miss: Annotated[float, Field(ge=0, le=0.9, allow_inf_nan=False)] = 0.0
+    min_distance_m: Annotated[float, Field(gt=0, le=1e4)] = 1.0
 
     # --- filter initialisation (Eq. 9, Eq. 10) and the truth's initial state
-    x0_hat: tuple[float, float, float, float, float, float] = EQ9_X0
+    x0_hat: tuple[Finite, Finite, Finite, Finite, Finite, Finite] = EQ9_X0
     P0: list[list[float]] = [list(row) for row in EQ10_P0]
     #: "sampled": x_0 ~ N(x0_hat, P0) per realization (what a consistent filter assumes);
     #: "estimate": x_0 = x0_hat for every realization.
     truth_x0: Literal["sampled", "estimate"] = "sampled"
 
     # --- Monte Carlo
-    runs: Annotated[int, Field(ge=1)] = 100
-    duration_s: PositiveFloat = 300.0
+    runs: Annotated[int, Field(ge=1, le=1_000_000)] = 100
+    duration_s: Annotated[float, Field(gt=0, le=1e7)] = 300.0
     seed: Annotated[int, Field(ge=0, lt=2**63)] = 2016
     estimators: Annotated[list[str], Field(min_length=1)] = ["ekf"]
-    particles: Annotated[int, Field(ge=1)] = 1000
+    particles: Annotated[int, Field(ge=MIN_PARTICLES, le=10_000_000)] = 1000
 
     # --- performance indices
     #: Steps before this time are the transient: excluded from the tests and from the
     #: "after convergence" RMSE.
-    transient_s: NonNegativeFloat = 50.0
-    wssr_window: Annotated[int, Field(ge=1)] = 20
+    transient_s: Annotated[float, Field(ge=0, le=1e7)] = 50.0
+    wssr_window: Annotated[int, Field(ge=1, le=100_000)] = 20
     confidence: Annotated[float, Field(gt=0, lt=1)] = 0.95
     #: NEES/NIS verdict: at most this share of steps outside the pointwise band.
     max_outside_fraction: Probability = 0.10
     #: Speed-error convergence: the speed RMSE stays below factor x its late-run median for
     #: dwell_s seconds.
-    convergence_factor: Annotated[float, Field(gt=1)] = 2.0
-    convergence_dwell_s: NonNegativeFloat = 10.0
+    convergence_factor: Annotated[float, Field(gt=1, le=1e6)] = 2.0
+    convergence_dwell_s: Annotated[float, Field(ge=0, le=1e7)] = 10.0
 
     @field_validator("stations")
     @classmethod
@@ -145,14 +156,32 @@ class TrackingConfig(StrictModel):
             raise ValueError("distinct estimator names")
         return value
 
+    @model_validator(mode="after")
+    def _one_z0_per_station(self) -> TrackingConfig:
+        if isinstance(self.z0_db, list):
+            count = station_count(self.stations)
+            if len(self.z0_db) != count:
+                raise InputError(
+                    "z0_db", self.z0_db, f"one value, or one per base station ({count})"
+                )
+        return self
+
     @property
     def steps(self) -> int:
         """Number of measurement steps K = ceil(duration / T)."""
         return int(np.ceil(self.duration_s / self.period_s - 1e-9))
 
 
+def station_count(stations: str | list[Point]) -> int:
+    """Number of base stations of a layout name (``"default"``: 7, ``"default-N"``: N) or
+    of an explicit list."""
+    if isinstance(stations, str):
+        return 7 if stations == "default" else int(stations.rsplit("-", 1)[1])
+    return len(stations)
+
+
 def load_tracking_config(path: str | None = None, **overrides) -> TrackingConfig:
     """TrackingConfig from an optional TOML file, then ``overrides`` (None values ignored)."""
-    data = read_toml(path) if path is not None else {}
+    data = read_toml(path, field="--config") if path is not None else {}
     data.update({k: v for k, v in overrides.items() if v is not None})
     return build_model(TrackingConfig, data)

@@ -35,16 +35,21 @@ DEFAULT_SIMULATOR = "ugvnet.experiments.netsim_run:run"
 
 PositiveFloat = Annotated[float, Field(gt=0)]
 NonNegativeFloat = Annotated[float, Field(ge=0)]
+#: Times in seconds up to about 30 years of simulated time; the work budget refuses far less.
+TimeS = Annotated[float, Field(ge=0, le=1e9)]
 
 
 class NetworkConfig(StrictModel):
     """Radio network: area in metres, range in metres, reception model."""
 
-    area_m: tuple[PositiveFloat, PositiveFloat] = (2000.0, 1500.0)
-    range_m: PositiveFloat = 250.0
+    area_m: tuple[Annotated[float, Field(ge=1, le=1e6)], Annotated[float, Field(ge=1, le=1e6)]] = (
+        2000.0,
+        1500.0,
+    )
+    range_m: Annotated[float, Field(gt=0, le=1e6)] = 250.0
     channel: Literal["unit-disk", "rician"] = "rician"
     #: Rician K-factor (linear); None keeps the simulator's default. Rayleigh at 0.
-    rician_k: NonNegativeFloat | None = None
+    rician_k: Annotated[float, Field(ge=0, le=1e4)] | None = None
     collisions: bool = False
     #: "csma": carrier sense with DCF-style backoff (docs/netsim.md); "none": no contention.
     mac: Literal["none", "csma"] = "none"
@@ -54,18 +59,18 @@ class MobilityConfig(StrictModel):
     """Motion of the nodes (every node in paired mode; the RWP nodes in paper mode)."""
 
     model: Literal["rwp", "gauss-markov", "static"] = "rwp"
-    speed_mps: PositiveFloat = 45.0
-    pause_s: NonNegativeFloat = 0.0
+    speed_mps: Annotated[float, Field(gt=0, le=1000.0)] = 45.0
+    pause_s: Annotated[float, Field(ge=0, le=1e6)] = 0.0
 
 
 class TrafficConfig(StrictModel):
     """One CBR/UDP flow from the pair's source to its destination."""
 
-    rate_pps: PositiveFloat = 4.0
+    rate_pps: Annotated[float, Field(gt=0, le=1e6)] = 4.0
     packet_bytes: Annotated[int, Field(ge=1, le=65507)] = 512
-    start_s: NonNegativeFloat = 1.0
+    start_s: TimeS = 1.0
     #: None: until the end of the run.
-    stop_s: PositiveFloat | None = None
+    stop_s: Annotated[float, Field(gt=0, le=1e9)] | None = None
 
 
 class SweepConfig(StrictModel):
@@ -77,8 +82,8 @@ class SweepConfig(StrictModel):
         100,
         125,
     ]
-    distributions: Annotated[int, Field(ge=1)] = 5
-    pairs: Annotated[int, Field(ge=1)] = 10
+    distributions: Annotated[int, Field(ge=1, le=100_000)] = 5
+    pairs: Annotated[int, Field(ge=1, le=100_000)] = 10
 
     @field_validator("n_nodes")
     @classmethod
@@ -92,9 +97,9 @@ class PaperModeConfig(StrictModel):
     """Parameters used only in ``paper`` mode (the LocPred source of §5.2.1)."""
 
     #: The "manually-chosen time sample k_c at which the EKF has converged", in seconds.
-    converged_time_s: PositiveFloat = 100.0
+    converged_time_s: Annotated[float, Field(gt=0, le=1e7)] = 100.0
     #: Length of the one Gauss-Markov trajectory the EKF tracks, seconds (>= converged_time_s).
-    trajectory_s: PositiveFloat = 150.0
+    trajectory_s: Annotated[float, Field(gt=0, le=1e7)] = 150.0
 
 
 class CampaignConfig(StrictModel):
@@ -103,7 +108,7 @@ class CampaignConfig(StrictModel):
     name: Annotated[str, Field(min_length=1, pattern=r"^[A-Za-z0-9_.-]+$")] = "campaign"
     mode: Literal["paired", "paper"] = "paired"
     seed: Annotated[int, Field(ge=0, lt=2**63)] = 2016
-    duration_s: PositiveFloat = 100.0
+    duration_s: Annotated[float, Field(gt=0, le=1e9)] = 100.0
     protocols: Annotated[list[str], Field(min_length=1)] = list(PAPER_PROTOCOLS)
     simulator: Annotated[str, Field(pattern=r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$")] = DEFAULT_SIMULATOR
     network: NetworkConfig = NetworkConfig()
@@ -111,6 +116,14 @@ class CampaignConfig(StrictModel):
     traffic: TrafficConfig = TrafficConfig()
     sweep: SweepConfig = SweepConfig()
     paper: PaperModeConfig = PaperModeConfig()
+
+    @field_validator("name")
+    @classmethod
+    def _not_a_parent(cls, value: str) -> str:
+        # "." or ".." would put the store into the current or the parent folder
+        if set(value) == {"."}:
+            raise ValueError("a name that is not only dots (letters, digits, _ . -)")
+        return value
 
     @field_validator("protocols")
     @classmethod
@@ -131,6 +144,10 @@ class CampaignConfig(StrictModel):
             )
         if self.traffic.stop_s is not None and self.traffic.stop_s <= self.traffic.start_s:
             raise ValueError("traffic.stop_s must be > traffic.start_s")
+        if self.traffic.stop_s is not None and self.traffic.stop_s > self.duration_s:
+            raise ValueError(
+                f"traffic.stop_s ({self.traffic.stop_s}) must be <= duration_s ({self.duration_s})"
+            )
         if self.paper.trajectory_s < self.paper.converged_time_s:
             raise ValueError("paper.trajectory_s must be >= paper.converged_time_s")
         return self
@@ -195,4 +212,12 @@ def load_campaign(source: str | Path) -> CampaignConfig:
             str(source),
             "an existing TOML file or a preset: " + ", ".join(preset_names()),
         )
-    return build_campaign(read_toml(p, field="campaign"))
+    data = read_toml(p, field="campaign")
+    if not data:
+        raise InputError(
+            "campaign",
+            str(p),
+            "a campaign file with at least one setting (an empty file is not the default "
+            "campaign; `ugvnet config show quick` prints one to start from)",
+        )
+    return build_campaign(data)

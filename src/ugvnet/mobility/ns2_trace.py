@@ -14,6 +14,12 @@ position; speed 0 stops the node where it is. ``$ns_ at t "$node_(i) set X_ v"``
 moves the node there at t and stops it. Z is accepted and ignored (motion is 2-D). Lines of
 ns-2's own ``setdest`` tool that address ``$god_`` and comments (``#``) are ignored; anything
 else is an error. Node positions before their first line are (0, 0), as in ns-2 and ns-3.
+
+Documented bounds (a value outside is refused, naming the file and line): coordinates
+within +-:data:`MAX_COORDINATE_M` (10 000 km), event times in [0, :data:`MAX_TIME_S`]
+(about 30 years), speeds 0 or in [:data:`MIN_SPEED_MPS`, :data:`MAX_SPEED_MPS`]
+(1 um/s to 1000 km/s), node indices below :data:`MAX_NODES`. Inside them every position
+is exact to rounding: the segment table holds the trace's legs as they are.
 """
 
 from __future__ import annotations
@@ -39,6 +45,14 @@ _SETDEST_RE = re.compile(
 _GOD_RE = re.compile(r"^\$god_\b")
 
 _FMT = "{:.9f}"
+
+MAX_COORDINATE_M = 1e7
+MAX_TIME_S = 1e9
+MIN_SPEED_MPS = 1e-6
+MAX_SPEED_MPS = 1e6
+MAX_NODES = 1_000_000
+#: Largest trace file read, bytes (a 1000-node, 1-day trace is far smaller).
+MAX_TRACE_BYTES = 2 * 1024**3
 
 
 # --------------------------------------------------------------------------- writing
@@ -162,10 +176,20 @@ class TraceMobility(PiecewiseLinearMobility):
         """Parse the trace file at ``path``; InputError names the file and line on error."""
         p = Path(path)
         try:
+            if p.stat().st_size > MAX_TRACE_BYTES:
+                raise InputError(
+                    "mobility.path", str(p), f"a trace of at most {MAX_TRACE_BYTES} bytes"
+                )
             text = p.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
+        except OSError as exc:
             raise InputError(
-                "mobility.path", str(p), f"an existing, readable ns-2 setdest trace ({exc})"
+                "mobility.path",
+                str(p),
+                f"an existing, readable ns-2 setdest trace ({exc.strerror})",
+            ) from None
+        except UnicodeDecodeError:
+            raise InputError(
+                "mobility.path", str(p), "an ns-2 setdest trace (a text file; this one is binary)"
             ) from None
         return cls.from_text(text, source=str(p), n_nodes=n_nodes, duration_s=duration_s)
 
@@ -223,30 +247,47 @@ def _parse(text: str, source: str) -> list[_Event]:
 
         m = _SET_RE.match(line)
         if m:
-            events.append((0.0, int(m[1]), m[2], (_number(m[3], bad),), (0, lineno)))
+            value = _coordinate(m[3], bad)
+            events.append((0.0, _node(m[1], bad), m[2], (value,), (0, lineno)))
             continue
         m = _AT_RE.match(line)
         if not m:
             raise bad('$node_(i) set X_|Y_|Z_ v, or $ns_ at t "$node_(i) setdest x y speed"')
         t = _number(m[1], bad)
-        if t < 0:
-            raise bad("event times >= 0 s")
+        if not 0 <= t <= MAX_TIME_S:
+            raise bad(f"event times from 0 to {MAX_TIME_S:g} s")
         inner = m[2].strip()
         if _GOD_RE.match(inner):
             continue
         d = _SETDEST_RE.match(inner)
         if d:
-            x, y, speed = (_number(d[k], bad) for k in (2, 3, 4))
-            if speed < 0:
-                raise bad("a speed >= 0 m/s")
-            events.append((t, int(d[1]), "dest", (x, y, speed), (1, lineno)))
+            x, y = _coordinate(d[2], bad), _coordinate(d[3], bad)
+            speed = _number(d[4], bad)
+            if speed != 0 and not MIN_SPEED_MPS <= speed <= MAX_SPEED_MPS:
+                raise bad(f"a speed of 0 or {MIN_SPEED_MPS:g} to {MAX_SPEED_MPS:g} m/s")
+            events.append((t, _node(d[1], bad), "dest", (x, y, speed), (1, lineno)))
             continue
         s = _SET_RE.match(inner)
         if s:
-            events.append((t, int(s[1]), s[2], (_number(s[3], bad),), (1, lineno)))
+            value = _coordinate(s[3], bad)
+            events.append((t, _node(s[1], bad), s[2], (value,), (1, lineno)))
             continue
         raise bad('an event "$node_(i) setdest x y speed" or "$node_(i) set X_|Y_|Z_ v"')
     return events
+
+
+def _node(token: str, bad: Callable[[str], InputError]) -> int:
+    node = int(token)
+    if node >= MAX_NODES:
+        raise bad(f"node indices below {MAX_NODES}")
+    return node
+
+
+def _coordinate(token: str, bad: Callable[[str], InputError]) -> float:
+    value = _number(token, bad)
+    if abs(value) > MAX_COORDINATE_M:
+        raise bad(f"coordinates within +-{MAX_COORDINATE_M:g} m")
+    return value
 
 
 def _number(token: str, bad: Callable[[str], InputError]) -> float:
@@ -273,6 +314,8 @@ def _build_segments(events: list[_Event], n_nodes: int) -> SegmentTable:
         # Segments of this node as [start, x, y, vx, vy]; the first one starts at 0.
         segs: list[list[float]] = [[0.0, 0.0, 0.0, 0.0, 0.0]]
         for t, _, kind, vals, _ in evs:
+            if kind == "Z":  # motion is 2-D: Z neither moves nor stops the node
+                continue
             # Where the node is at t, given the segments so far (the last one starting <= t).
             # Events come in time order and only the pending arrival can start after t.
             j = len(segs) - 1
@@ -281,8 +324,6 @@ def _build_segments(events: list[_Event], n_nodes: int) -> SegmentTable:
             s0, x0, y0, vx, vy = segs[j]
             x, y = x0 + vx * (t - s0), y0 + vy * (t - s0)
             del segs[j + 1 :]  # a new command replaces any pending arrival
-            if kind == "Z":
-                continue
             if kind in ("X", "Y"):
                 x, y = (vals[0], y) if kind == "X" else (x, vals[0])
                 segs.append([t, x, y, 0.0, 0.0])

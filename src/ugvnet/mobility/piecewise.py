@@ -5,6 +5,11 @@ piecewise-linear in time: node n is at ``p0 + v (t - t0)`` on its segment ``[t0,
 :class:`PiecewiseLinearMobility` stores every node's segments in one flat table sorted by
 (node, start time) and answers ``positions(t)`` for all nodes with a single
 ``np.searchsorted`` (O(N log S)), which is what the network simulator calls most.
+
+The lookup is exact for any start times: times are replaced by their rank among the
+distinct start times, so the combined (node, time) key is an integer and two segments
+never collide however close their times are or however large (a key of floats such as
+``node * span + t`` rounds ``2e-16`` s away next to ``span = 1e300``).
 """
 
 from __future__ import annotations
@@ -75,20 +80,26 @@ class PiecewiseLinearMobility(NodeMobility):
         self.duration_s = float(duration_s)
         self._table = SegmentTable(node, t0, p0, v, n_nodes)
         self._t0, self._p0, self._v = t0, p0, v
-        # One sorted key array for all nodes: node n's times are shifted by n * span, with
-        # span larger than any start time, so one searchsorted finds every node's segment.
-        span = float(t0.max()) + max(1.0, self.duration_s) + 1.0
-        self._keys = t0 + node * span
-        self._query_offsets = np.arange(n_nodes) * span
+        # One sorted integer key array for all nodes: node n's segment starting at the r-th
+        # distinct start time has key n * U + r (U distinct times), so one searchsorted on
+        # the keys finds every node's segment, exactly.
+        self._times = np.unique(t0)
+        distinct = self._times.size
+        self._keys = node * distinct + np.searchsorted(self._times, t0)
+        self._query_offsets = np.arange(n_nodes, dtype=np.int64) * distinct
 
     @property
     def segments(self) -> SegmentTable:
         """The exact motion as a :class:`SegmentTable` (read-only arrays)."""
         return self._table
 
+    def _rank(self, tq: np.ndarray | float) -> np.ndarray:
+        """Index of the last distinct start time <= ``tq`` (>= 0: the first time is 0)."""
+        return np.searchsorted(self._times, tq, side="right") - 1
+
     def _lookup(self, t_s: float) -> tuple[np.ndarray, float]:
         tq = min(max(float(t_s), 0.0), self.duration_s)
-        idx = np.searchsorted(self._keys, self._query_offsets + tq, side="right") - 1
+        idx = np.searchsorted(self._keys, self._query_offsets + self._rank(tq), side="right") - 1
         return idx, tq
 
     def positions(self, t_s: float) -> np.ndarray:
@@ -98,7 +109,8 @@ class PiecewiseLinearMobility(NodeMobility):
     def positions_many(self, times_s: np.ndarray) -> np.ndarray:
         """Positions at many times in one lookup, shape ``(len(times_s), n_nodes, 2)``."""
         tq = np.clip(np.asarray(times_s, dtype=float).ravel(), 0.0, self.duration_s)
-        idx = np.searchsorted(self._keys, self._query_offsets + tq[:, None], side="right") - 1
+        query = self._query_offsets + self._rank(tq)[:, None]
+        idx = np.searchsorted(self._keys, query, side="right") - 1
         return self._p0[idx] + self._v[idx] * (tq[:, None] - self._t0[idx])[..., None]
 
     def velocities(self, t_s: float) -> np.ndarray:

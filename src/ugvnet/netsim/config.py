@@ -14,14 +14,14 @@ from typing import Any, Literal
 from pydantic import Field, field_validator, model_validator
 
 from ugvnet.config_io import StrictModel, build_model, load_model
-from ugvnet.errors import require
+from ugvnet.errors import InputError, require
 
 
 class AreaConfig(StrictModel):
     """Bounded simulation area [0, width_m] x [0, height_m]."""
 
-    width_m: float = Field(2000.0, gt=0)
-    height_m: float = Field(1500.0, gt=0)
+    width_m: float = Field(2000.0, ge=1.0, le=1e6)
+    height_m: float = Field(1500.0, ge=1.0, le=1e6)
 
 
 class MobilityConfig(StrictModel):
@@ -35,7 +35,7 @@ class MobilityConfig(StrictModel):
 
     model: str = "rwp"
     params: dict[str, Any] = Field(default_factory=dict)
-    sample_step_s: float = Field(0.1, gt=0)
+    sample_step_s: float = Field(0.1, ge=1e-3, le=60.0)
 
     @field_validator("model")
     @classmethod
@@ -46,6 +46,17 @@ class MobilityConfig(StrictModel):
         if v not in names:
             raise ValueError(f"unknown mobility model {v!r}; one of {', '.join(names)}")
         return v
+
+    @model_validator(mode="after")
+    def _known_params(self) -> MobilityConfig:
+        from ugvnet.mobility.registry import check_params
+
+        try:
+            check_params(self.model, self.params)
+        except InputError as exc:  # report the TOML key path: mobility.params.<key>
+            key = exc.field.removeprefix("mobility.")
+            raise InputError(f"params.{key}", exc.value, exc.allowed) from None
+        return self
 
 
 class ChannelConfig(StrictModel):
@@ -58,13 +69,13 @@ class ChannelConfig(StrictModel):
     """
 
     model: Literal["unit-disk", "rician"] = "unit-disk"
-    range_m: float = Field(250.0, gt=0)
-    k_factor: float = Field(6.0, ge=0)
-    path_loss_exponent: float = Field(3.0, gt=0)
-    tx_power_dbm: float = 20.0
-    frequency_hz: float = Field(2.412e9, gt=0)
-    reference_distance_m: float = Field(1.0, gt=0)
-    propagation_speed_mps: float = Field(299_792_458.0, gt=0)
+    range_m: float = Field(250.0, gt=0, le=1e6)
+    k_factor: float = Field(6.0, ge=0, le=1e4)
+    path_loss_exponent: float = Field(3.0, ge=1.0, le=10.0)
+    tx_power_dbm: float = Field(20.0, ge=-100.0, le=100.0)
+    frequency_hz: float = Field(2.412e9, ge=1e3, le=1e12)
+    reference_distance_m: float = Field(1.0, ge=1e-3, le=1e3)
+    propagation_speed_mps: float = Field(299_792_458.0, ge=1e3, le=299_792_458.0)
 
 
 class LinkConfig(StrictModel):
@@ -80,24 +91,32 @@ class LinkConfig(StrictModel):
     CW starting at ``cw_min`` and doubling per failed unicast attempt up to ``cw_max``.
     """
 
-    data_rate_bps: float = Field(11e6, gt=0)
-    mac_overhead_bytes: int = Field(36, ge=0)  # MAC header 24 + LLC/SNAP 8 + FCS 4
-    phy_preamble_s: float = Field(192e-6, ge=0)  # long PLCP preamble + header at 1 Mb/s
-    access_delay_s: float = Field(360e-6, ge=0)  # DIFS 50 us + mean idle backoff 15.5 x 20 us
-    ack_s: float = Field(314e-6, ge=0)  # SIFS 10 us + ACK (PLCP 192 us + 14 B at 1 Mb/s)
-    unicast_retries: int = Field(6, ge=0)  # 802.11 short retry limit 7 attempts in total
-    slot_s: float = Field(20e-6, ge=0)  # 802.11b slot time
-    cw_min: int = Field(31, ge=0)  # retry backoff window (slots), doubled per retry
-    cw_max: int = Field(1023, ge=0)
-    queue_frames: int = Field(64, ge=1)
-    jitter_max_s: float = Field(0.010, ge=0)
+    data_rate_bps: float = Field(11e6, ge=1e3, le=1e12)
+    mac_overhead_bytes: int = Field(36, ge=0, le=65535)  # MAC header 24 + LLC/SNAP 8 + FCS 4
+    phy_preamble_s: float = Field(192e-6, ge=0, le=1.0)  # long PLCP preamble + header at 1 Mb/s
+    access_delay_s: float = Field(
+        360e-6, ge=0, le=1.0
+    )  # DIFS 50 us + mean idle backoff 15.5 x 20 us
+    ack_s: float = Field(314e-6, ge=0, le=1.0)  # SIFS 10 us + ACK (PLCP 192 us + 14 B at 1 Mb/s)
+    unicast_retries: int = Field(6, ge=0, le=255)  # 802.11 short retry limit 7 attempts in total
+    slot_s: float = Field(20e-6, ge=0, le=1.0)  # 802.11b slot time
+    cw_min: int = Field(31, ge=0, le=1_000_000)  # retry backoff window (slots), doubled per retry
+    cw_max: int = Field(1023, ge=0, le=1_000_000)
+    queue_frames: int = Field(64, ge=1, le=1_000_000)
+    jitter_max_s: float = Field(0.010, ge=0, le=10.0)
     collisions: bool = False
     # "none": no contention (the constant access_delay_s above); "csma": carrier sense with
     # DIFS + random backoff per attempt, a simplified 802.11 DCF (docs/netsim.md, Link layer)
     mac: Literal["none", "csma"] = "none"
-    difs_s: float = Field(50e-6, ge=0)  # 802.11b DIFS = SIFS 10 us + 2 slots (csma only)
+    difs_s: float = Field(50e-6, ge=0, le=1.0)  # 802.11b DIFS = SIFS 10 us + 2 slots (csma only)
     # None: max(2 x channel range_m, the channel's candidate radius) (csma only)
-    carrier_sense_range_m: float | None = Field(None, gt=0)
+    carrier_sense_range_m: float | None = Field(None, gt=0, le=1e7)
+
+    @model_validator(mode="after")
+    def _window_order(self) -> LinkConfig:
+        if self.cw_min > self.cw_max:
+            raise InputError("cw_min", self.cw_min, f"at most cw_max ({self.cw_max})")
+        return self
 
 
 class FlowConfig(StrictModel):
@@ -118,11 +137,11 @@ class TrafficConfig(StrictModel):
     from the run's seed (distinct sources and destinations within a pair)."""
 
     flows: list[FlowConfig] = Field(default_factory=list)
-    pairs: int = Field(1, ge=0)
-    rate_pps: float = Field(4.0, gt=0)
+    pairs: int = Field(1, ge=0, le=1_000_000)
+    rate_pps: float = Field(4.0, gt=0, le=1e6)
     size_bytes: int = Field(512, ge=1, le=65507)
-    start_s: float = Field(1.0, ge=0)
-    stop_s: float | None = Field(None, ge=0)
+    start_s: float = Field(1.0, ge=0, le=1e9)
+    stop_s: float | None = Field(None, ge=0, le=1e9)
     port: int = Field(9, ge=1, le=65535)
     ttl: int = Field(64, ge=1, le=255)
 
@@ -133,12 +152,39 @@ class ProtocolConfig(StrictModel):
     name: str = "aodv"
     params: dict[str, Any] = Field(default_factory=dict)
 
+    @model_validator(mode="after")
+    def _known_protocol(self) -> ProtocolConfig:
+        from ugvnet.routing import registry
+
+        try:
+            factory = registry.get(self.name)
+        except InputError as exc:
+            raise InputError("name", exc.value, exc.allowed) from None
+        # The factory validates its own parameter model; building one router checks them
+        # now rather than after the mobility has been generated.
+        try:
+            factory(0, dict(self.params) or None)
+        except InputError as exc:
+            raise InputError(exc.field.removeprefix("protocol."), exc.value, exc.allowed) from None
+        return self
+
 
 class ServiceConfig(StrictModel):
     """A per-node service (e.g. localization) by name from :mod:`ugvnet.netsim.services`."""
 
     name: str
     params: dict[str, Any] = Field(default_factory=dict)
+
+    @model_validator(mode="after")
+    def _known_params(self) -> ServiceConfig:
+        from ugvnet.netsim import services
+
+        try:
+            services.check_params(self.name, self.params)
+        except InputError as exc:
+            field = "name" if exc.field == "services.name" else exc.field
+            raise InputError(field, exc.value, exc.allowed) from None
+        return self
 
 
 class OutputConfig(StrictModel):
@@ -152,10 +198,10 @@ class OutputConfig(StrictModel):
 class SimulationConfig(StrictModel):
     """Everything that determines one run."""
 
-    nodes: int = Field(50, ge=2)
+    nodes: int = Field(50, ge=2, le=1_000_000)
     area: AreaConfig = Field(default_factory=AreaConfig)
-    duration_s: float = Field(200.0, gt=0)
-    seed: int = Field(1, ge=0)
+    duration_s: float = Field(200.0, gt=0, le=1e9)
+    seed: int = Field(1, ge=0, lt=2**63)
     mobility: MobilityConfig = Field(default_factory=MobilityConfig)
     channel: ChannelConfig = Field(default_factory=ChannelConfig)
     link: LinkConfig = Field(default_factory=LinkConfig)
@@ -184,12 +230,28 @@ def check_config(config: SimulationConfig) -> SimulationConfig:
                 node,
                 f"a node index 0..{config.nodes - 1}",
             )
-    stop = config.traffic.stop_s
+    traffic = config.traffic
+    has_traffic = bool(traffic.flows) or traffic.pairs > 0
     require(
-        stop is None or stop >= config.traffic.start_s,
+        not has_traffic or traffic.start_s < config.duration_s,
+        "traffic.start_s",
+        traffic.start_s,
+        f"a time before the end of the run (duration_s = {config.duration_s:g} s)",
+    )
+    stop = traffic.stop_s
+    require(
+        stop is None or traffic.start_s < stop <= config.duration_s,
         "traffic.stop_s",
         stop,
-        f"a time >= traffic.start_s ({config.traffic.start_s} s)",
+        f"a time after traffic.start_s ({traffic.start_s:g} s) and at most duration_s "
+        f"({config.duration_s:g} s)",
+    )
+    max_pairs = config.nodes * (config.nodes - 1)
+    require(
+        traffic.pairs <= max_pairs,
+        "traffic.pairs",
+        traffic.pairs,
+        f"at most {max_pairs} distinct (source, destination) pairs of {config.nodes} nodes",
     )
     return config
 

@@ -26,7 +26,7 @@ positions and velocities, which is how the closed-form link-lifetime test is run
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
 from pydantic import Field
@@ -60,24 +60,31 @@ class LocalizationParams(StrictModel):
     100 RWP nodes, docs/locpred.md).
     """
 
-    period_s: float = Field(0.5, gt=0)
+    period_s: float = Field(0.5, ge=1e-2, le=3600.0)
     layout: Literal["grid", "custom"] = "grid"
-    spacing_m: float = Field(500.0, gt=0)
-    stations_m: list[tuple[float, float]] | None = None
-    z0_db: float = 90.0
-    eta: float = Field(3.0, gt=0)
-    sigma_v_db: float = Field(4.0, ge=0)
+    spacing_m: float = Field(500.0, ge=1.0, le=1e6)
+    stations_m: (
+        list[
+            tuple[
+                Annotated[float, Field(ge=-1e7, le=1e7)], Annotated[float, Field(ge=-1e7, le=1e7)]
+            ]
+        ]
+        | None
+    ) = None
+    z0_db: float = Field(90.0, ge=-300.0, le=300.0)
+    eta: float = Field(3.0, ge=1.0, le=10.0)
+    sigma_v_db: float = Field(4.0, ge=0, le=100.0)
     p_miss: float = Field(0.0, ge=0, lt=1)
     alpha: float = Field(0.6, ge=0, le=1)
-    sigma_w_mps2: float = Field(5.0, ge=0)
-    init_sigma_pos_m: float = Field(20.0, ge=0)
-    init_sigma_vel_mps: float = Field(10.0, ge=0)
-    init_sigma_acc_mps2: float = Field(1.0, ge=0)
+    sigma_w_mps2: float = Field(5.0, ge=0, le=1e3)
+    init_sigma_pos_m: float = Field(20.0, ge=0, le=1e7)
+    init_sigma_vel_mps: float = Field(10.0, ge=0, le=1e4)
+    init_sigma_acc_mps2: float = Field(1.0, ge=0, le=1e4)
     exact: bool = False
     #: Any registered estimator (``ugvnet.estimation.registry``: ekf, ukf, pf, imm, ...);
     #: the command is unknown to it, multiple-model filters use the default command chain.
     estimator: str = "ekf"
-    particles: int = Field(1000, ge=1)
+    particles: int = Field(1000, ge=10, le=1_000_000)  # > 6 for an invertible 6-D covariance
 
 
 def true_states(positions_m: np.ndarray, velocities_mps: np.ndarray) -> np.ndarray:
@@ -332,4 +339,4 @@ def _factory(params: dict[str, Any], context: ServiceContext) -> LocalizationSer
     )
 
 
-register(SERVICE_NAME, _factory)
+register(SERVICE_NAME, _factory, LocalizationParams)

@@ -31,7 +31,9 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from pydantic import BaseModel
 
+from ugvnet.config_io import build_model
 from ugvnet.errors import InputError
 from ugvnet.routing.base import Event, Router
 
@@ -69,14 +71,30 @@ class NodeService(ABC):
 ServiceFactory = Callable[[dict[str, Any], ServiceContext], NodeService]
 
 _FACTORIES: dict[str, ServiceFactory] = {}
+_SCHEMAS: dict[str, type[BaseModel]] = {}
 
 #: Modules imported on first lookup so that their ``register`` calls run.
 _BUILTIN_MODULES = ("ugvnet.netsim.localization",)
 
 
-def register(name: str, factory: ServiceFactory) -> None:
-    """Make ``factory`` available as service ``name`` (``[[services]] name = ...``)."""
+def register(name: str, factory: ServiceFactory, schema: type[BaseModel] | None = None) -> None:
+    """Make ``factory`` available as service ``name`` (``[[services]] name = ...``);
+    ``schema`` (optional) is the pydantic model of its ``params``, checked by
+    :func:`check_params` when a configuration is validated."""
     _FACTORIES[name] = factory
+    if schema is not None:
+        _SCHEMAS[name] = schema
+    else:
+        _SCHEMAS.pop(name, None)
+
+
+def check_params(name: str, params: dict[str, Any]) -> None:
+    """Validate the ``params`` of service ``name`` against its schema (if it has one);
+    :class:`InputError` names ``params.<key>``."""
+    get(name)
+    schema = _SCHEMAS.get(name)
+    if schema is not None:
+        build_model(schema, dict(params), prefix="params")
 
 
 def _load_builtins() -> None:

@@ -47,25 +47,25 @@ class AodvParams(StrictModel):
         K in DELETE_PERIOD = K * max(ACTIVE_ROUTE_TIMEOUT, HELLO_INTERVAL) (§10, K = 5).
     """
 
-    active_route_timeout_s: float = Field(3.0, gt=0)
-    allowed_hello_loss: int = Field(2, ge=1)
-    hello_interval_s: float = Field(1.0, gt=0)
-    local_add_ttl: int = Field(2, ge=0)
+    active_route_timeout_s: float = Field(3.0, gt=0, le=1e5)
+    allowed_hello_loss: int = Field(2, ge=1, le=255)
+    hello_interval_s: float = Field(1.0, ge=1e-2, le=3600.0)
+    local_add_ttl: int = Field(2, ge=0, le=255)
     net_diameter: int = Field(35, ge=1, le=255)
-    node_traversal_time_s: float = Field(0.040, gt=0)
-    rerr_ratelimit: int = Field(10, ge=1)
-    rreq_retries: int = Field(2, ge=0)
-    rreq_ratelimit: int = Field(10, ge=1)
-    timeout_buffer: int = Field(2, ge=0)
+    node_traversal_time_s: float = Field(0.040, ge=1e-4, le=10.0)
+    rerr_ratelimit: int = Field(10, ge=1, le=1_000_000)
+    rreq_retries: int = Field(2, ge=0, le=100)
+    rreq_ratelimit: int = Field(10, ge=1, le=1_000_000)
+    timeout_buffer: int = Field(2, ge=0, le=255)
     ttl_start: int = Field(1, ge=1, le=255)
     ttl_increment: int = Field(2, ge=1, le=255)
     ttl_threshold: int = Field(7, ge=1, le=255)
-    delete_period_k: float = Field(5.0, gt=0)
+    delete_period_k: float = Field(5.0, gt=0, le=100.0)
 
     hello_mode: HelloMode = "active-routes"
     hello_suppressed_by_broadcast: bool = True
-    buffer_packets: int = Field(64, ge=0)
-    buffer_timeout_s: float = Field(30.0, gt=0)
+    buffer_packets: int = Field(64, ge=0, le=1_000_000)
+    buffer_timeout_s: float = Field(30.0, gt=0, le=1e5)
     gratuitous_rrep: bool = True
     destination_only: bool = False
     rrep_ack_required: bool = False

@@ -158,14 +158,14 @@ class LocPredParams(AodvParams):
     hello_mode: HelloMode = "all"
     hello_suppressed_by_broadcast: bool = False
     metric: Metric = "contact"
-    reply_window_s: float = Field(0.05, ge=0)
-    max_local_hops: int = Field(8, ge=0)
+    reply_window_s: float = Field(0.05, ge=0, le=60.0)
+    max_local_hops: int = Field(8, ge=0, le=255)
     rerr_on_break: bool = True
     source_rediscovery: bool = False
-    range_m: float = Field(250.0, gt=0)
-    k_sigma: float = Field(0.5, ge=0)
-    lifetime_cap_s: float = Field(60.0, gt=0)
-    record_interval_s: float = Field(5.0, gt=0)
+    range_m: float = Field(250.0, gt=0, le=1e6)
+    k_sigma: float = Field(0.5, ge=0, le=100.0)
+    lifetime_cap_s: float = Field(60.0, gt=0, le=1e5)
+    record_interval_s: float = Field(5.0, ge=1e-2, le=1e6)
 
 
 class LocPredLetParams(LocPredParams):
