@@ -1,0 +1,128 @@
+"""The reachability bound is an upper bound of every protocol's PDR; the instantaneous
+fraction is reported beside it and buffering protocols beat it."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ugvnet.netsim.config import config_from_dict
+from ugvnet.netsim.reachability import journey_reachable
+from ugvnet.netsim.simulation import simulate
+
+PROTOCOLS = ("aodv", "locpred", "locpred-let")
+
+# Source 0 at the origin, destination 1 100 m away; 1 leaves (jumps out of range) at 10 s
+# and comes back at 20 s. Node 2 is far from both and never relays.
+GAP_TRACE = """\
+$node_(0) set X_ 0
+$node_(0) set Y_ 0
+$node_(1) set X_ 100
+$node_(1) set Y_ 0
+$node_(2) set X_ 0
+$node_(2) set Y_ 1000
+$ns_ at 10 "$node_(1) set X_ 1000"
+$ns_ at 20 "$node_(1) set X_ 100"
+"""
+
+
+def gap_config(tmp_path, protocol: str, **reach) -> dict:
+    trace = tmp_path / "gap.ns2"
+    trace.write_text(GAP_TRACE)
+    return {
+        "nodes": 3,
+        "duration_s": 30.0,
+        "mobility": {"model": "trace", "params": {"path": str(trace)}},
+        "traffic": {"flows": [{"src": 0, "dst": 1}], "rate_pps": 1.0, "start_s": 1.0},
+        "protocol": {"name": protocol},
+        "reachability": reach,
+    }
+
+
+@pytest.mark.parametrize("protocol", PROTOCOLS)
+def test_buffering_beats_the_instantaneous_fraction_but_not_the_bound(tmp_path, protocol):
+    m = simulate(config_from_dict(gap_config(tmp_path, protocol))).metrics
+    # 29 packets at t = 1, 2, ..., 29 s; 10 of them (t = 10..19) find the destination away
+    assert m["sent"] == 29
+    assert m["reachable_instant_frac"] == pytest.approx(19 / 29)
+    # with a 30 s source buffer every packet can wait for the destination's return
+    assert m["reachable_frac"] == pytest.approx(1.0)
+    assert m["pdr"] <= m["reachable_frac"]
+    assert m["pdr"] > m["reachable_instant_frac"]  # the old "bound" is beaten
+
+
+def test_a_short_source_buffer_leaves_exactly_the_packets_that_cannot_wait(tmp_path):
+    data = gap_config(tmp_path, "aodv")
+    data["protocol"]["params"] = {"buffer_timeout_s": 5.0}  # the bound takes it from here
+    res = simulate(config_from_dict(data))
+    # Derived by hand: created at t, the packet may leave until t + 5 s; the destination
+    # is in reach for t < 10 and from 20 s on, so t = 10..14 (5 of 29) cannot make it.
+    assert res.metrics["reachable_frac"] == pytest.approx(24 / 29)
+    assert res.metrics["pdr"] <= res.metrics["reachable_frac"]
+
+
+def _reference(labels, window_s, created, src, dst, buffer_s, hold_s, transit_s) -> np.ndarray:
+    """One packet and one departure window at a time, with explicit holder sets."""
+    windows = labels.shape[0]
+    hold_w = int(np.floor(hold_s / window_s)) + 1
+    transit_w = int(np.floor(transit_s / window_s)) + 1
+    out = []
+    for t, s, d in zip(created, src, dst, strict=True):
+        first = min(int(t / window_s), windows - 1)
+        latest = min(int(np.floor((t + buffer_s) / window_s)), windows - 1)
+        ok = False
+        for depart in range(first, latest + 1):
+            until = {int(s): depart}
+            for k in range(depart, min(windows, depart + transit_w)):
+                holders = {v for v, last in until.items() if last >= k}
+                comps = {labels[k, v] for v in holders}
+                for v in np.flatnonzero(np.isin(labels[k], list(comps))):
+                    if np.count_nonzero(labels[k] == labels[k, v]) > 1:  # a hop exists
+                        until[int(v)] = max(until.get(int(v), -1), k + hold_w)
+                if labels[k, d] in comps:
+                    ok = True
+                    break
+            if ok:
+                break
+        out.append(ok)
+    return np.array(out)
+
+
+def test_the_shared_floods_agree_with_a_per_packet_search() -> None:
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        windows, n = int(rng.integers(1, 30)), int(rng.integers(2, 7))
+        labels = rng.integers(0, n, size=(windows, n))
+        labels -= labels.min(axis=1, keepdims=True)
+        p = int(rng.integers(1, 12))
+        created = rng.uniform(0, windows * 0.5, p)
+        src = rng.integers(0, n, p)
+        dst = (src + rng.integers(1, n, p)) % n
+        args = (0.5, created, src, dst, float(rng.uniform(0, 3)), float(rng.uniform(0, 2)))
+        transit = float(rng.uniform(0, 4))
+        got = journey_reachable(labels, *args, transit)
+        np.testing.assert_array_equal(got, _reference(labels, *args, transit))
+
+
+@pytest.mark.parametrize("mobility", ["rwp", "gauss-markov"])
+def test_no_protocol_exceeds_the_bound_and_its_premises_hold(mobility) -> None:
+    """In the default scenario (shortened), every protocol's PDR stays below the bound, and
+    the lifetime the bound assumes covers what the protocols actually did: no delivered
+    packet waited at its source, at a relay or in transit longer than assumed."""
+    for protocol in PROTOCOLS:
+        cfg = config_from_dict(
+            {"duration_s": 60.0, "mobility": {"model": mobility}, "protocol": {"name": protocol}}
+        )
+        res = simulate(cfg)
+        m = res.metrics
+        assert m["pdr"] <= m["reachable_frac"], protocol
+        assert m["reachable_instant_frac"] is not None
+        created = {g[0]: g[4] for g in res.generated}
+        reach = cfg.reachability
+        for uid in res.delivered_uids:
+            hops = res.paths[uid]
+            assert hops[0][0] - created[uid] <= 30.0  # AODV's buffer_timeout_s
+            assert hops[-1][0] - hops[0][0] <= reach.transit_s
+            assert all(
+                b[0] - a[0] <= reach.hop_hold_s for a, b in zip(hops, hops[1:], strict=False)
+            )
