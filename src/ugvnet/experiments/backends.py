@@ -9,10 +9,14 @@ every worker count (runs are pure functions of their configuration and seeds).
 
 from __future__ import annotations
 
+import ctypes
 import importlib
 import math
 import multiprocessing
 import os
+import signal
+import sys
+import threading
 import time
 import traceback
 from abc import ABC, abstractmethod
@@ -89,6 +93,50 @@ def execute_run(run_json: str, run_id: str) -> RunOutcome:
 
 Task = tuple[str, str]  # (run_id, run canonical JSON)
 
+#: How often a worker checks that the process that started the campaign is still alive (s).
+PARENT_POLL_S = 1.0
+_PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+
+
+def process_alive(pid: int) -> bool:
+    """Whether process ``pid`` exists and has not exited (a zombie waiting to be reaped
+    counts as exited: on Linux its state in ``/proc`` says so)."""
+    try:
+        with open(f"/proc/{pid}/stat", encoding="ascii", errors="replace") as fh:
+            return fh.read().rsplit(")", 1)[-1].split()[0] not in ("Z", "X")
+    except FileNotFoundError:
+        return False
+    except OSError:  # no /proc (not Linux): ask the kernel whether the pid exists
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return False
+        except PermissionError:
+            return True
+        return True
+
+
+def _die_with(parent_pid: int) -> None:
+    """Worker initializer: never outlive the campaign process, never handle Ctrl-C.
+
+    Ctrl-C in a terminal reaches every process of the foreground group; only the parent
+    acts on it (it stops the workers), so workers ignore SIGINT and no worker traceback
+    reaches the user. On Linux the kernel kills the worker when its parent (the forkserver,
+    which exits with the campaign process) dies (``PR_SET_PDEATHSIG``); everywhere a daemon
+    thread also polls the campaign process and exits when it is gone (kill -9 of the
+    parent must not leave workers behind)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    prctl = getattr(ctypes.CDLL(None), "prctl", None) if sys.platform.startswith("linux") else None
+    if prctl is not None:  # elsewhere the polling thread below covers it alone
+        prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+
+    def watch() -> None:
+        while process_alive(parent_pid):
+            time.sleep(PARENT_POLL_S)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="ugvnet-parent-watch", daemon=True).start()
+
 
 class Backend(ABC):
     """Executes tasks and yields outcomes as they complete (in any order)."""
@@ -136,8 +184,14 @@ class ProcessPoolBackend(Backend):
     def run(self, tasks: Sequence[Task]) -> Iterator[RunOutcome]:
         if not tasks:
             return
-        pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=self._context)
+        pool = ProcessPoolExecutor(
+            max_workers=self.workers,
+            mp_context=self._context,
+            initializer=_die_with,
+            initargs=(os.getpid(),),
+        )
         pending: set[Future[RunOutcome]] = set()
+        finished = False
         try:
             # Keep a bounded window in flight so Ctrl-C leaves little work to cancel.
             queue = list(tasks)[::-1]
@@ -149,10 +203,19 @@ class ProcessPoolBackend(Backend):
                 done, pending = wait(pending, return_when=FIRST_COMPLETED)
                 for fut in done:
                     yield fut.result()
+            finished = True
         finally:
-            for fut in pending:
-                fut.cancel()
-            pool.shutdown(wait=True, cancel_futures=True)
+            if finished:
+                pool.shutdown(wait=True)
+            else:
+                # Interrupted (Ctrl-C or the caller stopped early): runs in progress are
+                # abandoned, not awaited, so the command stops at once; their results were
+                # never stored and a resume runs them again. The pool then fails every
+                # pending future itself (cancelling them first would make its manager
+                # thread print an InvalidStateError traceback on Python 3.11).
+                for process in list(getattr(pool, "_processes", {}).values()):
+                    process.kill()
+                pool.shutdown(wait=True)
 
 
 class DaskBackend(Backend):
@@ -174,13 +237,19 @@ class DaskBackend(Backend):
             if not count.isdigit() or int(count) < 1:
                 raise InputError("dask", address, "local:N with N >= 1, or tcp://host:port")
             self.workers = int(count)
-            self._cluster = LocalCluster(
-                n_workers=self.workers,
-                threads_per_worker=1,
-                processes=processes,
-                dashboard_address=None,
-                silence_logs=40,
-            )
+            # Worker processes inherit an ignored SIGINT: Ctrl-C is the parent's to handle
+            # (it cancels the runs and closes the cluster), so no worker prints a traceback.
+            previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+            try:
+                self._cluster = LocalCluster(
+                    n_workers=self.workers,
+                    threads_per_worker=1,
+                    processes=processes,
+                    dashboard_address=None,
+                    silence_logs=40,
+                )
+            finally:
+                signal.signal(signal.SIGINT, previous)
             self._client = Client(self._cluster)
         elif "://" in address:
             try:

@@ -1,17 +1,22 @@
 """The campaign runner: expand, skip what is stored, execute the rest, store each outcome.
 
-Ctrl-C (KeyboardInterrupt) stops cleanly: pending runs are cancelled, every finished run is
-already committed, and the caller is told how to resume (run the same command again).
+Ctrl-C (KeyboardInterrupt) stops cleanly: pending runs are cancelled, runs in progress are
+abandoned, every finished run is already committed, and the caller is told how to resume
+(run the same command again). One campaign at a time per folder (:func:`folder_lock`).
 """
 
 from __future__ import annotations
 
+import fcntl
+import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from ugvnet import __version__
+from ugvnet.errors import InputError
 from ugvnet.experiments.backends import Backend, RunOutcome, SerialBackend, resolve_simulator
 from ugvnet.experiments.config import CampaignConfig
 from ugvnet.experiments.expand import RunSpec, canonical_json, expand
@@ -39,6 +44,38 @@ class CampaignOutcome:
         return self.skipped + self.executed
 
 
+LOCK_FILENAME = "campaign.lock"
+
+
+@contextmanager
+def folder_lock(out_dir: str | Path) -> Iterator[None]:
+    """Hold an exclusive lock on the campaign folder ``out_dir`` while running.
+
+    A second campaign on the same folder is refused with :class:`InputError` naming the
+    holder's PID. The lock is ``flock`` on ``out_dir/campaign.lock``: the kernel releases
+    it when the holder exits, also after kill -9, so a stale lock never blocks a resume.
+    """
+    folder = Path(out_dir)
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / LOCK_FILENAME
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 32, 0).decode("ascii", "replace").strip() or "unknown"
+            raise InputError(
+                "--out",
+                str(folder),
+                f"a folder no other campaign is running in (PID {holder} holds {path})",
+            ) from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode("ascii"), 0)
+        yield
+    finally:
+        os.close(fd)  # closing the descriptor releases the lock
+
+
 def run_campaign(
     campaign: CampaignConfig,
     out_dir: str | Path,
@@ -62,7 +99,7 @@ def run_campaign(
     resolve_simulator(campaign.simulator)  # a bad path is the user's mistake: fail before any run
     runs = expand(campaign) if runs is None else runs
     started = time.perf_counter()
-    with ResultStore(out_dir) as store:
+    with folder_lock(out_dir), ResultStore(out_dir) as store:
         store.record_campaign(campaign.name, campaign.model_dump(mode="json"))
         finished = store.finished_ids()
         by_id = {run.run_id: run for run in runs}

@@ -1,0 +1,161 @@
+"""Campaign process hygiene: workers die with their parent, one campaign per folder, Ctrl-C
+stops within 2 s with the resume command and no worker traceback, failed runs exit 1."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from ugvnet.cli.app import main
+from ugvnet.experiments.runner import folder_lock
+
+SLOW = """
+name = "slow"
+seed = 3
+duration_s = 20.0
+protocols = ["aodv"]
+simulator = "ugvnet.experiments.synthetic:run"
+[sweep]
+n_nodes = [10]
+distributions = 1
+pairs = 8
+"""
+
+FAILING = """
+name = "failing"
+seed = 3
+duration_s = 20.0
+protocols = ["aodv"]
+simulator = "ugvnet_test_failing:run"
+[sweep]
+n_nodes = [10]
+distributions = 1
+pairs = 3
+"""
+
+FAILING_MODULE = """
+def run(spec):
+    if spec.coordinates[2] == 1:  # (N, distribution, pair, protocol)
+        raise RuntimeError("this run fails on purpose")
+    return {"pdr": 1.0, "sent": 1, "received": 1}
+"""
+
+
+def start(tmp_path: Path, *args: str, delay_s: float = 30.0) -> subprocess.Popen:
+    env = {
+        **os.environ,
+        "UGVNET_SYNTHETIC_DELAY_S": str(delay_s),
+        "PYTHONPATH": os.pathsep.join([str(tmp_path), *sys.path]),
+    }
+    return subprocess.Popen(
+        [sys.executable, "-m", "ugvnet.cli.app", *args],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+
+
+def group_members(pgid: int) -> set[int]:
+    """PIDs of the live processes of process group ``pgid`` (Linux /proc)."""
+    members = set()
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if fields[0] != "Z" and int(fields[2]) == pgid:
+            members.add(int(entry.name))
+    return members
+
+
+def wait_for(condition, timeout_s: float) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if condition():
+            return True
+        time.sleep(0.05)
+    return condition()
+
+
+needs_proc = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs Linux /proc")
+
+
+@needs_proc
+def test_workers_die_when_the_campaign_process_is_killed(tmp_path) -> None:
+    cfg = tmp_path / "slow.toml"
+    cfg.write_text(SLOW)
+    proc = start(tmp_path, "campaign", "run", str(cfg), "--out", str(tmp_path / "o"), "--jobs", "2")
+    # parent + forkserver + resource tracker + 2 workers
+    assert wait_for(lambda: len(group_members(proc.pid)) >= 4, 60), group_members(proc.pid)
+    time.sleep(0.5)  # let the workers start their (30 s) runs
+    os.kill(proc.pid, signal.SIGKILL)  # the parent only, as a crash or the OOM killer would
+    proc.wait()  # reap it (do not read its pipes: surviving workers would keep them open)
+    gone = wait_for(lambda: not group_members(proc.pid), 5.0)
+    leftover = group_members(proc.pid)
+    for pid in leftover:  # never leave a stray process behind, even when the test fails
+        os.kill(pid, signal.SIGKILL)
+    proc.communicate()
+    assert gone, leftover
+
+
+@needs_proc
+def test_ctrl_c_stops_within_2_s_and_prints_the_resume_command(tmp_path) -> None:
+    cfg = tmp_path / "slow.toml"
+    cfg.write_text(SLOW)
+    proc = start(tmp_path, "campaign", "run", str(cfg), "--out", str(tmp_path / "o"), "--jobs", "2")
+    assert wait_for(lambda: len(group_members(proc.pid)) >= 4, 60)
+    time.sleep(1.0)
+    sent = time.monotonic()
+    os.killpg(proc.pid, signal.SIGINT)  # as a terminal does: the whole foreground group
+    try:
+        proc.wait(timeout=30)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        raise
+    elapsed = time.monotonic() - sent
+    gone = wait_for(lambda: not group_members(proc.pid), 5.0)
+    leftover = group_members(proc.pid)
+    for pid in leftover:
+        os.kill(pid, signal.SIGKILL)
+    _, err = proc.communicate()
+    assert proc.returncode == 130, err
+    assert elapsed < 2.0, elapsed
+    assert "resume with: ugvnet campaign run" in " ".join(err.split())
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err
+    assert gone, leftover
+
+
+def test_a_second_campaign_on_the_same_folder_is_refused_with_the_holders_pid(
+    tmp_path, capsys
+) -> None:
+    out = tmp_path / "o"
+    with folder_lock(out), pytest.raises(SystemExit) as info:
+        main(["campaign", "run", "quick", "--out", str(out), "--jobs", "1", "--no-report"])
+    assert info.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and f"PID {os.getpid()}" in err
+    with folder_lock(out):  # released on exit: the next campaign may take it
+        pass
+
+
+def test_a_campaign_with_failed_runs_exits_1_with_the_count(tmp_path, monkeypatch, capsys):
+    (tmp_path / "ugvnet_test_failing.py").write_text(FAILING_MODULE)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    cfg = tmp_path / "failing.toml"
+    cfg.write_text(FAILING)
+    out = tmp_path / "o"
+    with pytest.raises(SystemExit) as info:
+        main(["campaign", "run", str(cfg), "--out", str(out), "--jobs", "1", "--no-report"])
+    assert info.value.code == 1
+    err = capsys.readouterr().err
+    assert "1 of 3 runs failed" in err and "Traceback" not in err
