@@ -175,7 +175,8 @@ def _print_summary(m: dict[str, Any]) -> None:
     rows = [
         ("packets sent / received", f"{m['sent']} / {m['received']}"),
         ("PDR", _fmt(m["pdr"])),
-        ("reachability bound", _fmt(reach)),
+        ("reachability bound (a journey exists)", _fmt(reach)),
+        ("reachable at the send instant", _fmt(m.get("reachable_instant_frac"))),
         ("PDR / bound", _fmt(m["pdr_of_reachable_bound"])),
         ("delay mean (ms), from generation", _fmt(m["delay_ms_mean"], ".2f")),
         ("delay mean (ms), excl. discovery", _fmt(m["delay_ms_mean_excl_discovery"], ".2f")),
@@ -373,6 +374,7 @@ def _print_side_by_side(runs: dict[str, dict[str, Any]]) -> None:
         ("packets sent / received", lambda m: f"{m['sent']} / {m['received']}"),
         ("PDR", lambda m: _fmt(m["pdr"])),
         ("reachability bound", lambda m: _fmt(m["reachable_frac"])),
+        ("reachable at the send instant", lambda m: _fmt(m.get("reachable_instant_frac"))),
         ("PDR / bound", lambda m: _fmt(m["pdr_of_reachable_bound"])),
         (
             "delay mean (ms), excl. discovery",

@@ -15,6 +15,7 @@ from pydantic import Field, field_validator, model_validator
 
 from ugvnet.config_io import StrictModel, build_model, load_model
 from ugvnet.errors import InputError, require
+from ugvnet.netsim.reachability import ReachabilityConfig
 
 
 class AreaConfig(StrictModel):
@@ -209,6 +210,7 @@ class SimulationConfig(StrictModel):
     protocol: ProtocolConfig = Field(default_factory=ProtocolConfig)
     services: list[ServiceConfig] = Field(default_factory=list)
     outputs: OutputConfig = Field(default_factory=OutputConfig)
+    reachability: ReachabilityConfig = Field(default_factory=ReachabilityConfig)
 
     @property
     def traffic_stop_s(self) -> float:

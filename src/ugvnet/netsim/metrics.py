@@ -14,9 +14,13 @@ Definitions (docs/netsim.md has the full list):
   delivered data packets.
 - ``drops``: data-packet drops by :class:`~ugvnet.routing.base.DropReason` (every reason
   is present, zero if none).
-- ``reachable_frac``: fraction of packet generation instants at which the destination was
-  connected to the source in the unit-disk graph of that instant (range ``R``; for the
-  Rician channel its calibrated range), computed by :func:`reachability`.
+- ``reachable_frac``: the reachability bound, the fraction of generated packets for which
+  a journey from source to destination exists within the packet's lifetime
+  (:mod:`ugvnet.netsim.reachability`); no protocol's PDR exceeds it.
+- ``reachable_instant_frac``: fraction of packet generation instants at which the
+  destination was connected to the source in the unit-disk graph of that instant (range
+  ``R``; for the Rician channel its calibrated range), computed by :func:`reachability`.
+  Buffering protocols can beat it: it is not a bound.
 """
 
 from __future__ import annotations
@@ -96,10 +100,13 @@ class MetricsCollector:
         self.dropped_uids.add(packet.uid)
 
     # ----------------------------------------------------------------- summary
-    def summary(self, reachable: np.ndarray | None = None) -> dict[str, Any]:
+    def summary(
+        self, reachable: np.ndarray | None = None, reachable_instant: np.ndarray | None = None
+    ) -> dict[str, Any]:
         """The run's metrics as a JSON-able dict (see the module docstring).
 
-        ``reachable`` is a boolean per generated packet (generation order).
+        ``reachable`` (the journey bound) and ``reachable_instant`` are booleans per
+        generated packet (generation order).
         """
         sent = len(self.generated)
         received = len(self.delivered)
@@ -142,6 +149,11 @@ class MetricsCollector:
         out["pending_at_end"] = sent - received - len(self.dropped_uids - self.delivered.keys())
         out["reachable_frac"] = (
             float(np.mean(reachable)) if reachable is not None and reachable.size else None
+        )
+        out["reachable_instant_frac"] = (
+            float(np.mean(reachable_instant))
+            if reachable_instant is not None and reachable_instant.size
+            else None
         )
         out["pdr_of_reachable_bound"] = (
             out["pdr"] / out["reachable_frac"] if out["reachable_frac"] else None

@@ -25,9 +25,10 @@ from ugvnet.netsim.channel import Channel, build_channel
 from ugvnet.netsim.config import SimulationConfig, check_config
 from ugvnet.netsim.kernel import Kernel
 from ugvnet.netsim.link import Medium
-from ugvnet.netsim.metrics import MetricsCollector, reachability
+from ugvnet.netsim.metrics import MetricsCollector
 from ugvnet.netsim.node import JitterSource, NodeDriver
 from ugvnet.netsim.pcap import PcapWriter
+from ugvnet.netsim.reachability import reachability_bounds, source_buffer_s
 from ugvnet.netsim.services import NodeService, ServiceContext
 from ugvnet.netsim.topology import NeighbourSearch, PositionTable
 from ugvnet.netsim.traffic import flow_pairs, generation_times
@@ -206,17 +207,21 @@ def simulate(
         write_setdest(config.outputs.trace_out, mobility, config.duration_s)
 
     gen = metrics.generated
+    bounds = None
     if gen:
-        reach = reachability(
+        bounds = reachability_bounds(
             topology.positions,
+            config.duration_s,
+            channel.candidate_radius_m,
+            channel.range_m,
+            topology.max_speed_mps,
             np.array([g[4] for g in gen]),
             np.array([g[2] for g in gen]),
             np.array([g[3] for g in gen]),
-            channel.range_m,
+            config.reachability,
+            source_buffer_s(config.reachability, routers),
         )
-    else:
-        reach = None
-    out = metrics.summary(reach)
+    out = metrics.summary(bounds.journey if bounds else None, bounds.instant if bounds else None)
     router_stats = _sum_stats(routers)
     out["route_discoveries"] = int(router_stats.get("route_discoveries", 0))
     out["router"] = router_stats
