@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+from contextlib import nullcontext
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -33,6 +34,7 @@ def _progress_runner(
     )
 
     from ugvnet.experiments.runner import run_campaign
+    from ugvnet.progress import Heartbeat
 
     console = Console(stderr=True)
     progress = Progress(
@@ -58,8 +60,23 @@ def _progress_runner(
         state["failed"] += res.status != "ok"
         progress.update(state["task"], advance=1, failed=state["failed"])
 
-    with progress:
-        outcome = run_campaign(campaign, out, backend, on_result=on_result, on_start=on_start)
+    done = [0, 0]  # runs stored, of total (for the plain progress lines)
+
+    def status() -> str:
+        return f"{done[0]} of {done[1]} runs done, {state['failed']} failed"
+
+    def count_start(total: int, skipped: int) -> None:
+        done[:] = [skipped, total]
+        on_start(total, skipped)
+
+    def count_result(res: RunOutcome) -> None:
+        done[0] += 1
+        on_result(res)
+
+    # rich draws the bar in a terminal; in a log the heartbeat writes timestamped lines
+    heartbeat = Heartbeat(f"campaign {campaign.name}", status)
+    with progress, heartbeat if not console.is_terminal else nullcontext():
+        outcome = run_campaign(campaign, out, backend, on_result=count_result, on_start=count_start)
     return outcome, console
 
 

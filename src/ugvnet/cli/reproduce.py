@@ -37,6 +37,7 @@ def reproduce(
     from ugvnet.cli.campaign import run_with_progress
     from ugvnet.cli.options import check_output_dir
     from ugvnet.experiments.config import load_campaign
+    from ugvnet.progress import Heartbeat
     from ugvnet.report import html as H
     from ugvnet.report.campaign_report import campaign_sections, claims_table, versions_section
     from ugvnet.report.tracking_report import run_tracking_section
@@ -51,12 +52,14 @@ def reproduce(
 
     typer.echo("tracking study (§5.1, Figs 4-6) ...", err=True)
     runs = tracking_runs or TRACKING_RUNS
-    tracking = run_tracking_section(out / "tracking", runs=runs)
+    with Heartbeat("reproduce", lambda: f"tracking study (§5.1), {runs} realizations"):
+        tracking = run_tracking_section(out / "tracking", runs=runs)
 
     typer.echo(f"network campaign '{campaign.name}' (§5.2, Figs 7-14) ...", err=True)
     campaign_dir = out / "campaign"
     outcome = run_with_progress(campaign, campaign_dir, jobs, dask, resume_hint)
-    net_sections, net_claims, facts = campaign_sections(campaign, campaign_dir, outcome.runs)
+    with Heartbeat("reproduce", lambda: "figures and report of the campaign"):
+        net_sections, net_claims, facts = campaign_sections(campaign, campaign_dir, outcome.runs)
     total_s = time.perf_counter() - started
 
     all_claims = tracking.claims + net_claims

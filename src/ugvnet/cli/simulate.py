@@ -16,6 +16,7 @@ import typer
 from ugvnet import budget
 from ugvnet.config_io import read_toml
 from ugvnet.errors import InputError
+from ugvnet.progress import Heartbeat
 
 _SPEED_PARAM = {"rwp": "speed_mps", "gauss-markov": "initial_speed_mps"}
 
@@ -316,7 +317,16 @@ def register(app: typer.Typer) -> None:
             for key, path in (("pcap", cfg.outputs.pcap), ("trace_out", cfg.outputs.trace_out)):
                 if path is not None:
                     check_output_file(Path(path), f"outputs.{key}")
-            result = simulate(cfg)
+            clock: list = []
+            with Heartbeat(
+                "simulate",
+                lambda: (
+                    f"simulated {clock[0].now:.1f} of {cfg.duration_s:g} s"
+                    if clock
+                    else "building the motion"
+                ),
+            ):
+                result = simulate(cfg, on_kernel=clock.append)
         if as_json:
             typer.echo(json.dumps(result.metrics))
         else:

@@ -162,6 +162,7 @@ def track(
         run_tracking_study,
         save_tracking_data,
     )
+    from ugvnet.progress import Heartbeat
     from ugvnet.report.tracking_figures import write_tracking_outputs
 
     names = None
@@ -195,8 +196,11 @@ def track(
     estimate = budget.check(
         budget.tracking_estimate(cfg, save_data=save_data is not None), "track", force
     )
-    study = run_tracking_study(cfg)
-    paths = write_tracking_outputs(study, out)
+    phase = ["starting"]
+    with Heartbeat("track", lambda: phase[-1]):
+        study = run_tracking_study(cfg, on_phase=phase.append)
+        phase.append("writing the figures and summary.json")
+        paths = write_tracking_outputs(study, out)
     # A file or pipe gets a fixed, wide layout (rich would use 80 columns).
     console = Console(width=None if sys.stdout.isatty() else 150)
     summary = json_ready(study.summary)

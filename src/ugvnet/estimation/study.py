@@ -20,6 +20,7 @@ from __future__ import annotations
 import json
 import time
 import zlib
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -384,8 +385,13 @@ def paper_claims(s: dict[str, Any]) -> list[dict[str, Any]]:
     ]
 
 
-def run_tracking_study(config: TrackingConfig) -> TrackingStudy:
-    """Run the study of ``config``: truth, measurements, every estimator, every index."""
+def run_tracking_study(
+    config: TrackingConfig, on_phase: Callable[[str], None] | None = None
+) -> TrackingStudy:
+    """Run the study of ``config``: truth, measurements, every estimator, every index.
+
+    ``on_phase`` (optional) is told each phase as it starts (for progress displays)."""
+    phase = on_phase or (lambda _text: None)
     K = config.steps
     times_s = config.period_s * np.arange(1, K + 1)
     k0 = int(np.searchsorted(times_s, config.transient_s - 1e-9))
@@ -397,7 +403,9 @@ def run_tracking_study(config: TrackingConfig) -> TrackingStudy:
         f" steps of the {config.duration_s} s run",
     )
     truth_model, filter_model, sensor = build_models(config)
+    phase(f"simulating {config.runs} true tracks and their RSSI")
     truth, commands, z = simulate_truth(config, truth_model, sensor)
+    phase("computing the PCRLB")
     x0_hat = np.asarray(config.x0_hat, dtype=float)
     P0 = np.asarray(config.P0, dtype=float)
 
@@ -420,7 +428,11 @@ def run_tracking_study(config: TrackingConfig) -> TrackingStudy:
     )
     u = commands if config.command == "known" else None
     outcomes: dict[str, EstimatorOutcome] = {}
-    for name in config.estimators:
+    for i, name in enumerate(config.estimators, start=1):
+        phase(
+            f"estimator {name} ({i} of {len(config.estimators)}) on {config.runs} "
+            f"realizations x {K} steps"
+        )
         est = registry.create(
             name, transition, sensor, rng=estimator_rng(config.seed, name), options=options
         )

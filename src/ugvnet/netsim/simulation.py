@@ -11,7 +11,7 @@ configuration gives identical metrics (``wall_s`` aside) and a byte-identical pc
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -86,8 +86,12 @@ def simulate(
     router_factory: RouterFactory | None = None,
     protocol_params: Any = None,
     neighbour_search: NeighbourSearch = "auto",
+    on_kernel: Callable[[Kernel], None] | None = None,
 ) -> RunResult:
     """Run one simulation.
+
+    ``on_kernel`` (optional) receives the event kernel before the run starts, e.g. for a
+    progress display that reads ``kernel.now`` from another thread.
 
     Parameters
     ----------
@@ -124,6 +128,8 @@ def simulate(
         neighbour_search,
     )
     kernel = Kernel()
+    if on_kernel is not None:
+        on_kernel(kernel)
     metrics = MetricsCollector(record_paths=config.outputs.record_paths)
     pcap = (
         PcapWriter(config.outputs.pcap, config.traffic.port)

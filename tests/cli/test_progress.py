@@ -1,0 +1,57 @@
+"""Progress in non-terminal output: timestamped stderr lines at the configured interval
+(forced to 1 s here through UGVNET_PROGRESS_INTERVAL_S; the default is 10 s)."""
+
+from __future__ import annotations
+
+import datetime as dt
+import os
+import re
+import subprocess
+import sys
+
+import pytest
+
+LINE = re.compile(r"^(\d\d):(\d\d):(\d\d) ugvnet (\S+): (.*)$")
+
+
+def progress_lines(*args: str) -> list[tuple[dt.datetime, str, str]]:
+    env = {**os.environ, "UGVNET_PROGRESS_INTERVAL_S": "1"}
+    proc = subprocess.run(
+        [sys.executable, "-m", "ugvnet.cli.app", *args],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr
+    out = []
+    for line in proc.stderr.splitlines():
+        m = LINE.match(line)
+        if m:
+            h, mi, s = (int(m[i]) for i in (1, 2, 3))
+            out.append((dt.datetime(2000, 1, 1, h, mi, s), m[4], m[5]))
+    return out
+
+
+def assert_regular(lines, what: str) -> None:
+    assert len(lines) >= 2, lines
+    assert all(name == what for _, name, _ in lines)
+    gaps = [(b[0] - a[0]).total_seconds() % 86400 for a, b in zip(lines, lines[1:], strict=False)]
+    assert max(gaps) <= 3, gaps  # every 1 s, give or take a loaded machine
+
+
+@pytest.mark.slow
+def test_simulate_reports_simulated_time(tmp_path) -> None:
+    lines = progress_lines("simulate", "-n", "150", "-d", "60", "--json")
+    assert_regular(lines, "simulate")
+    assert any(re.match(r"simulated [\d.]+ of 60 s", text) for _, _, text in lines)
+
+
+@pytest.mark.slow
+def test_track_with_all_estimators_reports_each_phase(tmp_path) -> None:
+    lines = progress_lines(
+        "track", "--runs", "10", "--duration", "100", "--estimators", "ekf,ukf,pf,imm",
+        "--particles", "100", "--out", str(tmp_path / "t"),
+    )  # fmt: skip
+    assert_regular(lines, "track")
+    assert any("estimator" in text or "figures" in text for _, _, text in lines)
