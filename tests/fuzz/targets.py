@@ -56,7 +56,10 @@ class _WouldRun(Exception):
 
 #: Small settings put before the fuzzed options (a later option wins), so an accepted
 #: ``simulate`` or ``track`` finishes in about a second.
-_SMALL = {"simulate": ["--duration", "2", "--nodes", "5"], "track": ["--runs", "2"]}
+_SMALL = {
+    "simulate": ["--duration", "2", "--nodes", "5"],
+    "track": ["--runs", "2", "--duration", "60"],
+}
 
 
 def run_cli(argv: list[str]) -> int:

@@ -4,6 +4,8 @@ configuration, TOML text, the AODV codec, and the pipeline on mutated valid conf
 
 from __future__ import annotations
 
+import contextlib
+
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
@@ -19,7 +21,8 @@ TOML_CHARS = "[]{}=.\"'ab1 \n#"
 def test_cli_arguments(argv, tmp_path_factory) -> None:
     out = tmp_path_factory.mktemp("cli")
     argv = [a.replace("{tmp}", str(out)) for a in argv]
-    targets.run_cli(argv)
+    with contextlib.chdir(out):  # relative output paths a case names land in a temp dir
+        targets.run_cli(argv)
 
 
 @given(data=targets.mutated(targets.VALID_SIMULATION))

@@ -87,6 +87,11 @@ def build_config_dict(
     size: int | None = None,
     collisions: bool | None = None,
     mac: str | None = None,
+    data_rate_mbps: float | None = None,
+    basic_rate_mbps: float | None = None,
+    rts_threshold: int | None = None,
+    retry_limit: int | None = None,
+    capture_margin_db: float | None = None,
     pcap: Path | None = None,
     trace_out: Path | None = None,
 ) -> dict[str, Any]:
@@ -147,6 +152,20 @@ def build_config_dict(
         section("link")["collisions"] = collisions
     if mac is not None:
         section("link")["mac"] = mac
+    dcf_options = {
+        "data_rate_bps": None if data_rate_mbps is None else data_rate_mbps * 1e6,
+        "basic_rate_bps": None if basic_rate_mbps is None else basic_rate_mbps * 1e6,
+        "rts_threshold_bytes": rts_threshold,
+        "short_retry_limit": retry_limit,
+    }
+    if any(v is not None for v in dcf_options.values()):
+        link = section("link")
+        dcf = dict(link.get("dcf", {}))
+        dcf.update({k: v for k, v in dcf_options.items() if v is not None})
+        link["dcf"] = dcf
+    if capture_margin_db is not None:
+        link = section("link")
+        link["phy"] = dict(link.get("phy", {})) | {"capture_margin_db": capture_margin_db}
     out = section("outputs")
     if pcap is not None:
         out["pcap"] = str(pcap)
@@ -234,6 +253,12 @@ def _protocol_rows(m: dict[str, Any]) -> list[tuple[str, str]]:
     return rows
 
 
+def _mac_help() -> str:
+    from ugvnet.netsim.mac.registry import available
+
+    return f"Link layer: {', '.join(available())} (default ideal; none = ideal, deprecated)."
+
+
 def register(app: typer.Typer) -> None:
     """Add ``simulate`` to the application."""
 
@@ -264,13 +289,34 @@ def register(app: typer.Typer) -> None:
         collisions: bool = typer.Option(
             None, "--collisions/--no-collisions", help="Overlapping receptions are lost."
         ),
-        mac: str = typer.Option(
-            None, "--mac", help="MAC: none (default, no contention) or csma (carrier sense)."
+        mac: str = typer.Option(None, "--mac", help=_mac_help()),
+        data_rate_mbps: float = typer.Option(
+            None, "--data-rate", help="dcf: unicast data rate in Mb/s (1, 2, 5.5, 11; 11)."
+        ),
+        basic_rate_mbps: float = typer.Option(
+            None, "--basic-rate", help="dcf: broadcast/ACK/RTS/CTS rate in Mb/s (1)."
+        ),
+        rts_threshold: int = typer.Option(
+            None, "--rts-threshold", help="dcf: RTS/CTS for MPDUs above this many bytes (off)."
+        ),
+        retry_limit: int = typer.Option(
+            None, "--retry-limit", help="dcf: dot11ShortRetryLimit, attempts per frame (7)."
+        ),
+        capture_margin_db: float = typer.Option(
+            None, "--capture-margin", help="dcf: frame capture margin in dB (off)."
         ),
         pcap: Path = typer.Option(None, "--pcap", help="Write every frame to this pcap file."),
         trace_out: Path = typer.Option(
             None, "--trace-out", help="Write the node motion as an ns-2 setdest trace."
         ),
+        html: Path = typer.Option(None, "--html", help="Write the animated run view (HTML)."),
+        save_run: Path = typer.Option(
+            None, "--save-run", help="Save the run for 'ugvnet view' (gzip JSON)."
+        ),
+        snapshot: str = typer.Option(
+            None, "--snapshot", help="Times (s), comma-separated, for PNG/SVG snapshots."
+        ),
+        out: Path = typer.Option(None, "--out", help="Directory for the snapshots."),
         config: Path = typer.Option(None, "--config", help="TOML file (options override it)."),
         as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
         force: bool = typer.Option(
@@ -301,6 +347,11 @@ def register(app: typer.Typer) -> None:
             size=size,
             collisions=collisions,
             mac=mac,
+            data_rate_mbps=data_rate_mbps,
+            basic_rate_mbps=basic_rate_mbps,
+            rts_threshold=rts_threshold,
+            retry_limit=retry_limit,
+            capture_margin_db=capture_margin_db,
             pcap=pcap,
             trace_out=trace_out,
         )
@@ -309,14 +360,17 @@ def register(app: typer.Typer) -> None:
         # surface while the run is built (a trace file that cannot be read).
         with option_names(given_option_fields(options)):
             data = build_config_dict(base, **options)
+            view = _ViewRequest(html, save_run, snapshot, out)
             if len(names) > 1:
-                _run_paired(data, names, as_json, force)
+                _run_paired(data, names, as_json, view, force)
                 return
             cfg = config_from_dict(data)
+            view.check(cfg.duration_s)
             budget.check(budget.simulation_estimate(cfg), "simulate", force)
             for key, path in (("pcap", cfg.outputs.pcap), ("trace_out", cfg.outputs.trace_out)):
                 if path is not None:
                     check_output_file(Path(path), f"outputs.{key}")
+            recorder = view.recorder()
             clock: list = []
             with Heartbeat(
                 "simulate",
@@ -326,14 +380,57 @@ def register(app: typer.Typer) -> None:
                     else "building the motion"
                 ),
             ):
-                result = simulate(cfg, on_kernel=clock.append)
+                result = simulate(cfg, recorder=recorder, on_kernel=clock.append)
+            view.write([(result, recorder)])
         if as_json:
             typer.echo(json.dumps(result.metrics))
         else:
             _print_summary(result.metrics)
 
 
-def _run_paired(data: dict[str, Any], names: list[str], as_json: bool, force: bool) -> None:
+class _ViewRequest:
+    """The view outputs asked for (--html, --save-run, --snapshot/--out) of one command."""
+
+    def __init__(
+        self, html: Path | None, save_run: Path | None, snapshot: str | None, out: Path | None
+    ) -> None:
+        self.html, self.save_run, self.snapshot, self.out = html, save_run, snapshot, out
+        self.wanted = any(v is not None for v in (html, save_run, snapshot, out))
+
+    def check(self, duration_s: float) -> None:
+        """Refuse bad snapshot options before the run (:class:`InputError`)."""
+        from ugvnet.cli.view import check_snapshot_options
+
+        for t in check_snapshot_options(self.snapshot, self.out):
+            if not 0.0 <= t <= duration_s:
+                raise InputError("snapshot", t, f"times in [0, {duration_s:g}] s (the duration)")
+
+    def recorder(self) -> Any:
+        from ugvnet.netsim.runlog import RunRecorder
+
+        return RunRecorder() if self.wanted else None
+
+    def write(self, results: list[tuple[Any, Any]]) -> None:
+        if not self.wanted:
+            return
+        from ugvnet.cli.view import write_view_outputs
+        from ugvnet.netsim.runlog import saved_run
+
+        runs = [saved_run(result, recorder) for result, recorder in results]
+        if self.save_run is not None:
+            from ugvnet.view.runfile import save_run
+
+            save_run(self.save_run, runs)
+        write_view_outputs(runs, self.html, self.snapshot, self.out)
+
+
+def _run_paired(
+    data: dict[str, Any],
+    names: list[str],
+    as_json: bool,
+    view: _ViewRequest | None = None,
+    force: bool = False,
+) -> None:
     """Run several protocols on the same motion, flows and seeds; print them side by side."""
     from ugvnet.netsim.config import config_from_dict
     from ugvnet.netsim.simulation import build_mobility, random_streams, simulate
@@ -352,7 +449,14 @@ def _run_paired(data: dict[str, Any], names: list[str], as_json: bool, force: bo
     # One motion for all: the same seed already gives every protocol the same mobility,
     # traffic pairs and jitter streams; building it once also saves the work.
     mobility = build_mobility(configs[0], random_streams(configs[0].seed)["mobility"])
-    runs = {cfg.protocol.name: simulate(cfg, mobility=mobility).metrics for cfg in configs}
+    view = view or _ViewRequest(None, None, None, None)
+    view.check(configs[0].duration_s)
+    results = []
+    for cfg in configs:
+        recorder = view.recorder()
+        results.append((simulate(cfg, mobility=mobility, recorder=recorder), recorder))
+    view.write(results)
+    runs = {r.config.protocol.name: r.metrics for r, _ in results}
     if as_json:
         typer.echo(json.dumps({"paired": True, "protocols": names, "runs": runs}))
         return

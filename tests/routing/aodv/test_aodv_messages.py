@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 
 from ugvnet.routing.aodv.messages import (
     MAX_NODE_INDEX,
+    UNSPECIFIED,
     Extension,
     InvalidField,
     MessageError,
@@ -33,7 +34,7 @@ from ugvnet.routing.base import BROADCAST
 nodes = st.integers(0, MAX_NODE_INDEX)
 seqs = st.integers(0, 2**32 - 1)
 extensions = st.lists(
-    st.builds(Extension, st.integers(1, 255), st.binary(min_size=1, max_size=40)), max_size=3
+    st.builds(Extension, st.integers(1, 255), st.binary(min_size=0, max_size=40)), max_size=3
 ).map(tuple)
 
 rreqs = st.builds(
@@ -55,7 +56,7 @@ rreps = st.builds(
     Rrep,
     dest=nodes,
     dest_seq=seqs,
-    orig=nodes,
+    orig=st.one_of(nodes, st.just(UNSPECIFIED)),  # 0.0.0.0: INET's Hello originator
     lifetime_ms=seqs,
     hop_count=st.integers(0, 255),
     repair=st.booleans(),
@@ -139,10 +140,10 @@ def test_extensions_follow_the_message_as_type_length_data() -> None:
     msg = Rrep(1, 2, 3, 4, extensions=(Extension(200, b"\x01\x02\x03"), Extension(5, b"z")))
     raw = encode(msg)
     assert raw[20:] == b"\xc8\x03\x01\x02\x03\x05\x01z"
-    with pytest.raises(ValueError, match="allowed 1..255"):
-        Extension(5, b"")
-    with pytest.raises(InvalidField, match="length 0"):
-        decode(raw[:20] + b"\x05\x00")
+    with pytest.raises(ValueError, match="allowed 0..255"):
+        Extension(5, bytes(256))
+    # §9: Length 0 is a length (no data bytes)
+    assert decode(raw[:20] + b"\x05\x00").extensions == (Extension(5, b""),)
 
 
 def test_over_long_bytes_are_rejected() -> None:

@@ -201,7 +201,7 @@ def test_destination_replies_with_max_of_own_and_requested_seq() -> None:
     ((rrep, a),) = sent(out, Rrep)
     assert a.next_hop == 4
     assert (rrep.dest, rrep.orig, rrep.hop_count, rrep.dest_seq) == (9, 0, 0, 5)
-    assert rrep.lifetime_ms == 6000  # MY_ROUTE_TIMEOUT
+    assert rrep.lifetime_ms == 11200  # MY_ROUTE_TIMEOUT = 2 * PATH_DISCOVERY_TIME (§10 MUST)
     assert sent(out, Rreq) == []  # the destination does not re-broadcast
 
 

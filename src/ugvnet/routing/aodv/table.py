@@ -38,7 +38,8 @@ def seq_increment(s: int) -> int:
 
 class RouteState(Enum):
     """A route table entry is valid (usable), invalid (kept for its sequence number until
-    DELETE_PERIOD ends) or being repaired (local repair; unused here)."""
+    DELETE_PERIOD ends) or being repaired (local repair, §6.12: not usable, its discovery
+    is running)."""
 
     VALID = "valid"
     INVALID = "invalid"
@@ -99,6 +100,10 @@ def offers_fresher_route(
     return not entry.is_valid(now) or hop_count < entry.hop_count
 
 
+def _by_dest(entry: RouteEntry) -> int:
+    return entry.dest
+
+
 class RoutingTable:
     """Route entries by destination.
 
@@ -137,6 +142,18 @@ class RoutingTable:
         """Insert or replace the entry for ``entry.dest``."""
         self._entries[entry.dest] = entry
 
+    def hold(self, dest: int, until_s: float, now: float) -> None:
+        """Keep an unusable entry for ``dest`` at least until ``until_s`` (§6.4: an entry
+        waiting for an RREP is not expunged before now + 2 * NET_TRAVERSAL_TIME)."""
+        entry = self.get(dest, now)
+        if entry is not None and not entry.is_valid(now):
+            entry.lifetime_s = max(entry.lifetime_s, until_s)
+
+    def remove_precursor(self, neighbour: int) -> None:
+        """Take ``neighbour`` out of every precursor list (its link is lost)."""
+        for entry in self._entries.values():
+            entry.precursors.discard(neighbour)
+
     def valid_via(self, next_hop: int, now: float) -> list[RouteEntry]:
         """Usable entries whose next hop is ``next_hop``, sorted by destination."""
         return sorted(
@@ -159,6 +176,19 @@ class RoutingTable:
             if entry is not None:
                 out.append(entry)
         return out
+
+    def valid_snapshot(self, now: float) -> list[RouteEntry]:
+        """The entries usable at ``now``, sorted by destination, without expiring or deleting
+        anything (for observers that must not change the table they read)."""
+        valid = RouteState.VALID  # RouteEntry.is_valid, inlined: observers call this often
+        usable = [e for e in self._entries.values() if e.state is valid and e.lifetime_s >= now]
+        usable.sort(key=_by_dest)
+        return usable
+
+    def peek_valid(self, dest: int, now: float) -> RouteEntry | None:
+        """The entry for ``dest`` if usable at ``now``, changing nothing (for observers)."""
+        entry = self._entries.get(dest)
+        return entry if entry is not None and entry.is_valid(now) else None
 
     def __len__(self) -> int:
         return len(self._entries)
