@@ -42,6 +42,14 @@ def run_digest(link: dict, channel: str, tmp_path) -> str:
     metrics = dict(simulate(cfg).metrics)
     for key in ("wall_s", "events_per_s"):
         metrics.pop(key)
+    # The pins predate the journey bound: compare the link layer on the metrics of then,
+    # whose reachable_frac was today's instantaneous fraction.
+    metrics["reachable_frac"] = metrics.pop("reachable_instant_frac")
+    metrics["pdr_of_reachable_bound"] = (
+        metrics["pdr"] / metrics["reachable_frac"] if metrics["reachable_frac"] else None
+    )
+    for flow in metrics["flows"]:
+        flow["reachable_frac"] = flow.pop("reachable_instant_frac")
     h = hashlib.sha256(json.dumps(metrics, sort_keys=True).encode())
     h.update(pcap.read_bytes())
     return h.hexdigest()[:16]

@@ -23,6 +23,9 @@ def mobile_config(protocol: str = "aodv", duration_s: float | None = None):
     data = {**MOBILE, "protocol": {"name": protocol}}
     if duration_s is not None:
         data["duration_s"] = duration_s
+        # the traffic stops where the full run's does, or at the truncated end
+        stop = min(MOBILE["traffic"]["stop_s"], duration_s)
+        data["traffic"] = {**MOBILE["traffic"], "stop_s": stop}
     return config_from_dict(data)
 
 

@@ -163,6 +163,8 @@ class MetricsCollector:
             out["pdr"] / out["reachable_frac"] if out["reachable_frac"] else None
         )
         out["flows"] = self._flows(reachable)
+        for f, inst in zip(out["flows"], self._flows(reachable_instant), strict=True):
+            f["reachable_instant_frac"] = inst["reachable_frac"]
         return out
 
     def _flows(self, reachable: np.ndarray | None) -> list[dict[str, Any]]:
