@@ -42,9 +42,9 @@ def assert_regular(lines, what: str) -> None:
 
 @pytest.mark.slow
 def test_simulate_reports_simulated_time(tmp_path) -> None:
-    lines = progress_lines("simulate", "-n", "150", "-d", "60", "--json")
+    lines = progress_lines("simulate", "-n", "200", "-d", "200", "--json")
     assert_regular(lines, "simulate")
-    assert any(re.match(r"simulated [\d.]+ of 60 s", text) for _, _, text in lines)
+    assert any(re.match(r"simulated [\d.]+ of 200 s", text) for _, _, text in lines)
 
 
 @pytest.mark.slow
