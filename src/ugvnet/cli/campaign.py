@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+from contextlib import nullcontext
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -37,6 +38,7 @@ def _progress_runner(
     )
 
     from ugvnet.experiments.runner import run_campaign
+    from ugvnet.progress import Heartbeat
 
     console = Console(stderr=True)
     progress = Progress(
@@ -62,13 +64,28 @@ def _progress_runner(
         state["failed"] += res.status != "ok"
         progress.update(state["task"], advance=1, failed=state["failed"])
 
-    with progress:
+    done = [0, 0]  # runs stored, of total (for the plain progress lines)
+
+    def status() -> str:
+        return f"{done[0]} of {done[1]} runs done, {state['failed']} failed"
+
+    def count_start(total: int, skipped: int) -> None:
+        done[:] = [skipped, total]
+        on_start(total, skipped)
+
+    def count_result(res: RunOutcome) -> None:
+        done[0] += 1
+        on_result(res)
+
+    # rich draws the bar in a terminal; in a log the heartbeat writes timestamped lines
+    heartbeat = Heartbeat(f"campaign {campaign.name}", status)
+    with progress, heartbeat if not console.is_terminal else nullcontext():
         outcome = run_campaign(
             campaign,
             out,
             backend,
-            on_result=on_result,
-            on_start=on_start,
+            on_result=count_result,
+            on_start=count_start,
             reuse_stale=reuse_stale,
         )
     return outcome, console
@@ -113,6 +130,33 @@ def run_with_progress(
     return outcome
 
 
+#: Most worker processes per core that ``--jobs`` accepts (more only adds overhead).
+MAX_JOBS_PER_CORE = 8
+
+
+def check_jobs(jobs: int | None) -> None:
+    """Refuse a ``--jobs`` below 1 or far beyond the machine's cores."""
+    import os
+
+    limit = MAX_JOBS_PER_CORE * (os.cpu_count() or 1)
+    if jobs is not None and not 1 <= jobs <= limit:
+        raise InputError(
+            "--jobs", jobs, f"a whole number from 1 to {limit} ({MAX_JOBS_PER_CORE} per core)"
+        )
+
+
+def exit_on_failures(outcome: CampaignOutcome) -> None:
+    """Exit with status 1, naming the count, when runs of the campaign failed."""
+    failed = outcome.failed  # failed runs are retried on resume, so none hides in the store
+    if failed:
+        sys.stderr.write(
+            f"ugvnet: error: {failed} of {outcome.total} runs failed (their tracebacks are "
+            f"stored in {outcome.out_dir / 'results.sqlite'}; `ugvnet results export` lists "
+            "them)\n"
+        )
+        raise typer.Exit(1)
+
+
 def register(app: typer.Typer) -> None:
     """Add the `campaign`, `config` and `results` command groups."""
     campaign_app = typer.Typer(help="Run experiment campaigns.", no_args_is_help=True)
@@ -134,14 +178,20 @@ def register(app: typer.Typer) -> None:
             help="Keep stored runs made by other code (another ugvnet version or source) "
             "instead of rerunning them; the report marks them stale.",
         ),
+        force: bool = typer.Option(
+            False, "--force", help="Run even beyond the work budget (docs/budget.md)."
+        ),
     ) -> None:
-        """Run (or resume) a campaign; finished runs are skipped."""
+        """Run (or resume) a campaign; finished runs are skipped. Exits 1 if any run
+        failed (the count is printed), 130 on Ctrl-C."""
+        from ugvnet import budget
+        from ugvnet.cli.options import check_output_dir
         from ugvnet.experiments.config import load_campaign
 
+        check_jobs(jobs)
         campaign = load_campaign(config)
-        out_dir = out or Path(campaign.name)
-        if jobs is not None and jobs < 1:
-            raise InputError("jobs", jobs, "an integer >= 1")
+        out_dir = check_output_dir(out or Path(campaign.name), "--out")
+        budget.check(budget.campaign_estimate(campaign), "campaign", force)
         hint = " ".join(["ugvnet", *sys.argv[1:]]) if sys.argv else "the same command"
         outcome = run_with_progress(campaign, out_dir, jobs, dask, hint, reuse_stale=reuse_stale)
         if report:
@@ -151,6 +201,7 @@ def register(app: typer.Typer) -> None:
                 campaign, out_dir, runs=outcome.runs, reuse_stale=reuse_stale
             )
             typer.echo(f"report: {index}")
+        exit_on_failures(outcome)
 
     @config_app.command("show")
     def config_show(
@@ -172,13 +223,14 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Export the stored runs made by the running code (metrics flattened to columns) as
         CSV or Parquet; --all adds the runs made by other code."""
+        from ugvnet.cli.options import check_output_file, option_names
         from ugvnet.experiments.code_identity import current_code
         from ugvnet.experiments.store import ResultStore, export_csv, export_parquet
 
         if fmt not in ("csv", "parquet"):
-            raise InputError("format", fmt, "csv or parquet")
-        target = output or folder / f"results.{fmt}"
-        with ResultStore.open_existing(folder) as store:
+            raise InputError("--format", fmt, "csv or parquet")
+        target = check_output_file(output or folder / f"results.{fmt}", "--output")
+        with option_names({"out": "FOLDER"}), ResultStore.open_existing(folder) as store:
             records = store.records(current=None if every else current_code())
         (export_csv if fmt == "csv" else export_parquet)(records, target)
         typer.echo(f"{len(records)} runs -> {target}")

@@ -13,8 +13,49 @@ from typing import Any
 
 import typer
 
+from ugvnet import budget
 from ugvnet.config_io import read_toml
 from ugvnet.errors import InputError
+from ugvnet.progress import Heartbeat
+
+#: Configuration field (dotted) set by each command-line option, so that an error about a
+#: value the user typed names the option (``--duration``), not the key (``duration_s``).
+OPTION_FIELDS = {
+    "nodes": ("--nodes", "nodes"),
+    "duration": ("--duration", "duration_s"),
+    "seed": ("--seed", "seed"),
+    "protocol": ("--protocol", "protocol.name"),
+    "mobility": ("--mobility", "mobility.model"),
+    "speed": ("--speed", "mobility.params.speed_mps"),
+    "pause": ("--pause", "mobility.params.pause_s"),
+    "trace": ("--trace", "mobility.params.path"),
+    "range_m": ("--range", "channel.range_m"),
+    "channel": ("--channel", "channel.model"),
+    "k_factor": ("--k-factor", "channel.k_factor"),
+    "pairs": ("--pairs", "traffic.pairs"),
+    "flows": ("--flow", "traffic.flows"),
+    "rate": ("--rate", "traffic.rate_pps"),
+    "size": ("--size", "traffic.size_bytes"),
+    "mac": ("--mac", "link.mac"),
+    "pcap": ("--pcap", "outputs.pcap"),
+    "trace_out": ("--trace-out", "outputs.trace_out"),
+}
+
+
+def given_option_fields(options: dict[str, Any]) -> dict[str, str]:
+    """``{config field: option}`` for the options in ``options`` that were given."""
+    out = {}
+    for key, value in options.items():
+        if value is not None and key in OPTION_FIELDS:
+            option, field = OPTION_FIELDS[key]
+            out[field] = option
+            if key == "speed":  # gauss-markov takes the speed as its initial speed
+                out["mobility.params.initial_speed_mps"] = option
+                out["mobility.speed_mps"] = option
+                out["mobility.initial_speed_mps"] = option
+            if key == "trace":
+                out["mobility.path"] = option
+    return out
 
 
 def _parse_flow(text: str) -> dict[str, int]:
@@ -172,7 +213,8 @@ def _print_summary(m: dict[str, Any]) -> None:
     rows = [
         ("packets sent / received", f"{m['sent']} / {m['received']}"),
         ("PDR", _fmt(m["pdr"])),
-        ("reachability bound", _fmt(reach)),
+        ("reachability bound (a journey exists)", _fmt(reach)),
+        ("reachable at the send instant", _fmt(m.get("reachable_instant_frac"))),
         ("PDR / bound", _fmt(m["pdr_of_reachable_bound"])),
         ("delay mean (ms), from generation", _fmt(m["delay_ms_mean"], ".2f")),
         ("delay mean (ms), excl. discovery", _fmt(m["delay_ms_mean_excl_discovery"], ".2f")),
@@ -296,14 +338,17 @@ def register(app: typer.Typer) -> None:
         out: Path = typer.Option(None, "--out", help="Directory for the snapshots."),
         config: Path = typer.Option(None, "--config", help="TOML file (options override it)."),
         as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
+        force: bool = typer.Option(
+            False, "--force", help="Run even beyond the work budget (docs/budget.md)."
+        ),
     ) -> None:
         """Simulate a MANET run and report PDR, delay, overhead and the reachability bound."""
+        from ugvnet.cli.options import check_output_file, option_names
         from ugvnet.netsim.config import config_from_dict
         from ugvnet.netsim.simulation import simulate
 
-        base = read_toml(config) if config is not None else {}
-        data = build_config_dict(
-            base,
+        base = read_toml(config, field="--config") if config is not None else {}
+        options = dict(
             nodes=nodes,
             protocol=protocol,
             mobility=mobility,
@@ -316,7 +361,7 @@ def register(app: typer.Typer) -> None:
             channel=channel,
             k_factor=k_factor,
             pairs=pairs,
-            flows=flows,
+            flows=flows or None,
             rate=rate,
             size=size,
             collisions=collisions,
@@ -330,15 +375,32 @@ def register(app: typer.Typer) -> None:
             trace_out=trace_out,
         )
         names = [name.strip() for name in (protocol or "").split(",") if name.strip()]
-        view = _ViewRequest(html, save_run, snapshot, out)
-        if len(names) > 1:
-            _run_paired(data, names, as_json, view)
-            return
-        cfg = config_from_dict(data)
-        view.check(cfg.duration_s)
-        recorder = view.recorder()
-        result = simulate(cfg, recorder=recorder)
-        view.write([(result, recorder)])
+        # Errors about a value typed on the command line name its option, also when they
+        # surface while the run is built (a trace file that cannot be read).
+        with option_names(given_option_fields(options)):
+            data = build_config_dict(base, **options)
+            view = _ViewRequest(html, save_run, snapshot, out)
+            if len(names) > 1:
+                _run_paired(data, names, as_json, view, force)
+                return
+            cfg = config_from_dict(data)
+            view.check(cfg.duration_s)
+            budget.check(budget.simulation_estimate(cfg), "simulate", force)
+            for key, path in (("pcap", cfg.outputs.pcap), ("trace_out", cfg.outputs.trace_out)):
+                if path is not None:
+                    check_output_file(Path(path), f"outputs.{key}")
+            recorder = view.recorder()
+            clock: list = []
+            with Heartbeat(
+                "simulate",
+                lambda: (
+                    f"simulated {clock[0].now:.1f} of {cfg.duration_s:g} s"
+                    if clock
+                    else "building the motion"
+                ),
+            ):
+                result = simulate(cfg, recorder=recorder, on_kernel=clock.append)
+            view.write([(result, recorder)])
         if as_json:
             typer.echo(json.dumps(result.metrics))
         else:
@@ -382,7 +444,11 @@ class _ViewRequest:
 
 
 def _run_paired(
-    data: dict[str, Any], names: list[str], as_json: bool, view: _ViewRequest | None = None
+    data: dict[str, Any],
+    names: list[str],
+    as_json: bool,
+    view: _ViewRequest | None = None,
+    force: bool = False,
 ) -> None:
     """Run several protocols on the same motion, flows and seeds; print them side by side."""
     from ugvnet.netsim.config import config_from_dict
@@ -397,6 +463,8 @@ def _run_paired(
     configs = [
         config_from_dict({**data, "protocol": {**_protocol_table(data), "name": n}}) for n in names
     ]
+    for cfg in configs:
+        budget.check(budget.simulation_estimate(cfg), "simulate", force)
     # One motion for all: the same seed already gives every protocol the same mobility,
     # traffic pairs and jitter streams; building it once also saves the work.
     mobility = build_mobility(configs[0], random_streams(configs[0].seed)["mobility"])
@@ -439,6 +507,7 @@ def _print_side_by_side(runs: dict[str, dict[str, Any]]) -> None:
         ("packets sent / received", lambda m: f"{m['sent']} / {m['received']}"),
         ("PDR", lambda m: _fmt(m["pdr"])),
         ("reachability bound", lambda m: _fmt(m["reachable_frac"])),
+        ("reachable at the send instant", lambda m: _fmt(m.get("reachable_instant_frac"))),
         ("PDR / bound", lambda m: _fmt(m["pdr_of_reachable_bound"])),
         (
             "delay mean (ms), excl. discovery",

@@ -35,6 +35,12 @@ def _fmt(value: Any, digits: int = 3) -> str:
     return f"{value:.{digits}g}"
 
 
+def _f(value: float | None, spec: str) -> str:
+    """``value`` formatted with ``spec``; "n/a" when a statistic is undefined (None: e.g.
+    no measurement survived ``p_miss`` in a window)."""
+    return "n/a" if value is None else format(value, spec)
+
+
 def tests_table(summary: dict[str, Any]) -> Table:
     """Every test of every estimator: the statistic compared, its limit, the pooled verdict
     and the share of realizations that pass alone (the seed-robust verdict)."""
@@ -65,8 +71,8 @@ def tests_table(summary: dict[str, Any]) -> Table:
             t.add_row(
                 name,
                 f"zero-mean {c['component']}",
-                f"|{c['statistic']:+.4f}|",
-                f"< {c['bound']:.4f}",
+                f"|{_f(c['statistic'], '+.4f')}|",
+                f"< {_f(c['bound'], '.4f')}",
                 _verdict(c["passed"]),
                 zm_share,
                 zm_verdict,
@@ -76,8 +82,8 @@ def tests_table(summary: dict[str, Any]) -> Table:
             t.add_row(
                 name,
                 f"whiteness {c['component']}",
-                f"{c['fraction_outside']:.1%} of lags outside ±{c['bound']:.4f}",
-                f"< {c['max_outside_fraction']:.0%}",
+                f"{_f(c['fraction_outside'], '.1%')} of lags outside ±{_f(c['bound'], '.4f')}",
+                f"< {_f(c['max_outside_fraction'], '.0%')}",
                 _verdict(c["passed"]),
                 wh_share,
                 wh_verdict,
@@ -86,7 +92,7 @@ def tests_table(summary: dict[str, Any]) -> Table:
         t.add_row(
             name,
             f"WSSR (window {w['window_steps']})",
-            f"max/thr {w['statistic_max_wssr_over_threshold']:.3f}",
+            f"max/thr {_f(w['statistic_max_wssr_over_threshold'], '.3f')}",
             "< 1 (simultaneous 95 %)",
             _verdict(w["passed"]),
             *alone("wssr"),
@@ -96,10 +102,11 @@ def tests_table(summary: dict[str, Any]) -> Table:
             t.add_row(
                 name,
                 label,
-                f"{b['fraction_outside']:.0%} of steps out (mean {b['time_average']:.2f}, "
-                f"expected {b['expected']:.2f}, above {b['fraction_above']:.0%})",
-                f"<= {b['max_outside_fraction']:.0%} out of "
-                f"[{b['lower_median']:.2f}, {b['upper_median']:.2f}]",
+                f"{_f(b['fraction_outside'], '.0%')} of steps out (mean "
+                f"{_f(b['time_average'], '.2f')}, expected {_f(b['expected'], '.2f')}, "
+                f"above {_f(b['fraction_above'], '.0%')})",
+                f"<= {_f(b['max_outside_fraction'], '.0%')} out of "
+                f"[{_f(b['lower_median'], '.2f')}, {_f(b['upper_median'], '.2f')}]",
                 _verdict(b["passed"]),
                 *alone(key),
             )
@@ -221,32 +228,60 @@ def track(
         help="paper: one noise-free §5.1 track, Monte Carlo over the measurement noise; "
         "random-truth: every realization draws its own truth from P(0|0) with sigma_w = 0.5.",
     ),
+    force: bool = typer.Option(
+        False, "--force", help="Run even beyond the work budget (docs/budget.md)."
+    ),
 ) -> None:
     """Run the §5.1 tracking study: EKF (and other estimators) on RSSI, every §3.4 index."""
+    from ugvnet import budget
+    from ugvnet.cli.options import check_output_dir, check_output_file, option_names
     from ugvnet.estimation.config import load_tracking_config
     from ugvnet.estimation.study import (
         json_ready,
         run_tracking_study,
         save_tracking_data,
     )
+    from ugvnet.progress import Heartbeat
     from ugvnet.report.tracking_figures import write_tracking_outputs
 
     names = None
     if estimators is not None:
         names = [n.strip() for n in estimators.split(",") if n.strip()]
-    cfg = load_tracking_config(
-        str(config) if config is not None else None,
-        estimator_settings=parse_estimator_params(estimator_param or []),
-        preset=preset,
-        runs=runs,
-        seed=seed,
-        duration_s=duration,
-        command=command,
-        estimators=names,
-        particles=particles,
+    given = {
+        field: option
+        for field, option, value in (
+            ("runs", "--runs", runs),
+            ("seed", "--seed", seed),
+            ("duration_s", "--duration", duration),
+            ("command", "--command", command),
+            ("estimators", "--estimators", names),
+            ("particles", "--particles", particles),
+        )
+        if value is not None
+    }
+    with option_names(given):
+        cfg = load_tracking_config(
+            str(config) if config is not None else None,
+            estimator_settings=parse_estimator_params(estimator_param or []),
+            preset=preset,
+            runs=runs,
+            seed=seed,
+            duration_s=duration,
+            command=command,
+            estimators=names,
+            particles=particles,
+        )
+    check_output_dir(out, "--out")
+    if save_data is not None:
+        check_output_file(save_data, "--save-data")
+    estimate = budget.check(
+        budget.tracking_estimate(cfg, save_data=save_data is not None), "track", force
     )
-    study = run_tracking_study(cfg)
-    paths = write_tracking_outputs(study, out)
+    phase = ["starting"]
+    with Heartbeat("track", lambda: phase[-1]):
+        study = run_tracking_study(cfg, on_phase=phase.append)
+        phase.append("writing the figures and summary.json")
+        paths = write_tracking_outputs(study, out)
     # A file or pipe gets a fixed, wide layout (rich would use 80 columns).
     console = Console(width=None if sys.stdout.isatty() else 150)
     summary = json_ready(study.summary)
@@ -263,7 +298,10 @@ def track(
         console.print(by_distance)
     console.print(claims_table(summary, preset))
     if save_data is not None:
-        console.print(f"data: {save_tracking_data(study, save_data)}")
+        console.print(
+            f"data (about {budget.human_bytes(estimate.output_bytes)}): "
+            f"{save_tracking_data(study, save_data)}"
+        )
     console.print(f"figures and summary: {paths['summary'].parent}")
 
 

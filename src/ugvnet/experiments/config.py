@@ -44,17 +44,22 @@ def _registered_protocol(name: str) -> str:
 ProtocolName = Annotated[str, AfterValidator(_registered_protocol)]
 PositiveFloat = Annotated[float, Field(gt=0)]
 NonNegativeFloat = Annotated[float, Field(ge=0)]
+#: Times in seconds up to about 30 years of simulated time; the work budget refuses far less.
+TimeS = Annotated[float, Field(ge=0, le=1e9)]
 
 
 class NetworkConfig(StrictModel):
     """Radio network: area in metres, range in metres, reception model."""
 
-    area_m: tuple[PositiveFloat, PositiveFloat] = (2000.0, 1500.0)
-    range_m: PositiveFloat = 250.0
+    area_m: tuple[Annotated[float, Field(ge=1, le=1e6)], Annotated[float, Field(ge=1, le=1e6)]] = (
+        2000.0,
+        1500.0,
+    )
+    range_m: Annotated[float, Field(gt=0, le=1e6)] = 250.0
     #: A registered channel model (``ugvnet.channels``).
     channel: str = "rician"
     #: Rician K-factor (linear); None keeps the simulator's default. Rayleigh at 0.
-    rician_k: NonNegativeFloat | None = None
+    rician_k: Annotated[float, Field(ge=0, le=1e4)] | None = None
     collisions: bool = False
     #: A MAC of :mod:`ugvnet.netsim.mac.registry` (docs/netsim.md): "ideal" (no
     #: contention), "csma" (carrier sense, DCF-style backoff), "dcf" (IEEE 802.11 DCF).
@@ -85,8 +90,8 @@ class MobilityConfig(StrictModel):
     #: A registered mobility model (``ugvnet.mobility``).
     model: str = "rwp"
     #: Mapped to the model's own parameters by its registration (mobility.registry).
-    speed_mps: PositiveFloat = 45.0
-    pause_s: NonNegativeFloat = 0.0
+    speed_mps: Annotated[float, Field(gt=0, le=1000.0)] = 45.0
+    pause_s: Annotated[float, Field(ge=0, le=1e6)] = 0.0
 
     @field_validator("model")
     @classmethod
@@ -99,11 +104,11 @@ class MobilityConfig(StrictModel):
 class TrafficConfig(StrictModel):
     """One CBR/UDP flow from the pair's source to its destination."""
 
-    rate_pps: PositiveFloat = 4.0
+    rate_pps: Annotated[float, Field(gt=0, le=1e6)] = 4.0
     packet_bytes: Annotated[int, Field(ge=1, le=65507)] = 512
-    start_s: NonNegativeFloat = 1.0
+    start_s: TimeS = 1.0
     #: None: until the end of the run.
-    stop_s: PositiveFloat | None = None
+    stop_s: Annotated[float, Field(gt=0, le=1e9)] | None = None
 
 
 class SweepConfig(StrictModel):
@@ -115,8 +120,8 @@ class SweepConfig(StrictModel):
         100,
         125,
     ]
-    distributions: Annotated[int, Field(ge=1)] = 5
-    pairs: Annotated[int, Field(ge=1)] = 10
+    distributions: Annotated[int, Field(ge=1, le=100_000)] = 5
+    pairs: Annotated[int, Field(ge=1, le=100_000)] = 10
 
     @field_validator("n_nodes")
     @classmethod
@@ -130,9 +135,9 @@ class PaperModeConfig(StrictModel):
     """Parameters used only in ``paper`` mode (the LocPred source of §5.2.1)."""
 
     #: The "manually-chosen time sample k_c at which the EKF has converged", in seconds.
-    converged_time_s: PositiveFloat = 100.0
+    converged_time_s: Annotated[float, Field(gt=0, le=1e7)] = 100.0
     #: Length of the one Gauss-Markov trajectory the EKF tracks, seconds (>= converged_time_s).
-    trajectory_s: PositiveFloat = 150.0
+    trajectory_s: Annotated[float, Field(gt=0, le=1e7)] = 150.0
 
 
 class CampaignConfig(StrictModel):
@@ -141,7 +146,7 @@ class CampaignConfig(StrictModel):
     name: Annotated[str, Field(min_length=1, pattern=r"^[A-Za-z0-9_.-]+$")] = "campaign"
     mode: Literal["paired", "paper"] = "paired"
     seed: Annotated[int, Field(ge=0, lt=2**63)] = 2016
-    duration_s: PositiveFloat = 100.0
+    duration_s: Annotated[float, Field(gt=0, le=1e9)] = 100.0
     # The simulator comes before the protocols: its module is imported first, so protocols
     # it registers when imported are known when the protocol names are checked.
     simulator: Annotated[str, Field(pattern=r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$")] = DEFAULT_SIMULATOR
@@ -167,6 +172,14 @@ class CampaignConfig(StrictModel):
             ) from None
         return value
 
+    @field_validator("name")
+    @classmethod
+    def _not_a_parent(cls, value: str) -> str:
+        # "." or ".." would put the store into the current or the parent folder
+        if set(value) == {"."}:
+            raise ValueError("a name that is not only dots (letters, digits, _ . -)")
+        return value
+
     @field_validator("protocols")
     @classmethod
     def _known_protocols(cls, value: list[str]) -> list[str]:
@@ -182,6 +195,10 @@ class CampaignConfig(StrictModel):
             )
         if self.traffic.stop_s is not None and self.traffic.stop_s <= self.traffic.start_s:
             raise ValueError("traffic.stop_s must be > traffic.start_s")
+        if self.traffic.stop_s is not None and self.traffic.stop_s > self.duration_s:
+            raise ValueError(
+                f"traffic.stop_s ({self.traffic.stop_s}) must be <= duration_s ({self.duration_s})"
+            )
         if self.paper.trajectory_s < self.paper.converged_time_s:
             raise ValueError("paper.trajectory_s must be >= paper.converged_time_s")
         return self
@@ -234,4 +251,12 @@ def load_campaign(source: str | Path) -> CampaignConfig:
             str(source),
             "an existing TOML file or a preset: " + ", ".join(preset_names()),
         )
-    return build_campaign(read_toml(p, field="campaign"))
+    data = read_toml(p, field="campaign")
+    if not data:
+        raise InputError(
+            "campaign",
+            str(p),
+            "a campaign file with at least one setting (an empty file is not the default "
+            "campaign; `ugvnet config show quick` prints one to start from)",
+        )
+    return build_campaign(data)
