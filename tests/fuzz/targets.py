@@ -79,7 +79,7 @@ def run_cli(argv: list[str]) -> int:
     err = io.StringIO()
     with (
         mock.patch("ugvnet.cli.campaign.run_with_progress", would_run),
-        mock.patch("ugvnet.report.tracking_report.run_tracking_section", would_run),
+        mock.patch("ugvnet.experiments.tracking_run.run_stored_tracking", would_run),
         contextlib.redirect_stderr(err),
         contextlib.redirect_stdout(io.StringIO()),
     ):

@@ -15,7 +15,7 @@ the heap). Cancelled entries are not counted as processed events.
 
 Why not SimPy: ``benchmarks/bench_kernel.py`` runs the same workload (timer chains with
 random delays) on SimPy's ``Environment.timeout`` + callbacks and on this kernel; this one
-is several times faster per event (see ``docs/netsim.md``), and the simulator needs no
+is 1.3-1.5x faster per event (docs/measured.json, ``kernel.vs_simpy_*``), and the simulator needs no
 process/generator semantics, only callbacks.
 """
 
