@@ -14,7 +14,7 @@ machine is shared: wall times are noisy, CPU times less so.
     python benchmarks/bench_netsim.py --macs [--nodes 50 125]  # every MAC, cost vs ideal
 
 ``--macs`` runs the same scenario (same seed, so the same trace and flow) under every MAC
-of :mod:`ugvnet.netsim.mac.registry` in one process and prints each one's CPU time, kernel
+of :mod:`ugvnet.netsim.mac_registry` in one process and prints each one's CPU time, kernel
 events, PDR and its CPU ratio to ``ideal`` measured in the same run.
 
 ``--scaling`` isolates the neighbour search: at the density of 100 nodes in 2000 m x 1500 m
@@ -36,8 +36,8 @@ import time
 import numpy as np
 
 from ugvnet.mobility.registry import build
+from ugvnet.netsim import mac_registry
 from ugvnet.netsim.config import SimulationConfig, config_from_dict
-from ugvnet.netsim.mac import registry as mac_registry
 from ugvnet.netsim.simulation import simulate
 from ugvnet.netsim.topology import PositionTable
 

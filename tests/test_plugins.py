@@ -27,9 +27,17 @@ def _registry(points: dict[str, str], monkeypatch) -> plugins.Registry:
 
 def test_builtins_are_the_entry_points_declared_in_pyproject() -> None:
     declared = tomllib.loads(PYPROJECT.read_text())["project"]["entry-points"]
-    for group in (plugins.PROTOCOLS, plugins.ESTIMATORS, plugins.MOBILITY, plugins.CHANNELS):
+    groups = (
+        plugins.PROTOCOLS,
+        plugins.ESTIMATORS,
+        plugins.MOBILITY,
+        plugins.CHANNELS,
+        plugins.MAC,
+    )
+    for group in groups:
         assert plugins.names(group) == ", ".join(sorted(declared[group]))
     assert plugins.names(plugins.PROTOCOLS) == "aodv, locpred, locpred-let"
+    assert plugins.names(plugins.MAC) == "csma, dcf, ideal"
 
 
 def test_listing_imports_nothing_and_lookup_imports_the_module(monkeypatch, tmp_path) -> None:
@@ -150,3 +158,43 @@ def test_a_registered_channel_is_built_by_the_simulator(monkeypatch) -> None:
     assert (
         info.value.field == "channel.model" and "half-disk, rician, unit-disk" in info.value.allowed
     )
+
+
+def test_checking_a_mac_name_imports_no_mac_nor_the_event_kernel() -> None:
+    # The real-time driver reads SimulationConfig; it must not pull in the simulator
+    # (pyproject's import-linter contracts). A fresh interpreter shows what is imported.
+    import os
+    import subprocess
+
+    code = (
+        "import sys\n"
+        "from ugvnet.netsim.config import LinkConfig\n"
+        "assert LinkConfig(mac='none').mac == 'ideal'\n"
+        "assert LinkConfig(mac='dcf').mac == 'dcf'\n"
+        "try:\n"
+        "    LinkConfig(mac='tdma')\n"
+        "except ValueError as e:\n"
+        "    assert 'one of csma, dcf, ideal' in str(e), e\n"
+        "else:\n"
+        "    raise AssertionError('tdma accepted')\n"
+        "print(sorted(m for m in sys.modules if m.startswith(('ugvnet.netsim.mac.', "
+        "'ugvnet.netsim.kernel', 'ugvnet.netsim.phy'))))\n"
+    )
+    src = str(PYPROJECT.parent / "src")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([src, os.environ.get("PYTHONPATH", "")])}
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
+    )
+    assert out.stdout.strip() == "[]"
+
+
+def test_the_mac_registry_loads_the_mac_class_on_lookup() -> None:
+    from ugvnet.netsim import mac_registry
+    from ugvnet.netsim.mac.dcf import DcfMac
+    from ugvnet.netsim.mac.ideal import IdealMac
+
+    assert mac_registry.get("dcf") is DcfMac
+    assert mac_registry.get("none") is IdealMac  # deprecated alias
+    with pytest.raises(InputError) as info:
+        mac_registry.get("tdma")
+    assert (info.value.field, info.value.allowed) == ("link.mac", "one of csma, dcf, ideal")

@@ -230,7 +230,7 @@ def _protocol_rows(m: dict[str, Any]) -> list[tuple[str, str]]:
 
 
 def _mac_help() -> str:
-    from ugvnet.netsim.mac.registry import available
+    from ugvnet.netsim.mac_registry import available
 
     return f"Link layer: {', '.join(available())} (default ideal; none = ideal, deprecated)."
 

@@ -56,7 +56,7 @@ class NetworkConfig(StrictModel):
     #: Rician K-factor (linear); None keeps the simulator's default. Rayleigh at 0.
     rician_k: NonNegativeFloat | None = None
     collisions: bool = False
-    #: A MAC of :mod:`ugvnet.netsim.mac.registry` (docs/netsim.md): "ideal" (no
+    #: A MAC of :mod:`ugvnet.netsim.mac_registry` (docs/netsim.md): "ideal" (no
     #: contention), "csma" (carrier sense, DCF-style backoff), "dcf" (IEEE 802.11 DCF).
     #: "none" is a deprecated name of "ideal".
     mac: str = "ideal"
@@ -64,7 +64,7 @@ class NetworkConfig(StrictModel):
     @field_validator("mac")
     @classmethod
     def _known_mac(cls, v: str) -> str:
-        from ugvnet.netsim.mac.registry import available, canonical
+        from ugvnet.netsim.mac_registry import available, canonical
 
         name = canonical(v)
         if name is None:

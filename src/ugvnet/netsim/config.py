@@ -152,7 +152,7 @@ class ArpConfig(StrictModel):
 
 
 class LinkConfig(StrictModel):
-    """Link layer: the MAC by registry name (:mod:`ugvnet.netsim.mac.registry`) and its
+    """Link layer: the MAC by registry name (:mod:`ugvnet.netsim.mac_registry`) and its
     parameters (docs/netsim.md).
 
     ``ideal`` (default): 802.11b-like timing without contention. Airtime of a frame of ``b``
@@ -190,7 +190,7 @@ class LinkConfig(StrictModel):
     @field_validator("mac")
     @classmethod
     def _known_mac(cls, v: str) -> str:
-        from ugvnet.netsim.mac.registry import available, canonical
+        from ugvnet.netsim.mac_registry import available, canonical
 
         name = canonical(v)
         if name is None:

@@ -20,12 +20,12 @@ import numpy as np
 from ugvnet.errors import InputError
 from ugvnet.mobility import registry as mobility_registry
 from ugvnet.mobility.base import NodeMobility
+from ugvnet.netsim import mac_registry
 from ugvnet.netsim import services as service_registry
 from ugvnet.netsim.arp import ArpLayer
 from ugvnet.netsim.channel import Channel, build_channel
 from ugvnet.netsim.config import SimulationConfig, check_config
 from ugvnet.netsim.kernel import Kernel
-from ugvnet.netsim.mac import registry as mac_registry
 from ugvnet.netsim.metrics import MetricsCollector, reachability
 from ugvnet.netsim.node import JitterSource, NodeDriver
 from ugvnet.netsim.pcap import PcapWriter

@@ -1,1 +1,2 @@
-"""Link layers (MACs), one file per model, chosen by name through :mod:`.registry`."""
+"""Link layers (MACs), one file per model, chosen by name through
+:mod:`ugvnet.netsim.mac_registry` (entry-point group ``ugvnet.mac``)."""

@@ -1,5 +1,10 @@
-"""The MACs by name: the only list of them (config validation, CLI help and campaigns ask
-here). A new MAC is one file in this package plus one entry in :data:`MACS`.
+"""The MACs by name, from entry-point group ``ugvnet.mac`` (:mod:`ugvnet.plugins`): the only
+list of them (config validation, CLI help and campaigns ask here). A new MAC is one file in
+:mod:`ugvnet.netsim.mac` plus one entry point.
+
+A leaf module beside :mod:`ugvnet.netsim.mac` rather than inside it, so that the
+configuration (and the real-time driver, which reads it) can check ``link.mac`` without
+importing the MACs and the event kernel they run on.
 
 Every factory is called as ``factory(kernel, topology, channel, link_config, rng, metrics,
 propagation_speed_mps, pcap)`` and returns a :class:`~ugvnet.netsim.frame.LinkLayer`; it
@@ -13,45 +18,26 @@ from collections.abc import Callable
 from typing import Any
 
 from ugvnet.errors import InputError
+from ugvnet.plugins import MAC, Registry
 
 MacFactory = Callable[..., Any]
 
-
-def _ideal() -> MacFactory:
-    from ugvnet.netsim.mac.ideal import IdealMac
-
-    return IdealMac
-
-
-def _csma() -> MacFactory:
-    from ugvnet.netsim.mac.csma import CsmaMac
-
-    return CsmaMac
-
-
-def _dcf() -> MacFactory:
-    from ugvnet.netsim.mac.dcf import DcfMac
-
-    return DcfMac
-
-
-#: name -> loader of the factory (loaded on use, so validating a configuration does not
-#: import the simulator).
-MACS: dict[str, Callable[[], MacFactory]] = {"ideal": _ideal, "csma": _csma, "dcf": _dcf}
+#: The MAC registry (``link.mac``); an entry point is imported when first looked up.
+MAC_REGISTRY: Registry[MacFactory] = Registry(MAC, "link.mac", "MAC")
 
 #: Deprecated names still accepted: old name -> current name.
 ALIASES: dict[str, str] = {"none": "ideal"}
 
 
 def available() -> list[str]:
-    """The MAC names, sorted."""
-    return sorted(MACS)
+    """The MAC names, sorted (imports no MAC)."""
+    return MAC_REGISTRY.available()
 
 
 def canonical(name: str) -> str | None:
     """The registered name ``name`` stands for (aliases resolved), or None if unknown."""
     name = ALIASES.get(name, name)
-    return name if name in MACS else None
+    return name if name in MAC_REGISTRY.available() else None
 
 
 def get(name: str) -> MacFactory:
@@ -59,4 +45,4 @@ def get(name: str) -> MacFactory:
     key = canonical(name)
     if key is None:
         raise InputError("link.mac", name, f"one of {', '.join(available())}")
-    return MACS[key]()
+    return MAC_REGISTRY.get(key)
