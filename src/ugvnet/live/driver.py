@@ -305,25 +305,24 @@ class LiveDriver:
     # ------------------------------------------------------------------ actions out
     def _dispatch(self, actions: list[Action], now: float) -> None:
         for action in actions:
-            kind = type(action)
-            if kind is SetTimer:
+            if isinstance(action, SetTimer):
                 old = self.timers.pop(action.key, None)
                 if old is not None:
                     old[0].cancel()
                 due = self.t0 + max(action.at_s, now)
                 assert self._loop is not None
                 self.timers[action.key] = (self._loop.call_at(due, self._fire, action.key), due)
-            elif kind is CancelTimer:
+            elif isinstance(action, CancelTimer):
                 old = self.timers.pop(action.key, None)
                 if old is not None:
                     old[0].cancel()
-            elif kind is SendControl:
+            elif isinstance(action, SendControl):
                 self._send_control(action)
-            elif kind is SendData:
+            elif isinstance(action, SendData):
                 self._send_data(action, now)
-            elif kind is Deliver:
+            elif isinstance(action, Deliver):
                 self._deliver(action.packet)
-            elif kind is Drop:
+            elif isinstance(action, Drop):
                 self.drops[str(action.reason)] += 1
                 uid = cbr_uid_of(action.packet.extra[_IP_KEY], self.cbr_port)
                 if uid is not None:

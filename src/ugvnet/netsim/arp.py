@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import struct
 from collections import deque
+from collections.abc import Sequence
 
 from ugvnet.netsim.frame import ARP, Frame, FrameSink, LinkLayer
 from ugvnet.netsim.kernel import Kernel
@@ -68,12 +69,12 @@ class _Sink:
 
     def receive(self, frame: Frame, now: float, t_tx: float) -> None:
         if frame.kind == ARP:
-            self.arp.on_arp(self.node_address, frame, now)
+            self.arp.on_arp(self.address, frame, now)
         else:
             self.node.receive(frame, now, t_tx)
 
     @property
-    def node_address(self) -> int:
+    def address(self) -> int:
         return self.node.address
 
     def transmit_done(self, now: float) -> None:
@@ -98,7 +99,7 @@ class ArpLayer:
         self.wait_s = config.wait_reply_timeout_s
         self.max_retries = config.max_retries
         self.pending_max = config.pending_frames
-        self.nodes: list[FrameSink] = []
+        self.nodes: Sequence[FrameSink] = []
         self.counters = {
             "arp_requests": 0,
             "arp_replies": 0,
@@ -106,7 +107,7 @@ class ArpLayer:
             "arp_failures": 0,
         }
 
-    def attach(self, nodes: list[FrameSink]) -> None:
+    def attach(self, nodes: Sequence[FrameSink]) -> None:
         """Connect the node drivers; the MAC gets ARP's sinks in front of them."""
         n = len(nodes)
         self.nodes = nodes
@@ -172,6 +173,7 @@ class ArpLayer:
     # ------------------------------------------------------------------ from the MAC
     def on_arp(self, i: int, frame: Frame, now: float) -> None:
         """Node ``i`` received an ARP packet."""
+        assert frame.payload is not None  # an ARP frame carries its packet (_request/_reply)
         fields = _ARP.unpack(frame.payload)
         op, tpa = fields[4], fields[8]
         if tpa != node_to_ipv4_int(i):

@@ -15,7 +15,7 @@ contract between those layers:
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -61,6 +61,10 @@ class FrameSink(Protocol):
 
     router: Router
 
+    @property
+    def address(self) -> int:
+        """The node's address (its index)."""
+
     def receive(self, frame: Frame, now: float, t_tx: float) -> None:
         """``frame`` arrived intact at ``now``; its transmission started at ``t_tx``."""
 
@@ -77,7 +81,7 @@ class FrameSink(Protocol):
 class LinkLayer(Protocol):
     """A MAC as the node drivers see it."""
 
-    def attach(self, nodes: list[FrameSink]) -> None:
+    def attach(self, nodes: Sequence[FrameSink]) -> None:
         """Connect the node drivers (index = node address)."""
 
     def transmit(self, frame: Frame, t: float) -> None:

@@ -14,13 +14,41 @@ MAC must find other nodes (the neighbour grid is sized for it).
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Protocol
 
 from ugvnet.errors import InputError
 from ugvnet.plugins import MAC, Registry
 
-MacFactory = Callable[..., Any]
+if TYPE_CHECKING:
+    import numpy as np
+
+    from ugvnet.netsim.channel import Channel
+    from ugvnet.netsim.config import LinkConfig
+    from ugvnet.netsim.frame import FrameRecorder, LinkLayer
+    from ugvnet.netsim.kernel import Kernel
+    from ugvnet.netsim.metrics import MetricsCollector
+    from ugvnet.netsim.topology import PositionTable
+
+
+class MacFactory(Protocol):
+    """What an entry point of group ``ugvnet.mac`` names (a MAC class, module docs)."""
+
+    def __call__(
+        self,
+        kernel: Kernel,
+        topology: PositionTable,
+        channel: Channel,
+        link: LinkConfig,
+        rng: np.random.Generator,
+        metrics: MetricsCollector,
+        propagation_speed_mps: float,
+        pcap: FrameRecorder | None = None,
+    ) -> LinkLayer: ...
+
+    def search_radius_m(self, link: LinkConfig, channel: Channel) -> float:
+        """Farthest distance (m) at which the MAC must find other nodes."""
+        ...
+
 
 #: The MAC registry (``link.mac``); an entry point is imported when first looked up.
 MAC_REGISTRY: Registry[MacFactory] = Registry(MAC, "link.mac", "MAC")

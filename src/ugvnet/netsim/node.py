@@ -129,9 +129,11 @@ class NodeDriver:
         intact at time ``now``."""
         if frame.kind == DATA:
             packet = frame.packet
+            assert packet is not None  # a data frame carries its datagram
             self.metrics.hop(packet, frame.sender, self.address, t_tx)
             event: Event = DataReceived(packet, frame.sender)
         else:
+            assert frame.payload is not None  # a control frame carries its message
             event = ControlReceived(frame.payload, frame.sender, frame.ttl)
         actions = self.router.handle(now, event)
         if actions:
@@ -222,6 +224,7 @@ class NodeDriver:
             return
         if len(self.queue) >= self.queue_frames:
             if frame.kind == DATA:
+                assert frame.packet is not None  # a data frame carries its datagram
                 self.metrics.drop(frame.packet, DropReason.QUEUE_OVERFLOW, self.address, now)
             else:
                 self.metrics.control_queue_drops += 1

@@ -96,6 +96,7 @@ class PcapWriter:
         """Append the IP datagram of ``frame``, sent at simulated time ``t_s``."""
         sender = frame.sender
         if frame.kind == ARP:  # Ethernet ARP (RFC 826): the packet as sent, no IP header
+            assert frame.payload is not None
             record = node_mac(frame.next_hop) + node_mac(sender) + _ETHERTYPE_ARP + frame.payload
             self._pending.append((t_s, self.records, record))
             self.records += 1
@@ -105,10 +106,12 @@ class PcapWriter:
         if frame.kind == CONTROL:
             sport = dport = AODV_PORT
             payload = frame.payload
+            assert payload is not None  # a control frame carries its message
             src_ip = node_to_ipv4_int(sender)
             dst_ip = node_to_ipv4_int(frame.next_hop)
         else:
             packet = frame.packet
+            assert packet is not None  # a data frame carries its datagram
             sport, dport = DATA_SOURCE_PORT, self.data_port
             payload = data_payload(packet.flow, packet.seq, packet.uid, packet.size_bytes)
             src_ip = node_to_ipv4_int(packet.src)

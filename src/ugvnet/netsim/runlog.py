@@ -147,9 +147,9 @@ class RunRecorder(NodeService):
         if self._steps % self._table_every == 0:
             for node, readers in enumerate(self._readers):
                 state = _table_state(readers, now_s)
-                history = self.tables[node]
-                if not history or history[-1][1:] != state:
-                    history.append((now_s, *state))
+                table_history = self.tables[node]
+                if not table_history or table_history[-1][1:] != state:
+                    table_history.append((now_s, *state))
         self._steps += 1
         return ()
 

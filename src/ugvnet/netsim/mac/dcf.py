@@ -53,6 +53,9 @@ propagation delay (receivers see a frame from its start to its end).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import cast
+
 import numpy as np
 
 from ugvnet.netsim.channel import Channel
@@ -113,7 +116,7 @@ class DcfMac:
         self.phy = SinrPhy(topology, channel, link.phy, rng)
         # own stream for backoffs: spawning does not advance the channel generator's state
         self.rng = rng.spawn(1)[0]
-        self.nodes: list[FrameSink] = []
+        self.nodes: Sequence[FrameSink] = []
         self.slot_s = cfg.slot_s
         self.sifs_s = cfg.sifs_s
         self.difs_s = cfg.sifs_s + 2.0 * cfg.slot_s
@@ -168,7 +171,7 @@ class DcfMac:
         """Farthest distance (m) at which a frame's power counts."""
         return SinrPhy.search_radius_m(channel, link.phy)
 
-    def attach(self, nodes: list[FrameSink]) -> None:
+    def attach(self, nodes: Sequence[FrameSink]) -> None:
         """Connect the node drivers (index = node address)."""
         self.nodes = nodes
 
@@ -258,7 +261,9 @@ class DcfMac:
         counted and wait for the medium again."""
         if self.tx_at[i] <= t + _EPS_S:
             return  # its count ends in this very slot: it transmits too
-        self.timer[i].cancel()
+        timer = self.timer[i]
+        assert timer is not None  # a counting node has its count's end scheduled
+        timer.cancel()
         self.timer[i] = None
         elapsed = t - self.count_start[i]
         if elapsed > 0:
@@ -276,6 +281,7 @@ class DcfMac:
     def _send(self, i: int) -> None:
         """Channel access won: start the frame exchange of node ``i``'s frame."""
         frame = self.frame[i]
+        assert frame is not None  # node i has a frame in service
         now = self.kernel.now
         self.after_cts[i] = False
         if frame.attempts == 0:
@@ -297,6 +303,7 @@ class DcfMac:
 
     def _send_data(self, i: int) -> None:
         frame = self.frame[i]
+        assert frame is not None  # node i has a frame in service
         now = self.kernel.now
         self.metrics.frames_on_air += 1
         air = self.mpdu_airtime_s(frame.ip_bytes, self.data_rate)
@@ -308,6 +315,7 @@ class DcfMac:
         metrics = self.metrics
         if frame.kind == DATA:
             packet = frame.packet
+            assert packet is not None  # a data frame carries its datagram
             if packet.first_tx_s is None and packet.src == frame.sender:
                 packet.first_tx_s = now
             metrics.data_tx += 1
@@ -348,7 +356,7 @@ class DcfMac:
     # ------------------------------------------------------------------ end of a frame
     def _signal_end(self, sig: Signal) -> None:
         decoded, errored = self.phy.end(sig)
-        mpdu: Mpdu = sig.info
+        mpdu = cast(Mpdu, sig.info)  # this MAC puts only Mpdus on its PHY
         now = self.kernel.now
         if errored.size:
             self.eifs[errored] = True
@@ -370,6 +378,7 @@ class DcfMac:
         if kind == MPDU_DATA:
             if dst == BROADCAST:
                 if decoded.size:
+                    assert mpdu.frame is not None  # a data MPDU carries its frame
                     self._deliver_broadcast(mpdu.frame, decoded, sig.t_start)
                 self._done(mpdu.src, now)
                 return
@@ -428,6 +437,7 @@ class DcfMac:
             return
         seen[mpdu.src] = mpdu.seq
         self.metrics.receptions += 1
+        assert mpdu.frame is not None  # a data MPDU carries its frame
         self.nodes[mpdu.dst].receive(mpdu.frame, self.kernel.now, t_tx)
 
     def _succeeded(self, i: int) -> None:
@@ -439,6 +449,7 @@ class DcfMac:
         self.waiting[i] = None
         self.response[i] = None
         frame = self.frame[i]
+        assert frame is not None  # node i has a frame in service
         self.metrics.unicast_failed_attempts += 1
         if self.after_cts[i]:
             self.long_retries[i] += 1

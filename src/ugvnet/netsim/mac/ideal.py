@@ -16,6 +16,8 @@ A unicast that is not received (out of range, faded, collided) is retried up to
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from ugvnet.netsim.channel import Channel
@@ -49,7 +51,7 @@ class IdealMac:
         self.metrics = metrics
         self.pcap = pcap
         self.phy = ThresholdPhy(topology, channel, rng, link.collisions, metrics)
-        self.nodes: list[FrameSink] = []
+        self.nodes: Sequence[FrameSink] = []
         self._handlers: list = []
         self.inv_c = 1.0 / propagation_speed_mps
         self.fixed_s = link.access_delay_s + link.phy_preamble_s
@@ -66,7 +68,7 @@ class IdealMac:
         """Farthest distance (m) at which this MAC needs to find other nodes."""
         return channel.candidate_radius_m
 
-    def attach(self, nodes: list[FrameSink]) -> None:
+    def attach(self, nodes: Sequence[FrameSink]) -> None:
         """Connect the node drivers (index = node address)."""
         self.nodes = nodes
         self._handlers = [node.router.handle for node in nodes]
@@ -92,6 +94,7 @@ class IdealMac:
         if frame.attempts == 0:
             if frame.kind == DATA:
                 packet = frame.packet
+                assert packet is not None  # a data frame carries its datagram
                 if packet.first_tx_s is None and packet.src == sender:
                     packet.first_tx_s = t
                 metrics.data_tx += 1
@@ -112,10 +115,13 @@ class IdealMac:
         sender = frame.sender
         inv_c = self.inv_c
         if frame.next_hop == BROADCAST:
+            receivers, distances = tx.receivers, tx.distances
+            # a broadcast always has arrays (Transmission)
+            assert receivers is not None and isinstance(distances, np.ndarray)
             if tx.ok is None:
-                rx, dist = tx.receivers, tx.distances
+                rx, dist = receivers, distances
             else:
-                rx, dist = tx.receivers[tx.ok], tx.distances[tx.ok]
+                rx, dist = receivers[tx.ok], distances[tx.ok]
             n_rx = rx.size
             if n_rx:
                 self.metrics.receptions += n_rx
@@ -124,6 +130,7 @@ class IdealMac:
                     rx, dist = rx[order], dist[order]
                 if frame.kind == CONTROL:
                     # one immutable event serves every receiver of the broadcast
+                    assert frame.payload is not None  # a control frame carries its message
                     event = ControlReceived(frame.payload, sender, frame.ttl)
                     handlers = self._handlers
                     for r, d in zip(rx.tolist(), dist.tolist(), strict=True):
@@ -144,6 +151,8 @@ class IdealMac:
         elif tx.receivers.size:
             hit = tx.receivers == dest
             if hit.any():
+                # receiver arrays on a unicast: the collision model is on (Transmission)
+                assert tx.ok is not None and isinstance(tx.distances, np.ndarray)
                 i = int(np.argmax(hit))
                 got = bool(tx.ok[i])
                 d = float(tx.distances[i])

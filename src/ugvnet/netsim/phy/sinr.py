@@ -43,10 +43,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
-from ugvnet.netsim.channel import Channel, RicianChannel
+from ugvnet.netsim.channel import Channel, RicianChannel, UnitDiskChannel
 from ugvnet.netsim.config import DSSS_RATES_BPS, PhyConfig
 from ugvnet.netsim.topology import PositionTable
 
@@ -110,11 +111,12 @@ class SinrPhy:
         self.capture = (
             None if config.capture_margin_db is None else dbm_to_mw(config.capture_margin_db)
         )
-        if self.rician:
+        if isinstance(channel, RicianChannel):
             self.exponent = channel.path_loss_exponent
             self.power_at_range_mw = dbm_to_mw(config.power_at_range_dbm)
         else:
-            self.tx_power_mw = dbm_to_mw(channel.tx_power_dbm)
+            # any other channel is taken as a unit disk: a fixed power within range
+            self.tx_power_mw = dbm_to_mw(cast(UnitDiskChannel, channel).tx_power_dbm)
         self.reach_m = self.search_radius_m(channel, config)
         # per node: summed incoming power (mW) and how many frames make it up
         self.power_mw = np.zeros(n)
@@ -152,7 +154,7 @@ class SinrPhy:
         (the sender included)."""
         rx, dist = self.topology.in_reach(sender, t, self.reach_m)
         if self.rician:
-            gain = self.channel.fading_gain(self.rng, rx.size)
+            gain = cast(RicianChannel, self.channel).fading_gain(self.rng, rx.size)
             ratio = np.maximum(dist, 1e-9) / self.range_m
             p = self.power_at_range_mw * gain * ratio ** (-self.exponent)
         else:

@@ -100,6 +100,7 @@ class ThresholdPhy:
         """Collision bookkeeping at the start of ``tx`` (collision model on)."""
         t = tx.t_start
         rx = tx.receivers
+        assert rx is not None and tx.ok is not None  # the collision model keeps arrays
         rx_until = self._rx_until
         # the sender stops hearing whatever it was receiving (half duplex)
         if rx_until[sender] > t:
@@ -120,9 +121,11 @@ class ThresholdPhy:
     def _spoil(self, other: Transmission | None, node: int) -> None:
         if other is None:
             return
-        i = int(np.searchsorted(other.receivers, node))
-        if i < other.receivers.size and other.receivers[i] == node and other.ok[i]:
-            other.ok[i] = False
+        receivers, ok = other.receivers, other.ok
+        assert receivers is not None and ok is not None  # the collision model keeps arrays
+        i = int(np.searchsorted(receivers, node))
+        if i < receivers.size and receivers[i] == node and ok[i]:
+            ok[i] = False
             self.metrics.collisions += 1
 
 
