@@ -12,6 +12,7 @@ from ugvnet.errors import InputError
 
 if TYPE_CHECKING:
     from rich.console import Console
+    from rich.progress import TaskID
 
     from ugvnet.experiments.backends import Backend, RunOutcome
     from ugvnet.experiments.config import CampaignConfig
@@ -51,16 +52,20 @@ def _progress_runner(
         disable=quiet,
         transient=False,
     )
-    state = {"task": None, "failed": 0}
+    task: TaskID | None = None
+    failed = 0
 
     def on_start(total: int, skipped: int) -> None:
         if skipped:
             console.print(f"resuming: {skipped} of {total} runs already stored in {out}")
-        state["task"] = progress.add_task(campaign.name, total=total, completed=skipped, failed=0)
+        nonlocal task
+        task = progress.add_task(campaign.name, total=total, completed=skipped, failed=0)
 
     def on_result(res: RunOutcome) -> None:
-        state["failed"] += res.status != "ok"
-        progress.update(state["task"], advance=1, failed=state["failed"])
+        nonlocal failed
+        failed += res.status != "ok"
+        assert task is not None  # run_campaign calls on_start first
+        progress.update(task, advance=1, failed=failed)
 
     with progress:
         outcome = run_campaign(

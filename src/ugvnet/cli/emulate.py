@@ -117,7 +117,11 @@ def register(app: typer.Typer) -> None:
         run_id = validate_run_id(prefix) if prefix is not None else default_run_id()
         if not 0 <= rt_priority <= 99:
             raise InputError("rt-priority", rt_priority, "0 (off) or a priority 1-99")
-        log = (lambda line: None) if as_json else (lambda line: sys.stderr.write(line + "\n"))
+
+        def log(line: str) -> None:
+            if not as_json:  # with --json nothing is logged
+                sys.stderr.write(line + "\n")
+
         try:
             with Emulation(
                 cfg, run_id=run_id, pcap=pcap, log=log, realtime_priority=rt_priority

@@ -28,6 +28,7 @@ def write_view_outputs(
 
         written.append(write_page(html, runs))
     if times:
+        assert out is not None  # check_snapshot_options: --snapshot comes with --out
         written += write_snapshots(runs, times, out)
     return written
 

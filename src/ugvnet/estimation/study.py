@@ -124,7 +124,7 @@ def estimator_rng(seed: int, name: str) -> np.random.Generator:
 def build_models(config: TrackingConfig) -> tuple[GaussMarkovModel, GaussMarkovModel, RssiSensor]:
     """(truth motion model, filter motion model, sensor) for the configuration."""
     chain = MarkovCommand.uniform_switching(config.command_levels, config.p_stay)
-    common = dict(
+    common: dict[str, Any] = dict(
         T=config.period_s,
         alpha=config.alpha,
         vmax=config.vmax_mps,
@@ -167,7 +167,7 @@ def simulate_truth(
     if config.command_process == "scripted":
         schedule = section51_schedule(
             tuple(config.turn_times_s),
-            tuple(tuple(v) for v in config.turn_levels),
+            tuple(config.turn_levels),  # (v, omega) pairs, tuples already (Point)
             config.turn_duration_s,
         )
         traj = truth_model.simulate(_rng(config.seed, 1), R, K, x0, schedule)
@@ -534,7 +534,7 @@ def save_tracking_data(study: TrackingStudy, path: str | Path) -> Path:
     ``<estimator>.<field>`` (x_prior, P_prior, x_post, P_post, innovations, S)."""
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
-    arrays: dict[str, np.ndarray] = {
+    arrays: dict[str, Any] = {  # np.ndarray values (Any: savez's **kwds typing)
         "times_s": study.times_s,
         "truth": study.truth,
         "commands": study.commands,

@@ -215,7 +215,8 @@ def _runs_table(runs: list[RunSpec], records: dict[str, RunRecord], code: CodeId
                 run.run_id[:12],
             ]
         )
-        classes.append([None] * 13 + ["stale" if stale else None, None])
+        row_classes: list[str | None] = [None] * 13
+        classes.append([*row_classes, "stale" if stale else None, None])
     header = [
         "N",
         "dist",

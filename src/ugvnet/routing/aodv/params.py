@@ -161,9 +161,11 @@ class AodvParams(StrictModel):
         RFC's note says when an expanding ring search is used, to
         ``(floor((TTL_THRESHOLD - TTL_START) / TTL_INCREMENT) + 1 + RREQ_RETRIES) *
         NET_TRAVERSAL_TIME`` (16.8 s with the defaults)."""
-        if self.ttl_start >= self.net_diameter:  # no expanding ring
+        ttl_start = self.ttl_start
+        assert ttl_start is not None  # resolved by the validator
+        if ttl_start >= self.net_diameter:  # no expanding ring
             return self.rreq_retries * self.net_traversal_time_s
-        rings = (self.ttl_threshold - self.ttl_start) // self.ttl_increment + 1
+        rings = (self.ttl_threshold - ttl_start) // self.ttl_increment + 1
         return (rings + self.rreq_retries) * self.net_traversal_time_s
 
     @property
@@ -181,8 +183,9 @@ class AodvParams(StrictModel):
     def first_ring_ttl(self, last_hop_count: int | None) -> int:
         """IP TTL of a discovery's first RREQ: TTL_START for an unknown destination, the
         last known hop count + TTL_INCREMENT for a lost route (§6.4), at most NET_DIAMETER."""
+        assert self.ttl_start is not None  # resolved by the validator
         ttl = self.ttl_start if last_hop_count is None else last_hop_count + self.ttl_increment
-        return min(ttl, self.net_diameter)  # type: ignore[type-var]
+        return min(ttl, self.net_diameter)
 
     def next_ring_ttl(self, ttl: int) -> int:
         """IP TTL after a ring attempt with ``ttl`` timed out: + TTL_INCREMENT while that

@@ -211,19 +211,18 @@ class AodvRouter(Router):
 
     def handle(self, now: float, event: Event) -> list[Action]:
         """Process one event at ``now`` (seconds) and return the actions to carry out."""
-        kind = type(event)
-        if kind is ControlReceived:
-            return self._on_control(now, event)  # type: ignore[arg-type]
-        if kind is DataReceived:
-            return self._on_data(now, event.packet, event.sender)  # type: ignore[union-attr]
-        if kind is AppSend:
-            return self._on_app_send(now, event.packet)  # type: ignore[union-attr]
-        if kind is TimerExpired:
-            return self._on_timer(now, event.key)  # type: ignore[union-attr]
-        if kind is LinkFailure:
-            return self._on_link_failure(now, event)  # type: ignore[arg-type]
-        if kind is LocationEstimate:
-            return self.on_location_estimate(now, event)  # type: ignore[arg-type]
+        if isinstance(event, ControlReceived):
+            return self._on_control(now, event)
+        if isinstance(event, DataReceived):
+            return self._on_data(now, event.packet, event.sender)
+        if isinstance(event, AppSend):
+            return self._on_app_send(now, event.packet)
+        if isinstance(event, TimerExpired):
+            return self._on_timer(now, event.key)
+        if isinstance(event, LinkFailure):
+            return self._on_link_failure(now, event)
+        if isinstance(event, LocationEstimate):
+            return self.on_location_estimate(now, event)
         raise TypeError(f"AODV router {self.address}: unknown event {event!r}")
 
     # ================================================================== hooks
@@ -423,11 +422,13 @@ class AodvRouter(Router):
         if rreq.dest == self.address:  # §6.6.1
             if not rreq.unknown_seq:
                 self.seq = seq_max(self.seq, rreq.dest_seq)
+            my_route_timeout_s = p.my_route_timeout_s
+            assert my_route_timeout_s is not None  # resolved by AodvParams' validator
             rrep = Rrep(
                 dest=self.address,
                 dest_seq=self.seq,
                 orig=rreq.orig,
-                lifetime_ms=round(p.my_route_timeout_s * 1000),
+                lifetime_ms=round(my_route_timeout_s * 1000),
                 hop_count=0,
             )
             self.stats["rrep_sent"] += 1
@@ -882,10 +883,11 @@ class AodvRouter(Router):
         if not self.should_update_route(now, fwd, rrep.dest_seq, hop, sender, rrep):
             if not _confirms(fwd, rrep.dest_seq, hop, sender, now):
                 return actions
+            assert fwd is not None  # _confirms holds only for an existing entry
             # §6.7 forwards an RREP only for a route "created or updated"; this one is the
             # route we hold already (typically a Hello route to the RREP's destination):
             # refresh it and forward, or a D-flag discovery never completes.
-            fwd.lifetime_s = max(fwd.lifetime_s, lifetime)  # type: ignore[union-attr]
+            fwd.lifetime_s = max(fwd.lifetime_s, lifetime)
         elif fwd is None:
             fwd = RouteEntry(
                 rrep.dest, rrep.dest_seq, True, RouteState.VALID, hop, sender, lifetime
@@ -1122,7 +1124,8 @@ class AodvRouter(Router):
         if not queue:
             return []
         self._buffered -= len(queue)
-        return [CancelTimer(("buffer", dest))] + [Drop(packet, reason) for packet, _, _ in queue]
+        drops: list[Action] = [Drop(packet, reason) for packet, _, _ in queue]
+        return [CancelTimer(("buffer", dest)), *drops]
 
     def _buffer_timer(self, now: float, dest: int) -> list[Action]:
         queue = self._buffer.get(dest)

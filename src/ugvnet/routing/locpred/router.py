@@ -314,8 +314,10 @@ class LocPredRouter(AodvRouter):
     def _remember_option(
         self, dest: int, neighbour: int, metric: PathMetric, hops: int, now: float
     ) -> None:
+        my_route_timeout_s = self.params.my_route_timeout_s
+        assert my_route_timeout_s is not None  # resolved by AodvParams' validator
         self._options.setdefault(dest, {})[neighbour] = _Option(
-            metric, hops, now + self.params.my_route_timeout_s
+            metric, hops, now + my_route_timeout_s
         )
 
     # ================================================================== RREQ hooks
