@@ -46,6 +46,9 @@ nav:
       - AODV-LocPred: locpred.md
       - Network simulator: netsim.md
   - Experiments: experiments.md
+  - Validation against ns-3: ns3-validation.md
+  - Real sockets (emulate, node): emulate.md
+  - Run view: view.md
   - API reference:
       - reference/index.md
       - reference/api.md
@@ -55,5 +58,7 @@ nav:
       - reference/estimation.md
       - reference/mobility.md
       - reference/netsim.md
+      - reference/live.md
+      - reference/view.md
 exclude_docs: |
   notebooks/
