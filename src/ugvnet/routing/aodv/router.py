@@ -544,7 +544,7 @@ class AodvRouter(Router):
         entry = self.routes.get(dest, now)
         # §6.4: a route lost earlier starts the ring at its last hop count + TTL_INCREMENT
         lost = entry is not None and entry.state is not RouteState.VALID
-        ttl = p.first_ring_ttl(entry.hop_count if lost else None)  # type: ignore[union-attr]
+        ttl = p.first_ring_ttl(entry.hop_count if entry is not None and lost else None)
         disc = Discovery(ttl=ttl, retries=0 if ttl >= p.net_diameter else -1)
         self.discoveries[dest] = disc
         return self._send_rreq(now, dest, disc)
@@ -670,21 +670,22 @@ class AodvRouter(Router):
         return actions
 
     def _on_timer(self, now: float, key: Hashable) -> list[Action]:
-        tag = key[0] if isinstance(key, tuple) and key else None
+        parts = key if isinstance(key, tuple) else ()
+        tag = parts[0] if parts else None
         if tag == "hello":
             return self._hello_timer(now)
         if tag == "neighbour":
-            return self._neighbour_timer(now, key[1])  # type: ignore[index]
+            return self._neighbour_timer(now, parts[1])
         if tag == "discovery":
-            return self._discovery_timer(now, key[1])  # type: ignore[index]
+            return self._discovery_timer(now, parts[1])
         if tag == "buffer":
-            return self._buffer_timer(now, key[1])  # type: ignore[index]
+            return self._buffer_timer(now, parts[1])
         if tag == "rreq_rate":
             return self._rate_timer(now)
         if tag == "reboot":
             return self._reboot_timer(now)
         if tag == "rrep_ack":
-            neighbour = key[1]  # type: ignore[index]
+            neighbour = parts[1]
             if neighbour in self._acks_pending:  # §6.8: no RREP-ACK in NEXT_HOP_WAIT
                 self._acks_pending.discard(neighbour)
                 return self._blacklist(now, neighbour)
@@ -719,7 +720,7 @@ class AodvRouter(Router):
         rreq = Rreq(
             rreq_id=self.rreq_id,
             dest=dest,
-            dest_seq=entry.dest_seq if known else 0,  # type: ignore[union-attr]
+            dest_seq=entry.dest_seq if entry is not None and known else 0,
             orig=self.address,
             orig_seq=self.seq,
             hop_count=0,
@@ -953,7 +954,9 @@ class AodvRouter(Router):
         known = sender in self.neighbour_table
         self.neighbour_table.heard(sender, now, lifetime_s)
         if not known:
-            actions.append(SetTimer(("neighbour", sender), self.neighbour_table.expires_at(sender)))  # type: ignore[arg-type]
+            expires_s = self.neighbour_table.expires_at(sender)
+            assert expires_s is not None  # heard just now
+            actions.append(SetTimer(("neighbour", sender), expires_s))
         entry = self.routes.get(sender, now)
         until = now + lifetime_s
         if entry is None:
@@ -1038,7 +1041,8 @@ class AodvRouter(Router):
         is sent (not when the rate limit suppresses it), except with the N flag, whose
         routes stay in use."""
         notify: set[int] = set().union(*(e.precursors for e in entries))
-        notify.discard(exclude)  # type: ignore[arg-type]
+        if exclude is not None:
+            notify.discard(exclude)
         if not notify:
             return []
         actions = self._send_rerr(now, [(e.dest, e.dest_seq) for e in entries], notify, no_delete)
