@@ -128,7 +128,7 @@ def test_the_same_seed_gives_identical_metrics_and_pcap_bytes(tmp_path_factory, 
         (["--mac", "dcf", "--retry-limit", "0"], "link.dcf.short_retry_limit"),
         (["--mac", "dcf", "--rts-threshold", "-1"], "link.dcf.rts_threshold_bytes"),
         (["--mac", "dcf", "--capture-margin", "-3"], "link.phy.capture_margin_db"),
-        (["--mac", "tdma"], "link.mac"),
+        (["--mac", "tdma"], "--mac"),
     ],
 )
 def test_bad_link_options_give_one_line_and_exit_status_2(args, field, capsys) -> None:

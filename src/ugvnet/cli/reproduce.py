@@ -34,31 +34,42 @@ def reproduce(
     resume_hint: str = "the same command",
     reuse_stale: bool = False,
     tracking_preset: str = TRACKING_PRESET,
+    force: bool = False,
 ) -> Path:
-    """Run tracking + campaign and write ``out/index.html``; returns its path."""
+    """Run tracking + campaign and write ``out/index.html``; returns its path.
+
+    Exits with status 1 after writing the report when campaign runs failed."""
+    from ugvnet import budget
     from ugvnet.cli.campaign import run_with_progress
+    from ugvnet.cli.options import check_output_dir
     from ugvnet.estimation.config import load_tracking_config
     from ugvnet.experiments.config import load_campaign
     from ugvnet.experiments.tracking_run import run_stored_tracking
+    from ugvnet.progress import Heartbeat
     from ugvnet.report import html as H
     from ugvnet.report.campaign_report import campaign_report, claims_table, versions_section
     from ugvnet.report.tracking_figures import write_tracking_outputs
     from ugvnet.report.tracking_report import tracking_report
     from ugvnet.report.verdicts import LEVELS
 
-    if tracking_runs is not None and tracking_runs < 1:
-        raise InputError("tracking-runs", tracking_runs, "an integer >= 1")
+    if tracking_runs is not None and not 1 <= tracking_runs <= 1_000_000:
+        raise InputError("--tracking-runs", tracking_runs, "a whole number from 1 to 1000000")
     tracking_config = load_tracking_config(
         None, preset=tracking_preset, runs=tracking_runs or TRACKING_RUNS
     )
     campaign = load_campaign(campaign_file or ("paper" if full else "quick"))
+    check_output_dir(out, "--out")
+    budget.check(budget.campaign_estimate(campaign), "reproduce", force)
     out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
 
     typer.echo(f"tracking study (§5.1, Figs 4-6, preset {tracking_preset}) ...", err=True)
-    run = run_stored_tracking(
-        tracking_config, tracking_preset, out / "tracking", write_tracking_outputs, reuse_stale
-    )
+    with Heartbeat(
+        "reproduce", lambda: f"tracking study (§5.1), {tracking_config.runs} realizations"
+    ):
+        run = run_stored_tracking(
+            tracking_config, tracking_preset, out / "tracking", write_tracking_outputs, reuse_stale
+        )
     typer.echo(
         "  "
         + ("run" if run.executed else "reused (stale, --reuse-stale)" if run.stale else "reused"),
@@ -71,7 +82,13 @@ def reproduce(
     outcome = run_with_progress(
         campaign, campaign_dir, jobs, dask, resume_hint, reuse_stale=reuse_stale
     )
-    network = campaign_report(campaign, campaign_dir, outcome.runs, reuse_stale=reuse_stale)
+    with Heartbeat("reproduce", lambda: "figures and report of the campaign"):
+        network = campaign_report(campaign, campaign_dir, outcome.runs, reuse_stale=reuse_stale)
+    view_sections = []
+    if campaign.mode == "paired" and outcome.runs:
+        typer.echo("animated view of one campaign cell ...", err=True)
+        with Heartbeat("reproduce", lambda: "animated view of one campaign cell"):
+            view_sections.append(_campaign_view_section(campaign, outcome.runs, campaign_dir, out))
     total_s = time.perf_counter() - started
 
     all_claims = tracking.claims + network.claims
@@ -115,11 +132,32 @@ def reproduce(
         H.Section("Claims", [claims_table(all_claims)], "claims"),
         *tracking.sections,
         *network.sections,
+        *view_sections,
         versions_section(produced, times),
     ]
     index = out / "index.html"
     index.write_text(H.render("ugvnet: reproduction report", intro, sections), encoding="utf-8")
+    if outcome.failed:
+        from ugvnet.cli.campaign import exit_on_failures
+
+        typer.echo(f"report: {index}")
+        exit_on_failures(outcome)
     return index
+
+
+def _campaign_view_section(campaign, runs, campaign_dir: Path, out: Path):
+    """Re-run one cell of the campaign (the largest network, first distribution and pair:
+    every protocol on the same motion) with the recorder, save it beside the campaign, and
+    return the report section that shows its snapshot and links to its animated view."""
+    from ugvnet.experiments.run_view import cell_runs, save_cell_view
+    from ugvnet.report import html as H
+    from ugvnet.view.embed import report_view
+
+    n_nodes = max(campaign.sweep.n_nodes)
+    saved = save_cell_view(cell_runs(runs, n_nodes, 0, 0), campaign_dir / f"view-n{n_nodes}.run.gz")
+    view = report_view(saved, out)
+    figure = H.Figure(view.png, view.caption, link=view.link, link_text="Watch the run")
+    return H.Section("One run, animated", [figure], "view")
 
 
 def register(app: typer.Typer) -> None:
@@ -153,12 +191,25 @@ def register(app: typer.Typer) -> None:
             help="Keep stored results made by other code instead of rerunning them; the "
             "report marks them stale.",
         ),
+        force: bool = typer.Option(
+            False, "--force", help="Run even beyond the work budget (docs/budget.md)."
+        ),
     ) -> None:
         """Reproduce the paper (Figs 4-14) and write DIR/index.html."""
-        if jobs is not None and jobs < 1:
-            raise InputError("jobs", jobs, "an integer >= 1")
+        from ugvnet.cli.campaign import check_jobs
+
+        check_jobs(jobs)
         hint = " ".join(["ugvnet", *sys.argv[1:]])
         index = reproduce(
-            out, full, jobs, dask, campaign, tracking_runs, hint, reuse_stale, tracking_preset
+            out,
+            full,
+            jobs,
+            dask,
+            campaign,
+            tracking_runs,
+            hint,
+            reuse_stale,
+            tracking_preset,
+            force,
         )
         typer.echo(f"report: {index}")

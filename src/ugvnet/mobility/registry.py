@@ -10,7 +10,9 @@ A factory may carry two optional attributes that map the generic speed settings 
 simulate --speed/--pause``, a campaign's ``mobility.speed_mps``/``pause_s``) to its own
 parameters: ``speed_parameter`` (default ``"speed_mps"`` if the factory accepts it) and
 ``campaign_params(speed_mps, pause_s) -> dict`` (default: the speed and ``pause_s``
-parameters the factory accepts).
+parameters the factory accepts). A third optional attribute, ``params_schema`` (a
+:class:`~ugvnet.config_io.StrictModel` whose field names are the factory's keywords), has
+every value type- and range-checked by :func:`check_params` before anything is built.
 """
 
 from __future__ import annotations
@@ -18,10 +20,12 @@ from __future__ import annotations
 import inspect
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
+from pydantic import Field, model_validator
 
+from ugvnet.config_io import StrictModel, build_model
 from ugvnet.errors import InputError
 from ugvnet.mobility.base import NodeMobility
 from ugvnet.mobility.gauss_markov import Area, GaussMarkovModel, MarkovCommand, validate_area
@@ -39,9 +43,12 @@ _COMMON = ("n_nodes", "area", "duration_s", "rng")
 MOBILITY_REGISTRY: Registry[MobilityFactory] = Registry(MOBILITY, "mobility", "mobility model")
 
 
-def register(name: str, factory: MobilityFactory) -> None:
+def register(name: str, factory: MobilityFactory, schema: type[StrictModel] | None = None) -> None:
     """Make ``factory`` available as mobility model ``name`` in this process only (see
-    :meth:`ugvnet.plugins.Registry.register`)."""
+    :meth:`ugvnet.plugins.Registry.register`); ``schema`` (optional) becomes its
+    ``params_schema``."""
+    if schema is not None:
+        factory.params_schema = schema  # type: ignore[attr-defined]
     MOBILITY_REGISTRY.register(name, factory)
 
 
@@ -98,6 +105,14 @@ def build(
     :class:`InputError` naming ``mobility.<key>`` and the allowed keys.
     """
     factory = get(name)
+    params = check_params(name, params)
+    return factory(n_nodes, validate_area(area, "mobility.area"), duration_s, rng, **params)
+
+
+def check_params(name: str, params: dict[str, Any]) -> dict[str, Any]:
+    """Validate the parameters of model ``name``: unknown keys, and (with a schema) types
+    and ranges. Returns them as keyword arguments; :class:`InputError` names
+    ``mobility.<key>``."""
     allowed = parameters(name)
     for key, value in params.items():
         if key not in allowed:
@@ -106,7 +121,71 @@ def build(
                 value,
                 f"a parameter of mobility {name!r}: " + (", ".join(allowed) or "(none)"),
             )
-    return factory(n_nodes, validate_area(area, "mobility.area"), duration_s, rng, **params)
+    schema = getattr(get(name), "params_schema", None)
+    if schema is None:
+        return dict(params)
+    checked = build_model(schema, dict(params), prefix="mobility")
+    return {key: getattr(checked, key) for key in params}
+
+
+# --------------------------------------------------------------------------- parameters
+
+#: Fastest node speed accepted, m/s (ten times a rifle bullet's; ground vehicles need 45).
+MAX_SPEED_MPS = 1000.0
+Speed = Annotated[float, Field(gt=0, le=MAX_SPEED_MPS)]
+Coordinate = Annotated[float, Field(ge=-1e7, le=1e7)]
+
+
+def _ordered(value: float | tuple[float, float], field: str) -> None:
+    if isinstance(value, tuple) and value[0] > value[1]:
+        raise InputError(field, value, "(low, high) with low <= high")
+
+
+class RandomWaypointParams(StrictModel):
+    """``rwp``: speed in m/s (a constant or a (low, high) range), pause in s."""
+
+    speed_mps: Speed | tuple[Speed, Speed] = 45.0
+    pause_s: float = Field(0.0, ge=0, le=1e6)
+    steady_state: bool = False
+
+    @model_validator(mode="after")
+    def _range(self) -> RandomWaypointParams:
+        _ordered(self.speed_mps, "speed_mps")
+        return self
+
+
+class GaussMarkovParams(StrictModel):
+    """``gauss-markov``: the Eq. 1-3 model (T in s, sigma_w in m/s^2, vmax in m/s)."""
+
+    T: float = Field(0.5, ge=1e-3, le=60.0)
+    alpha: float = Field(0.6, ge=0, le=1)
+    sigma_w: float = Field(0.5, ge=0, le=100.0)
+    vmax: Speed | None = 45.0
+    p_stay: float = Field(0.8, ge=0, le=1)
+    initial_speed_mps: (
+        Annotated[float, Field(ge=0, le=MAX_SPEED_MPS)]
+        | tuple[
+            Annotated[float, Field(ge=0, le=MAX_SPEED_MPS)],
+            Annotated[float, Field(ge=0, le=MAX_SPEED_MPS)],
+        ]
+    ) = 45.0
+
+    @model_validator(mode="after")
+    def _range(self) -> GaussMarkovParams:
+        _ordered(self.initial_speed_mps, "initial_speed_mps")
+        return self
+
+
+class StaticParams(StrictModel):
+    """``static``: explicit (x, y) positions in metres, or None for uniform ones."""
+
+    positions: list[tuple[Coordinate, Coordinate]] | None = None
+
+
+class TraceParams(StrictModel):
+    """``trace``: the ns-2 setdest file."""
+
+    path: Annotated[str, Field(min_length=1)] | None = None
 
 
 # --------------------------------------------------------------------------- built-ins
@@ -183,3 +262,8 @@ build_gauss_markov.campaign_params = lambda speed_mps, pause_s: {  # type: ignor
     "initial_speed_mps": speed_mps,
     "vmax": max(speed_mps, 1e-9),
 }
+
+build_rwp.params_schema = RandomWaypointParams  # type: ignore[attr-defined]
+build_gauss_markov.params_schema = GaussMarkovParams  # type: ignore[attr-defined]
+build_static.params_schema = StaticParams  # type: ignore[attr-defined]
+build_trace.params_schema = TraceParams  # type: ignore[attr-defined]

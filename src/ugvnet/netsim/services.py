@@ -32,7 +32,9 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from pydantic import BaseModel
 
+from ugvnet.config_io import build_model
 from ugvnet.plugins import SERVICES, Registry
 from ugvnet.routing.base import Event, Router
 
@@ -73,10 +75,21 @@ ServiceFactory = Callable[[dict[str, Any], ServiceContext], NodeService]
 SERVICE_REGISTRY: Registry[ServiceFactory] = Registry(SERVICES, "services.name", "service")
 
 
-def register(name: str, factory: ServiceFactory) -> None:
+def register(name: str, factory: ServiceFactory, schema: type[BaseModel] | None = None) -> None:
     """Make ``factory`` available as service ``name`` in this process only (see
-    :meth:`ugvnet.plugins.Registry.register`)."""
+    :meth:`ugvnet.plugins.Registry.register`); ``schema`` (optional) becomes its
+    ``params_schema``, the pydantic model of its ``params`` checked by :func:`check_params`."""
+    if schema is not None:
+        factory.params_schema = schema  # type: ignore[attr-defined]
     SERVICE_REGISTRY.register(name, factory)
+
+
+def check_params(name: str, params: dict[str, Any]) -> None:
+    """Validate the ``params`` of service ``name`` against its factory's ``params_schema``
+    (if it has one); :class:`InputError` names ``params.<key>``."""
+    schema = getattr(get(name), "params_schema", None)
+    if schema is not None:
+        build_model(schema, dict(params), prefix="params")
 
 
 def available() -> list[str]:

@@ -11,7 +11,7 @@ configuration gives identical metrics (``wall_s`` aside) and a byte-identical pc
 from __future__ import annotations
 
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -26,9 +26,10 @@ from ugvnet.netsim.arp import ArpLayer
 from ugvnet.netsim.channel import Channel, build_channel
 from ugvnet.netsim.config import SimulationConfig, check_config
 from ugvnet.netsim.kernel import Kernel
-from ugvnet.netsim.metrics import MetricsCollector, reachability
+from ugvnet.netsim.metrics import MetricsCollector
 from ugvnet.netsim.node import JitterSource, NodeDriver
 from ugvnet.netsim.pcap import PcapWriter
+from ugvnet.netsim.reachability import reachability_bounds, source_buffer_s
 from ugvnet.netsim.runlog import RunRecorder, frame_tap
 from ugvnet.netsim.services import NodeService, ServiceContext
 from ugvnet.netsim.topology import NeighbourSearch, PositionTable
@@ -104,8 +105,12 @@ def simulate(
     protocol_params: Any = None,
     neighbour_search: NeighbourSearch = "auto",
     recorder: RunRecorder | None = None,
+    on_kernel: Callable[[Kernel], None] | None = None,
 ) -> RunResult:
     """Run one simulation.
+
+    ``on_kernel`` (optional) receives the event kernel before the run starts, e.g. for a
+    progress display that reads ``kernel.now`` from another thread.
 
     Parameters
     ----------
@@ -147,6 +152,8 @@ def simulate(
         neighbour_search,
     )
     kernel = Kernel()
+    if on_kernel is not None:
+        on_kernel(kernel)
     metrics = MetricsCollector(record_paths=config.outputs.record_paths)
     pcap = (
         PcapWriter(config.outputs.pcap, config.traffic.port)
@@ -236,17 +243,21 @@ def simulate(
         write_setdest(config.outputs.trace_out, mobility, config.duration_s)
 
     gen = metrics.generated
+    bounds = None
     if gen:
-        reach = reachability(
+        bounds = reachability_bounds(
             topology.positions,
+            config.duration_s,
+            channel.candidate_radius_m,
+            channel.range_m,
+            topology.max_speed_mps,
             np.array([g[4] for g in gen]),
             np.array([g[2] for g in gen]),
             np.array([g[3] for g in gen]),
-            channel.range_m,
+            config.reachability,
+            source_buffer_s(config.reachability, routers),
         )
-    else:
-        reach = None
-    out = metrics.summary(reach)
+    out = metrics.summary(bounds.journey if bounds else None, bounds.instant if bounds else None)
     out["link"].update(medium.stats())
     router_stats = _sum_stats(routers)
     out["route_discoveries"] = int(router_stats.get("route_discoveries", 0))
