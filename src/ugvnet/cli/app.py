@@ -81,7 +81,8 @@ def _bad_parameter(exc: Exception, argv: list[str]) -> str | None:
     if not opts:
         return None
     option = max(opts, key=len)
-    words = next((w for key, w in _TYPE_WORDS if key in exc.format_message()), None)
+    message = str(getattr(exc, "format_message", exc.__str__)())
+    words = next((w for key, w in _TYPE_WORDS if key in message), None)
     if words is None:
         return None
     value = None

@@ -72,7 +72,7 @@ def _progress_runner(
     done = [0, 0]  # runs stored, of total (for the plain progress lines)
 
     def status() -> str:
-        return f"{done[0]} of {done[1]} runs done, {state['failed']} failed"
+        return f"{done[0]} of {done[1]} runs done, {failed} failed"
 
     def count_start(total: int, skipped: int) -> None:
         done[:] = [skipped, total]

@@ -348,7 +348,7 @@ def register(app: typer.Typer) -> None:
         from ugvnet.netsim.simulation import simulate
 
         base = read_toml(config, field="--config") if config is not None else {}
-        options = dict(
+        options: dict[str, Any] = dict(
             nodes=nodes,
             protocol=protocol,
             mobility=mobility,

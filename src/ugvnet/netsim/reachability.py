@@ -125,12 +125,12 @@ def contact_labels(
                 rows.append(window[ok] * n + a[ok])
                 cols.append(window[ok] * n + b[ok])
     else:
-        for k, pos in enumerate(samples):
+        for sample, pos in enumerate(samples):
             pairs = cKDTree(pos).query_pairs(radius, output_type="ndarray")
-            for window in (k, k - 1):
-                if 0 <= window < windows:
-                    rows.append(window * n + pairs[:, 0])
-                    cols.append(window * n + pairs[:, 1])
+            for w in (sample, sample - 1):
+                if 0 <= w < windows:
+                    rows.append(w * n + pairs[:, 0])
+                    cols.append(w * n + pairs[:, 1])
     r = np.concatenate(rows) if rows else np.zeros(0, dtype=np.int64)
     c = np.concatenate(cols) if cols else np.zeros(0, dtype=np.int64)
     graph = coo_matrix((np.ones(r.size, dtype=np.int8), (r, c)), shape=(windows * n,) * 2)
