@@ -45,7 +45,9 @@ nav:
       - AODV: aodv.md
       - AODV-LocPred: locpred.md
       - Network simulator: netsim.md
+      - Reachability bound: reachability.md
   - Experiments: experiments.md
+  - Work budget: budget.md
   - Validation against ns-3: ns3-validation.md
   - Real sockets (emulate, node): emulate.md
   - Run view: view.md
