@@ -13,6 +13,7 @@ from ugvnet.errors import InputError
 
 if TYPE_CHECKING:
     from rich.console import Console
+    from rich.progress import TaskID
 
     from ugvnet.experiments.backends import Backend, RunOutcome
     from ugvnet.experiments.config import CampaignConfig
@@ -53,21 +54,25 @@ def _progress_runner(
         disable=quiet,
         transient=False,
     )
-    state = {"task": None, "failed": 0}
+    task: TaskID | None = None
+    failed = 0
 
     def on_start(total: int, skipped: int) -> None:
         if skipped:
             console.print(f"resuming: {skipped} of {total} runs already stored in {out}")
-        state["task"] = progress.add_task(campaign.name, total=total, completed=skipped, failed=0)
+        nonlocal task
+        task = progress.add_task(campaign.name, total=total, completed=skipped, failed=0)
 
     def on_result(res: RunOutcome) -> None:
-        state["failed"] += res.status != "ok"
-        progress.update(state["task"], advance=1, failed=state["failed"])
+        nonlocal failed
+        failed += res.status != "ok"
+        assert task is not None  # run_campaign calls on_start first
+        progress.update(task, advance=1, failed=failed)
 
     done = [0, 0]  # runs stored, of total (for the plain progress lines)
 
     def status() -> str:
-        return f"{done[0]} of {done[1]} runs done, {state['failed']} failed"
+        return f"{done[0]} of {done[1]} runs done, {failed} failed"
 
     def count_start(total: int, skipped: int) -> None:
         done[:] = [skipped, total]

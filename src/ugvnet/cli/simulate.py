@@ -272,7 +272,7 @@ def _protocol_rows(m: dict[str, Any]) -> list[tuple[str, str]]:
 
 
 def _mac_help() -> str:
-    from ugvnet.netsim.mac.registry import available
+    from ugvnet.netsim.mac_registry import available
 
     return f"Link layer: {', '.join(available())} (default ideal; none = ideal, deprecated)."
 
@@ -348,7 +348,7 @@ def register(app: typer.Typer) -> None:
         from ugvnet.netsim.simulation import simulate
 
         base = read_toml(config, field="--config") if config is not None else {}
-        options = dict(
+        options: dict[str, Any] = dict(
             nodes=nodes,
             protocol=protocol,
             mobility=mobility,

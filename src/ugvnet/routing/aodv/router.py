@@ -211,19 +211,18 @@ class AodvRouter(Router):
 
     def handle(self, now: float, event: Event) -> list[Action]:
         """Process one event at ``now`` (seconds) and return the actions to carry out."""
-        kind = type(event)
-        if kind is ControlReceived:
-            return self._on_control(now, event)  # type: ignore[arg-type]
-        if kind is DataReceived:
-            return self._on_data(now, event.packet, event.sender)  # type: ignore[union-attr]
-        if kind is AppSend:
-            return self._on_app_send(now, event.packet)  # type: ignore[union-attr]
-        if kind is TimerExpired:
-            return self._on_timer(now, event.key)  # type: ignore[union-attr]
-        if kind is LinkFailure:
-            return self._on_link_failure(now, event)  # type: ignore[arg-type]
-        if kind is LocationEstimate:
-            return self.on_location_estimate(now, event)  # type: ignore[arg-type]
+        if isinstance(event, ControlReceived):
+            return self._on_control(now, event)
+        if isinstance(event, DataReceived):
+            return self._on_data(now, event.packet, event.sender)
+        if isinstance(event, AppSend):
+            return self._on_app_send(now, event.packet)
+        if isinstance(event, TimerExpired):
+            return self._on_timer(now, event.key)
+        if isinstance(event, LinkFailure):
+            return self._on_link_failure(now, event)
+        if isinstance(event, LocationEstimate):
+            return self.on_location_estimate(now, event)
         raise TypeError(f"AODV router {self.address}: unknown event {event!r}")
 
     # ================================================================== hooks
@@ -423,11 +422,13 @@ class AodvRouter(Router):
         if rreq.dest == self.address:  # §6.6.1
             if not rreq.unknown_seq:
                 self.seq = seq_max(self.seq, rreq.dest_seq)
+            my_route_timeout_s = p.my_route_timeout_s
+            assert my_route_timeout_s is not None  # resolved by AodvParams' validator
             rrep = Rrep(
                 dest=self.address,
                 dest_seq=self.seq,
                 orig=rreq.orig,
-                lifetime_ms=round(p.my_route_timeout_s * 1000),
+                lifetime_ms=round(my_route_timeout_s * 1000),
                 hop_count=0,
             )
             self.stats["rrep_sent"] += 1
@@ -543,7 +544,7 @@ class AodvRouter(Router):
         entry = self.routes.get(dest, now)
         # §6.4: a route lost earlier starts the ring at its last hop count + TTL_INCREMENT
         lost = entry is not None and entry.state is not RouteState.VALID
-        ttl = p.first_ring_ttl(entry.hop_count if lost else None)  # type: ignore[union-attr]
+        ttl = p.first_ring_ttl(entry.hop_count if entry is not None and lost else None)
         disc = Discovery(ttl=ttl, retries=0 if ttl >= p.net_diameter else -1)
         self.discoveries[dest] = disc
         return self._send_rreq(now, dest, disc)
@@ -669,21 +670,22 @@ class AodvRouter(Router):
         return actions
 
     def _on_timer(self, now: float, key: Hashable) -> list[Action]:
-        tag = key[0] if isinstance(key, tuple) and key else None
+        parts = key if isinstance(key, tuple) else ()
+        tag = parts[0] if parts else None
         if tag == "hello":
             return self._hello_timer(now)
         if tag == "neighbour":
-            return self._neighbour_timer(now, key[1])  # type: ignore[index]
+            return self._neighbour_timer(now, parts[1])
         if tag == "discovery":
-            return self._discovery_timer(now, key[1])  # type: ignore[index]
+            return self._discovery_timer(now, parts[1])
         if tag == "buffer":
-            return self._buffer_timer(now, key[1])  # type: ignore[index]
+            return self._buffer_timer(now, parts[1])
         if tag == "rreq_rate":
             return self._rate_timer(now)
         if tag == "reboot":
             return self._reboot_timer(now)
         if tag == "rrep_ack":
-            neighbour = key[1]  # type: ignore[index]
+            neighbour = parts[1]
             if neighbour in self._acks_pending:  # §6.8: no RREP-ACK in NEXT_HOP_WAIT
                 self._acks_pending.discard(neighbour)
                 return self._blacklist(now, neighbour)
@@ -718,7 +720,7 @@ class AodvRouter(Router):
         rreq = Rreq(
             rreq_id=self.rreq_id,
             dest=dest,
-            dest_seq=entry.dest_seq if known else 0,  # type: ignore[union-attr]
+            dest_seq=entry.dest_seq if entry is not None and known else 0,
             orig=self.address,
             orig_seq=self.seq,
             hop_count=0,
@@ -882,10 +884,11 @@ class AodvRouter(Router):
         if not self.should_update_route(now, fwd, rrep.dest_seq, hop, sender, rrep):
             if not _confirms(fwd, rrep.dest_seq, hop, sender, now):
                 return actions
+            assert fwd is not None  # _confirms holds only for an existing entry
             # §6.7 forwards an RREP only for a route "created or updated"; this one is the
             # route we hold already (typically a Hello route to the RREP's destination):
             # refresh it and forward, or a D-flag discovery never completes.
-            fwd.lifetime_s = max(fwd.lifetime_s, lifetime)  # type: ignore[union-attr]
+            fwd.lifetime_s = max(fwd.lifetime_s, lifetime)
         elif fwd is None:
             fwd = RouteEntry(
                 rrep.dest, rrep.dest_seq, True, RouteState.VALID, hop, sender, lifetime
@@ -951,7 +954,9 @@ class AodvRouter(Router):
         known = sender in self.neighbour_table
         self.neighbour_table.heard(sender, now, lifetime_s)
         if not known:
-            actions.append(SetTimer(("neighbour", sender), self.neighbour_table.expires_at(sender)))  # type: ignore[arg-type]
+            expires_s = self.neighbour_table.expires_at(sender)
+            assert expires_s is not None  # heard just now
+            actions.append(SetTimer(("neighbour", sender), expires_s))
         entry = self.routes.get(sender, now)
         until = now + lifetime_s
         if entry is None:
@@ -1036,7 +1041,8 @@ class AodvRouter(Router):
         is sent (not when the rate limit suppresses it), except with the N flag, whose
         routes stay in use."""
         notify: set[int] = set().union(*(e.precursors for e in entries))
-        notify.discard(exclude)  # type: ignore[arg-type]
+        if exclude is not None:
+            notify.discard(exclude)
         if not notify:
             return []
         actions = self._send_rerr(now, [(e.dest, e.dest_seq) for e in entries], notify, no_delete)
@@ -1122,7 +1128,8 @@ class AodvRouter(Router):
         if not queue:
             return []
         self._buffered -= len(queue)
-        return [CancelTimer(("buffer", dest))] + [Drop(packet, reason) for packet, _, _ in queue]
+        drops: list[Action] = [Drop(packet, reason) for packet, _, _ in queue]
+        return [CancelTimer(("buffer", dest)), *drops]
 
     def _buffer_timer(self, now: float, dest: int) -> list[Action]:
         queue = self._buffer.get(dest)
