@@ -12,6 +12,13 @@ machine is shared: wall times are noisy, CPU times less so.
     python benchmarks/bench_netsim.py --profile 100     # cProfile of one 100-node run
     python benchmarks/bench_netsim.py --scaling         # neighbour search alone, N up to 3200
     python benchmarks/bench_netsim.py --macs [--nodes 50 125]  # every MAC, cost vs ideal
+    python benchmarks/bench_netsim.py --protocols [--nodes 100] [--mac dcf]  # cost vs aodv
+
+``--protocols`` runs aodv, locpred and locpred-let on the same scenario (same seed and
+link layer, so the same trace and flow) in one process and prints each one's CPU time,
+frames on the air, CPU per frame and its CPU ratio to ``aodv`` measured in the same run.
+LocPred sends a Hello from every node every second (AODV only from nodes on active
+routes), so it puts about twice as many frames on the air.
 
 ``--macs`` runs the same scenario (same seed, so the same trace and flow) under every MAC
 of :mod:`ugvnet.netsim.mac.registry` in one process and prints each one's CPU time, kernel
@@ -44,14 +51,16 @@ from ugvnet.netsim.topology import PositionTable
 VOLATILE = ("wall_s", "events_per_s")
 
 
-def scenario(nodes: int, duration_s: float, seed: int, mac: str = "ideal") -> SimulationConfig:
+def scenario(
+    nodes: int, duration_s: float, seed: int, mac: str = "ideal", protocol: str = "aodv"
+) -> SimulationConfig:
     return config_from_dict(
         {
             "nodes": nodes,
             "duration_s": duration_s,
             "seed": seed,
             "link": {"mac": mac},
-            "protocol": {"name": "aodv"},
+            "protocol": {"name": protocol},
             "mobility": {"model": "rwp", "params": {"speed_mps": 45.0}},
             "traffic": {"pairs": 1},
         }
@@ -116,6 +125,29 @@ def mac_costs(sizes: list[int], duration_s: float, seeds: int, repeat: int) -> N
                 )
 
 
+def protocol_costs(sizes: list[int], duration_s: float, seeds: int, repeat: int, mac: str) -> None:
+    """CPU time of aodv, locpred and locpred-let on the same runs, and the ratio to aodv."""
+    names = ("aodv", "locpred", "locpred-let")
+    print(
+        f"{'nodes':>5} {'seed':>4} {'mac':>5} {'protocol':>11} {'cpu s':>7} {'x aodv':>7} "
+        f"{'frames':>7} {'us/frame':>8} {'pdr':>5}"
+    )
+    for nodes in sizes:
+        for seed in range(1, seeds + 1):
+            for name in names:  # warm imports and caches
+                simulate(scenario(nodes, 5.0, seed, mac, name))
+            base = None
+            for name in names:
+                cfg = scenario(nodes, duration_s, seed, mac, name)
+                metrics, _wall, cpu = timed(cfg, "auto", repeat)
+                base = cpu if base is None else base
+                frames = metrics["frames_on_air"]
+                print(
+                    f"{nodes:5d} {seed:4d} {mac:>5} {name:>11} {cpu:7.2f} {cpu / base:7.2f} "
+                    f"{frames:7d} {cpu / frames * 1e6:8.1f} {metrics['pdr']:5.2f}"
+                )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--nodes", type=int, nargs="+", default=[50, 100, 125])
@@ -125,7 +157,14 @@ def main() -> None:
     parser.add_argument("--profile", type=int, default=None, metavar="N")
     parser.add_argument("--scaling", action="store_true")
     parser.add_argument("--macs", action="store_true", help="cost of every MAC vs ideal")
+    parser.add_argument("--protocols", action="store_true", help="cost of each protocol vs aodv")
+    parser.add_argument("--mac", default="ideal", help="MAC of --protocols and --profile")
+    parser.add_argument("--protocol", default="aodv", help="protocol of --profile")
     args = parser.parse_args()
+
+    if args.protocols:
+        protocol_costs(args.nodes, args.duration, args.seeds, args.repeat, args.mac)
+        return
 
     if args.macs:
         mac_costs(args.nodes, args.duration, args.seeds, args.repeat)
@@ -136,7 +175,7 @@ def main() -> None:
         return
 
     if args.profile:
-        cfg = scenario(args.profile, args.duration, 1)
+        cfg = scenario(args.profile, args.duration, 1, args.mac, args.protocol)
         prof = cProfile.Profile()
         prof.runcall(simulate, cfg)
         pstats.Stats(prof).sort_stats("tottime").print_stats(25)

@@ -41,8 +41,10 @@ is ever a node. :data:`~ugvnet.routing.base.BROADCAST` is 255.255.255.255.
 from __future__ import annotations
 
 import struct
+from collections.abc import Callable
 from dataclasses import dataclass
 from enum import IntEnum
+from typing import Any
 
 from ugvnet.routing.base import BROADCAST
 
@@ -405,6 +407,39 @@ def decode(payload: bytes) -> Message:
     raise UnknownMessageType(
         f"unknown AODV message type {kind} (known: 1 RREQ, 2 RREP, 3 RERR, 4 RREP-ACK)"
     )
+
+
+class SharedDecoder:
+    """A pure decoder memoised for the bytes object it decoded last.
+
+    Every receiver of one broadcast is handed the same ``bytes`` object, one after the other,
+    so remembering the last ``(payload, result)`` pair lets them share one decoded, frozen
+    message instead of parsing the same bytes again (a 100-node LocPred run: ~7 receivers
+    per transmission). The key is the object's identity, not its value: the memo holds a
+    reference to the payload, so the identity cannot be reused while it is remembered, and
+    only immutable ``bytes`` are remembered. Failures are not remembered (the decoder raises
+    again for every receiver, so each counts the malformed message itself).
+    """
+
+    __slots__ = ("_decoder", "_last")
+
+    def __init__(self, decoder: Callable[[bytes], Any]) -> None:
+        self._decoder = decoder
+        self._last: tuple[bytes, Any] | None = None
+
+    def __call__(self, payload: bytes) -> Any:
+        """``decoder(payload)``, shared with the previous caller of the same object."""
+        last = self._last
+        if last is not None and last[0] is payload:
+            return last[1]
+        value = self._decoder(payload)
+        if type(payload) is bytes:
+            self._last = (payload, value)
+        return value
+
+
+#: :func:`decode` shared among the receivers of one transmission (see :class:`SharedDecoder`).
+decode_shared: Callable[[bytes], Message] = SharedDecoder(decode)
 
 
 _RREQ_KEY = struct.Struct(">4xII4xI4x")  # RREQ ID, destination IP, originator IP

@@ -43,6 +43,7 @@ from ugvnet.routing.aodv.messages import (
     RrepAck,
     Rreq,
     decode,
+    decode_shared,
     encode,
     is_hello,
     make_hello,
@@ -561,7 +562,7 @@ class AodvRouter(Router):
                     self.stats["rreq_duplicates"] += 1
                 return []
         try:
-            msg: Message = decode(event.payload)
+            msg: Message = decode_shared(event.payload)
         except MessageError:
             self.stats["control_malformed"] += 1
             return []

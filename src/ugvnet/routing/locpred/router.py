@@ -78,6 +78,7 @@ from ugvnet.routing.aodv.messages import (
     Rerr,
     Rrep,
     Rreq,
+    SharedDecoder,
     encode,
 )
 from ugvnet.routing.aodv.params import AodvParams, HelloMode
@@ -125,6 +126,11 @@ LOCPRED_STAT_NAMES = (
 )
 
 Metric = Literal["contact", "lifetime"]
+
+# Every receiver of one transmission holds the same decoded message and so the same
+# extension data bytes: they share one parsed (frozen) extension value.
+_decode_path_metric = SharedDecoder(PathMetric.decode)
+_decode_kinematic_state = SharedDecoder(KinematicState.decode)
 
 
 class LocPredParams(AodvParams):
@@ -227,10 +233,16 @@ class LocPredRouter(AodvRouter):
         self._order = 0
         self._local_send = False
         self._expired_sample: int | None = None
+        self._sample_at = -math.inf  # instant of the cached sample
+        self._sample_k = 0
 
     # ================================================================== contact time
     def _sample(self, now: float) -> int:
-        return sample_of(now, self._interval)
+        # one reception asks several times at the same instant: compute once per instant
+        if now != self._sample_at:
+            self._sample_at = now
+            self._sample_k = sample_of(now, self._interval)
+        return self._sample_k
 
     def _expire(self, now: float) -> None:
         """Drop neighbours silent for ALLOWED_HELLO_LOSS samples (contact statistics kept)."""
@@ -299,7 +311,7 @@ class LocPredRouter(AodvRouter):
         for ext in message.extensions:
             if ext.type == PATH_METRIC_TYPE:
                 try:
-                    m = PathMetric.decode(ext.data)
+                    m = _decode_path_metric(ext.data)
                 except ExtensionDecodeError:
                     self.stats["control_malformed"] += 1
                 break
@@ -460,7 +472,7 @@ class LocPredRouter(AodvRouter):
             if ext.type != KINEMATIC_STATE_TYPE:
                 continue
             try:
-                state = KinematicState.decode(ext.data)
+                state = _decode_kinematic_state(ext.data)
             except ExtensionDecodeError:
                 self.stats["control_malformed"] += 1
                 break
