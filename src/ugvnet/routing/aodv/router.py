@@ -566,17 +566,18 @@ class AodvRouter(Router):
         except MessageError:
             self.stats["control_malformed"] += 1
             return []
-        self.neighbour_table.refresh(sender, now, self._hello_lifetime_s)
         if msg.extensions and any(
             not e.skippable and e.type not in self._known_extensions for e in msg.extensions
         ):  # §9: "Extensions with types between 128 and 255 may NOT be skipped."
+            self.neighbour_table.refresh(sender, now, self._hello_lifetime_s)
             self.stats["control_unknown_extension"] += 1
             return []
+        if is_hello(msg, sender):  # most receptions: refreshes the neighbour itself
+            return self._recv_hello(now, msg, sender)  # type: ignore[arg-type]
+        self.neighbour_table.refresh(sender, now, self._hello_lifetime_s)
         if isinstance(msg, Rreq):
             return self._recv_rreq(now, msg, sender, event.ttl)
         if isinstance(msg, Rrep):
-            if is_hello(msg, sender):
-                return self._recv_hello(now, msg, sender)
             return self._recv_rrep(now, msg, sender)
         if isinstance(msg, Rerr):
             return self._recv_rerr(now, msg, sender)
@@ -950,7 +951,11 @@ class AodvRouter(Router):
         lifetime_s = hello.lifetime_ms / 1000.0 if hello.lifetime_ms else self._hello_lifetime_s
         actions: list[Action] = []
         known = sender in self.neighbour_table
-        self.neighbour_table.heard(sender, now, lifetime_s)
+        # any packet refreshes a known neighbour for the default Hello lifetime, the Hello
+        # for its own: one update with the later of the two (max commutes with +now)
+        self.neighbour_table.heard(
+            sender, now, max(self._hello_lifetime_s, lifetime_s) if known else lifetime_s
+        )
         if not known:
             actions.append(SetTimer(("neighbour", sender), self.neighbour_table.expires_at(sender)))  # type: ignore[arg-type]
         entry = self.routes.get(sender, now)
