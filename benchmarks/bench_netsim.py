@@ -10,7 +10,8 @@ machine is shared: wall times are noisy, CPU times less so.
 
     python benchmarks/bench_netsim.py [--nodes 50 100 125] [--duration 100] [--seeds 1] [--repeat 3]
     python benchmarks/bench_netsim.py --profile 100     # cProfile of one 100-node run
-    python benchmarks/bench_netsim.py --scaling         # neighbour search alone, N up to 3200
+    python benchmarks/bench_netsim.py --scaling         # whole AODV runs, N = 100 ... 2000
+    python benchmarks/bench_netsim.py --search-scaling  # neighbour search alone, N up to 3200
     python benchmarks/bench_netsim.py --macs [--nodes 50 125]  # every MAC, cost vs ideal
     python benchmarks/bench_netsim.py --protocols [--nodes 100] [--mac dcf]  # cost vs aodv
 
@@ -18,13 +19,20 @@ machine is shared: wall times are noisy, CPU times less so.
 link layer, so the same trace and flow) in one process and prints each one's CPU time,
 frames on the air, CPU per frame and its CPU ratio to ``aodv`` measured in the same run.
 LocPred sends a Hello from every node every second (AODV only from nodes on active
-routes), so it puts about twice as many frames on the air.
+routes), so it puts about twice as many frames on the air; the row ``aodv+hellos`` is
+AODV with the same Hello traffic (``hello_mode = "all"``, not suppressed by broadcasts).
 
 ``--macs`` runs the same scenario (same seed, so the same trace and flow) under every MAC
 of :mod:`ugvnet.netsim.mac.registry` in one process and prints each one's CPU time, kernel
 events, PDR and its CPU ratio to ``ideal`` measured in the same run.
 
-``--scaling`` isolates the neighbour search: at the density of 100 nodes in 2000 m x 1500 m
+``--scaling`` runs whole AODV simulations at constant density (100 nodes per 3 km², the
+2000 m x 1500 m area grown with N at the same aspect, one CBR flow per 100 nodes, RWP at
+45 m/s, 30 s), each in a fresh child process, and prints its CPU time, frames on the air,
+CPU per frame and the child's peak resident memory (``ru_maxrss``), with the CPU per frame
+relative to the smallest size.
+
+``--search-scaling`` isolates the neighbour search: at the density of 100 nodes in 2000 m x 1500 m
 (the area grows with N), 2.5 frame-reach queries per node and second (cell building
 included), in time order from random senders over a 20 s RWP trace, with the cell grid and
 with all pairs. Per query, the grid's cost stays about flat as N grows while all-pairs grows
@@ -52,7 +60,12 @@ VOLATILE = ("wall_s", "events_per_s")
 
 
 def scenario(
-    nodes: int, duration_s: float, seed: int, mac: str = "ideal", protocol: str = "aodv"
+    nodes: int,
+    duration_s: float,
+    seed: int,
+    mac: str = "ideal",
+    protocol: str = "aodv",
+    params: dict | None = None,
 ) -> SimulationConfig:
     return config_from_dict(
         {
@@ -60,7 +73,7 @@ def scenario(
             "duration_s": duration_s,
             "seed": seed,
             "link": {"mac": mac},
-            "protocol": {"name": protocol},
+            "protocol": {"name": protocol, "params": params or {}},
             "mobility": {"model": "rwp", "params": {"speed_mps": 45.0}},
             "traffic": {"pairs": 1},
         }
@@ -105,6 +118,68 @@ def scaling(sizes: list[int], duration_s: float = 20.0) -> None:
         )
 
 
+#: The child process of :func:`whole_run_scaling`: one run, its CPU and peak memory.
+_SCALING_CHILD = """
+import json, resource, sys, time
+sys.path.insert(0, {bench_dir!r})
+from bench_netsim import scaled_scenario
+from ugvnet.netsim.simulation import simulate
+cfg = scaled_scenario({nodes}, {duration_s}, {seed})
+cpu0 = time.process_time()
+metrics = simulate(cfg).metrics
+cpu = time.process_time() - cpu0
+peak_kib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB on Linux
+print(json.dumps({{"cpu_s": cpu, "frames": metrics["frames_on_air"], "pdr": metrics["pdr"],
+                  "events": metrics["events"], "peak_mib": peak_kib / 1024}}))
+"""
+
+
+def scaled_scenario(nodes: int, duration_s: float, seed: int) -> SimulationConfig:
+    """The paper's scenario at 100 nodes per 3 km² with one flow per 100 nodes."""
+    scale = math.sqrt(nodes / 100.0)
+    return config_from_dict(
+        {
+            "nodes": nodes,
+            "duration_s": duration_s,
+            "seed": seed,
+            "area": {"width_m": 2000.0 * scale, "height_m": 1500.0 * scale},
+            "protocol": {"name": "aodv"},
+            "mobility": {"model": "rwp", "params": {"speed_mps": 45.0}},
+            "traffic": {"pairs": max(1, round(nodes / 100))},
+        }
+    )
+
+
+def whole_run_scaling(sizes: list[int], duration_s: float, seed: int) -> None:
+    """CPU per frame on the air and peak memory of whole AODV runs at constant density."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    print(
+        f"{'nodes':>6} {'km2':>5} {'flows':>5} {'events':>9} {'frames':>8} {'cpu s':>8} "
+        f"{'us/frame':>8} {'x 1st':>6} {'peak MiB':>8} {'pdr':>5}"
+    )
+    first = None
+    for n in sizes:
+        code = _SCALING_CHILD.format(
+            bench_dir=str(Path(__file__).parent), nodes=n, duration_s=duration_s, seed=seed
+        )
+        out = subprocess.run(
+            [sys.executable, "-c", code], capture_output=True, text=True, check=True
+        ).stdout
+        r = json.loads(out)
+        per_frame = r["cpu_s"] / r["frames"] * 1e6
+        first = per_frame if first is None else first
+        print(
+            f"{n:6d} {3.0 * n / 100:5.0f} {max(1, round(n / 100)):5d} {r['events']:9d} "
+            f"{r['frames']:8d} {r['cpu_s']:8.2f} {per_frame:8.1f} {per_frame / first:6.2f} "
+            f"{r['peak_mib']:8.0f} {r['pdr']:5.2f}",
+            flush=True,
+        )
+
+
 def mac_costs(sizes: list[int], duration_s: float, seeds: int, repeat: int) -> None:
     """CPU time of every registered MAC on the same runs, and its ratio to ``ideal``."""
     names = ["ideal"] + [m for m in mac_registry.available() if m != "ideal"]
@@ -127,23 +202,30 @@ def mac_costs(sizes: list[int], duration_s: float, seeds: int, repeat: int) -> N
 
 def protocol_costs(sizes: list[int], duration_s: float, seeds: int, repeat: int, mac: str) -> None:
     """CPU time of aodv, locpred and locpred-let on the same runs, and the ratio to aodv."""
-    names = ("aodv", "locpred", "locpred-let")
+    # the fourth row: AODV sending LocPred's Hello traffic (every node, every second)
+    all_hellos = {"hello_mode": "all", "hello_suppressed_by_broadcast": False}
+    runs = (
+        ("aodv", "aodv", None),
+        ("locpred", "locpred", None),
+        ("locpred-let", "locpred-let", None),
+        ("aodv+hellos", "aodv", all_hellos),
+    )
     print(
         f"{'nodes':>5} {'seed':>4} {'mac':>5} {'protocol':>11} {'cpu s':>7} {'x aodv':>7} "
         f"{'frames':>7} {'us/frame':>8} {'pdr':>5}"
     )
     for nodes in sizes:
         for seed in range(1, seeds + 1):
-            for name in names:  # warm imports and caches
-                simulate(scenario(nodes, 5.0, seed, mac, name))
+            for _label, name, params in runs:  # warm imports and caches
+                simulate(scenario(nodes, 5.0, seed, mac, name, params))
             base = None
-            for name in names:
-                cfg = scenario(nodes, duration_s, seed, mac, name)
+            for label, name, params in runs:
+                cfg = scenario(nodes, duration_s, seed, mac, name, params)
                 metrics, _wall, cpu = timed(cfg, "auto", repeat)
                 base = cpu if base is None else base
                 frames = metrics["frames_on_air"]
                 print(
-                    f"{nodes:5d} {seed:4d} {mac:>5} {name:>11} {cpu:7.2f} {cpu / base:7.2f} "
+                    f"{nodes:5d} {seed:4d} {mac:>5} {label:>11} {cpu:7.2f} {cpu / base:7.2f} "
                     f"{frames:7d} {cpu / frames * 1e6:8.1f} {metrics['pdr']:5.2f}"
                 )
 
@@ -155,7 +237,10 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=1, help="seeds 1..S per size")
     parser.add_argument("--repeat", type=int, default=3, help="best of R runs each")
     parser.add_argument("--profile", type=int, default=None, metavar="N")
-    parser.add_argument("--scaling", action="store_true")
+    parser.add_argument("--scaling", action="store_true", help="whole runs, 100..2000 nodes")
+    parser.add_argument("--sizes", type=int, nargs="+", default=[100, 200, 500, 1000, 2000])
+    parser.add_argument("--scaling-duration", type=float, default=30.0, help="s, --scaling")
+    parser.add_argument("--search-scaling", action="store_true", help="neighbour search alone")
     parser.add_argument("--macs", action="store_true", help="cost of every MAC vs ideal")
     parser.add_argument("--protocols", action="store_true", help="cost of each protocol vs aodv")
     parser.add_argument("--mac", default="ideal", help="MAC of --protocols and --profile")
@@ -171,6 +256,10 @@ def main() -> None:
         return
 
     if args.scaling:
+        whole_run_scaling(args.sizes, args.scaling_duration, 1)
+        return
+
+    if args.search_scaling:
         scaling([100, 400, 1600, 3200])
         return
 
