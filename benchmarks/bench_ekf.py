@@ -13,22 +13,34 @@ ways to filter R realizations of K steps:
   object per realization, when FilterPy is installed.
 
 FilterPy gets the same model: F, Q, B_u (with the same known command), R, and the sensor's
-own ``h`` and analytic Jacobian as ``Hx`` and ``HJacobian``, from the same x(0|0), P(0|0).
-The two loop baselines are timed on ``--loop-runs`` realizations and scaled (throughput per
-filter step does not depend on R for them). The batched run returns every output of
+own ``h`` and analytic Jacobian as ``Hx`` and ``HJacobian``, from the same x(0|0), P(0|0),
+on the same R realizations as the batched run (``--filterpy-runs`` lowers that, and the
+output says so). The per-realization loop of our class is timed on ``--loop-runs``
+realizations and scaled (its throughput per step does not depend on R).
+
+What each side stores (printed with the rates): the batched run returns every output of
 :class:`~ugvnet.estimation.base.FilterResult` (prior and posterior means and covariances,
-innovations and their covariances: about 1.1 MB per step at R = 1000, all of it timed),
-while the FilterPy loop keeps only the posterior means. Throughput is "filter steps per second"
-(one realization advanced by one predict + update). The loop and FilterPy outputs are
-checked against the batched run so that the three compute the same thing. Timings are the
-best of ``--repeat`` runs, as process CPU time (``time.process_time``, what the ratios use:
-on a shared, oversubscribed machine it is far less noisy than wall time) and as wall time.
+innovations and their covariances: about 1.1 MB per step at R = 1000, all of it timed); the
+FilterPy loop keeps only the posterior means (R, K, 6), plus one filter object at a time.
+Throughput is "filter steps per second" (one realization advanced by one predict + update).
+The loop and FilterPy outputs are checked against the batched run so that the three compute
+the same thing.
+
+Timings are process CPU time (``time.process_time``, what the ratios use: on a shared,
+oversubscribed machine it is far less noisy than wall time) and wall time. For the batched
+filter two figures: its first call in a fresh Python process (a child process that builds
+the same problem and calls ``run`` once: lazy imports, first-touch page faults of the
+output arrays and cache warm-up included, what a user running one study sees) and the best
+of ``--repeat`` calls in this process. FilterPy and the loop: best of ``--repeat`` (FilterPy
+of ``--filterpy-repeat``, default 1: one 1000 x 600 pass takes tens of seconds).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -88,10 +100,45 @@ def run_filterpy(tr, sensor, commands, z):
     return x_post
 
 
-def bench(runs: int, steps: int, loop_runs: int, repeat: int) -> dict[str, tuple[float, float]]:
-    """{method: (CPU-time steps/s, wall-time steps/s)}."""
+#: The child process of :func:`first_call`: the same problem, one timed ``run``.
+_FIRST_CALL = """
+import sys, time
+sys.path.insert(0, {bench_dir!r})
+from bench_ekf import P0, SECTION51_X0, problem
+from ugvnet.estimation.ekf import ExtendedKalmanFilter
+tr, sensor, commands, z = problem({runs}, {steps})
+ekf = ExtendedKalmanFilter(tr, sensor)
+c, w = time.process_time(), time.perf_counter()
+ekf.run(z, SECTION51_X0, P0, commands)
+print(time.process_time() - c, time.perf_counter() - w)
+"""
+
+
+def first_call(runs: int, steps: int) -> tuple[float, float]:
+    """(CPU seconds, wall seconds) of the batched filter's first call in a fresh process."""
+    from pathlib import Path
+
+    code = _FIRST_CALL.format(bench_dir=str(Path(__file__).parent), runs=runs, steps=steps)
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    ).stdout
+    cpu, wall = (float(v) for v in out.split())
+    return cpu, wall
+
+
+def result_bytes(result) -> int:
+    """Bytes of the arrays a :class:`FilterResult` holds."""
+    fields = ("x_prior", "P_prior", "x_post", "P_post", "innovations", "S")
+    return sum(getattr(result, f).nbytes for f in fields)
+
+
+def bench(
+    runs: int, steps: int, loop_runs: int, repeat: int, filterpy_runs: int, filterpy_repeat: int
+) -> tuple[dict[str, tuple[float, float]], dict[str, str]]:
+    """({method: (CPU-time steps/s, wall-time steps/s)}, {method: what it stores})."""
     tr, sensor, commands, z = problem(runs, steps)
     ekf = ExtendedKalmanFilter(tr, sensor)
+    c_first, w_first = first_call(runs, steps)
     c_batch, w_batch, res = best_of(repeat, lambda: ekf.run(z, SECTION51_X0, P0, commands))
     n_loop = min(loop_runs, runs)
 
@@ -103,22 +150,35 @@ def bench(runs: int, steps: int, loop_runs: int, repeat: int) -> dict[str, tuple
 
     c_loop, w_loop, loop_out = best_of(repeat, loop)
     np.testing.assert_allclose(np.array(loop_out), res.x_post[:n_loop], rtol=1e-9, atol=1e-6)
+    stored = result_bytes(res)
     rates = {
+        "batched_first_call": (runs * steps / c_first, runs * steps / w_first),
         "batched": (runs * steps / c_batch, runs * steps / w_batch),
         "loop": (n_loop * steps / c_loop, n_loop * steps / w_loop),
+    }
+    stores = {
+        "batched_first_call": f"{runs} realizations; stores all FilterResult arrays "
+        f"({stored / 1e6:.1f} MB)",
+        "batched": f"{runs} realizations; stores all FilterResult arrays ({stored / 1e6:.1f} MB)",
+        "loop": f"{n_loop} realizations, scaled; stores all FilterResult arrays of each",
     }
     try:
         import filterpy  # noqa: F401
     except ImportError:
         print("  FilterPy not installed: skipped")
     else:
+        n_fp = min(filterpy_runs, runs) if filterpy_runs > 0 else runs
         c_fp, w_fp, fp_out = best_of(
-            repeat, lambda: run_filterpy(tr, sensor, commands[:n_loop], z[:n_loop])
+            filterpy_repeat, lambda: run_filterpy(tr, sensor, commands[:n_fp], z[:n_fp])
         )
         # FilterPy inverts S explicitly; agreement is to round-off amplified over K steps.
-        np.testing.assert_allclose(fp_out, res.x_post[:n_loop], rtol=1e-6, atol=1e-3)
-        rates["filterpy"] = (n_loop * steps / c_fp, n_loop * steps / w_fp)
-    return rates
+        np.testing.assert_allclose(fp_out, res.x_post[:n_fp], rtol=1e-6, atol=1e-3)
+        rates["filterpy"] = (n_fp * steps / c_fp, n_fp * steps / w_fp)
+        stores["filterpy"] = (
+            f"{n_fp} realizations{'' if n_fp == runs else ' (fewer than batched)'}; stores "
+            f"posterior means only ({fp_out.nbytes / 1e6:.1f} MB)"
+        )
+    return rates, stores
 
 
 def main() -> None:
@@ -127,28 +187,38 @@ def main() -> None:
     ap.add_argument("--loop-runs", type=int, default=10, help="realizations timed in loops")
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument(
+        "--filterpy-runs", type=int, default=0, help="FilterPy realizations (0: as batched)"
+    )
+    ap.add_argument("--filterpy-repeat", type=int, default=1, help="best of N FilterPy runs")
+    ap.add_argument(
         "--json", help="also write the rates to this JSON file (for docs/measured.json)"
     )
     args = ap.parse_args()
     record: dict[str, dict[str, float]] = {}
     for size in args.sizes.split(","):
         runs, steps = (int(v) for v in size.lower().split("x"))
-        rates = bench(runs, steps, args.loop_runs, args.repeat)
+        rates, stores = bench(
+            runs, steps, args.loop_runs, args.repeat, args.filterpy_runs, args.filterpy_repeat
+        )
         record[f"{runs}x{steps}"] = {
             f"{name}_cpu_steps_per_s": cpu for name, (cpu, _) in rates.items()
         }
         print(f"{runs} realizations x {steps} steps (filter steps per second, CPU | wall):")
         for name, (cpu, wall) in rates.items():
-            print(f"  {name:9s} {cpu:12,.0f} | {wall:12,.0f}")
+            print(f"  {name:18s} {cpu:12,.0f} | {wall:12,.0f}   {stores[name]}")
         for base in ("loop", "filterpy"):
-            if base in rates:
-                cpu = rates["batched"][0] / rates[base][0]
-                wall = rates["batched"][1] / rates[base][1]
-                print(f"  batched / {base:8s} = {cpu:7.1f}x CPU | {wall:7.1f}x wall")
+            if base not in rates:
+                continue
+            for ours in ("batched_first_call", "batched"):
+                cpu = rates[ours][0] / rates[base][0]
+                wall = rates[ours][1] / rates[base][1]
+                print(f"  {ours} / {base} = {cpu:7.1f}x CPU | {wall:7.1f}x wall")
         if "filterpy" in rates:
-            ratio = rates["batched"][0] / rates["filterpy"][0]
+            ratio = rates["batched_first_call"][0] / rates["filterpy"][0]
             verdict = "met" if ratio >= TARGET_VS_FILTERPY else "NOT met"
-            print(f"  issue target >= {TARGET_VS_FILTERPY:.0f}x FilterPy (CPU): {verdict}")
+            print(
+                f"  issue target >= {TARGET_VS_FILTERPY:.0f}x FilterPy (CPU, first call): {verdict}"
+            )
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
             json.dump(record, fh, indent=2)
