@@ -8,13 +8,12 @@ timings removed) followed by the pcap bytes, first 16 hex digits. The split was 
 pinned the same way against 3dc585a (before the routing fixes), and both pins held.
 """
 
-import hashlib
-import json
-
 import pytest
 
 from ugvnet.netsim.config import config_from_dict
 from ugvnet.netsim.simulation import simulate
+
+from .pinning import pinned_digest
 
 RECORDED_BEFORE_SPLIT = {
     "default": ({}, "unit-disk", "952373baa45fc27a"),
@@ -39,20 +38,7 @@ def run_digest(link: dict, channel: str, tmp_path) -> str:
             "outputs": {"pcap": str(pcap)},
         }
     )
-    metrics = dict(simulate(cfg).metrics)
-    for key in ("wall_s", "events_per_s"):
-        metrics.pop(key)
-    # The pins predate the journey bound: compare the link layer on the metrics of then,
-    # whose reachable_frac was today's instantaneous fraction.
-    metrics["reachable_frac"] = metrics.pop("reachable_instant_frac")
-    metrics["pdr_of_reachable_bound"] = (
-        metrics["pdr"] / metrics["reachable_frac"] if metrics["reachable_frac"] else None
-    )
-    for flow in metrics["flows"]:
-        flow["reachable_frac"] = flow.pop("reachable_instant_frac")
-    h = hashlib.sha256(json.dumps(metrics, sort_keys=True).encode())
-    h.update(pcap.read_bytes())
-    return h.hexdigest()[:16]
+    return pinned_digest(simulate(cfg).metrics, pcap)
 
 
 @pytest.mark.parametrize("case", sorted(RECORDED_BEFORE_SPLIT))

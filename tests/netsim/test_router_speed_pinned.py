@@ -7,13 +7,12 @@ first 16 hex digits. The runs are mobile (Random Waypoint at 20 m/s) so routes b
 are repaired, for every protocol under the ``ideal`` and the ``dcf`` MAC.
 """
 
-import hashlib
-import json
-
 import pytest
 
 from ugvnet.netsim.config import config_from_dict
 from ugvnet.netsim.simulation import simulate
+
+from .pinning import pinned_digest
 
 RECORDED_BEFORE_SPEEDUP = {
     ("aodv", "ideal"): "7eb3e8acfb959b2e",
@@ -40,12 +39,7 @@ def run_digest(protocol: str, mac: str, tmp_path) -> str:
             "outputs": {"pcap": str(pcap)},
         }
     )
-    metrics = dict(simulate(cfg).metrics)
-    for key in ("wall_s", "events_per_s"):
-        metrics.pop(key)
-    h = hashlib.sha256(json.dumps(metrics, sort_keys=True).encode())
-    h.update(pcap.read_bytes())
-    return h.hexdigest()[:16]
+    return pinned_digest(simulate(cfg).metrics, pcap)
 
 
 @pytest.mark.parametrize("case", sorted(RECORDED_BEFORE_SPEEDUP))
