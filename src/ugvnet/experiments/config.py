@@ -69,12 +69,9 @@ class NetworkConfig(StrictModel):
     @field_validator("mac")
     @classmethod
     def _known_mac(cls, v: str) -> str:
-        from ugvnet.netsim.mac_registry import available, canonical
+        from ugvnet.netsim.mac_registry import validate
 
-        name = canonical(v)
-        if name is None:
-            raise ValueError(f"unknown MAC {v!r}; one of {', '.join(available())}")
-        return name
+        return validate(v)
 
     @field_validator("channel")
     @classmethod

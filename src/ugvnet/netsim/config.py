@@ -204,12 +204,9 @@ class LinkConfig(StrictModel):
     @field_validator("mac")
     @classmethod
     def _known_mac(cls, v: str) -> str:
-        from ugvnet.netsim.mac_registry import available, canonical
+        from ugvnet.netsim.mac_registry import validate
 
-        name = canonical(v)
-        if name is None:
-            raise ValueError(f"unknown MAC {v!r}; one of {', '.join(available())}")
-        return name
+        return validate(v)
 
     @model_validator(mode="after")
     def _window_order(self) -> LinkConfig:

@@ -68,6 +68,15 @@ def canonical(name: str) -> str | None:
     return name if name in MAC_REGISTRY.available() else None
 
 
+def validate(name: str) -> str:
+    """The canonical name of ``name`` for a configuration validator; ``ValueError`` (which
+    pydantic reports with the field) listing the MACs if unknown."""
+    key = canonical(name)
+    if key is None:
+        raise ValueError(f"unknown MAC {name!r}; one of {', '.join(available())}")
+    return key
+
+
 def get(name: str) -> MacFactory:
     """The factory of MAC ``name``; :class:`InputError` if unknown."""
     key = canonical(name)
