@@ -189,25 +189,37 @@ def _segments_per_node(config) -> float:  # noqa: ANN001
 PARTICLE_ESTIMATORS = ("pf", "pf-sir", "rbpf")
 
 
-def tracking_estimate(config, save_data: bool = False) -> WorkEstimate:  # noqa: ANN001
+def tracking_estimate(  # noqa: ANN001 - TrackingConfig (no import cycle)
+    config, save_data: bool = False, store: str = "full", chunk: int = 250
+) -> WorkEstimate:
     """Filter operations, memory and ``--save-data`` bytes of the tracking study of
-    ``config`` (a :class:`~ugvnet.estimation.config.TrackingConfig`)."""
+    ``config`` (a :class:`~ugvnet.estimation.config.TrackingConfig`).
+
+    ``store = "full"`` holds every filter output of every realization; ``"summary"``
+    (:func:`ugvnet.estimation.study.run_tracking_study`) holds the inputs and outputs of
+    ``chunk`` realizations at a time, with about three times the outputs in temporaries
+    while the indices of a chunk are computed, plus per realization its WSSR per window."""
     from ugvnet.estimation.config import station_count
 
     runs, steps = config.runs, config.steps
     m = station_count(config.stations)
-    per_estimator = runs * steps * _F8 * (6 + 6 + 36 + 36 + m + m * m)
+    per_run = steps * _F8 * (6 + 6 + 36 + 36 + m + m * m)  # one realization's outputs
+    inputs_per_run = steps * _F8 * (6 + 2 + 2 * m) * 2  # truth, commands, measurements
+    held = runs if store == "full" else min(chunk, runs)
     ops = 0.0
-    memory = runs * steps * _F8 * (6 + 2 + 2 * m) * 2  # truth, commands, measurements
+    memory = held * inputs_per_run
     for name in config.estimators:
         if name in PARTICLE_ESTIMATORS:
             ops += runs * steps * config.particles * 6.0
-            memory += runs * config.particles * 6 * _F8 * 6  # cloud, weights, resampling
+            memory += held * config.particles * 6 * _F8 * 6  # cloud, weights, resampling
         else:
             ops += runs * steps * 10.0
-        memory += per_estimator
+        if store == "full":
+            memory += runs * per_run
+        else:
+            memory += 4 * held * per_run + runs * steps * _F8  # chunk + temporaries, WSSR
     output = (
-        len(config.estimators) * per_estimator + runs * steps * _F8 * (8 + m) if save_data else 0.0
+        len(config.estimators) * runs * per_run + runs * steps * _F8 * (8 + m) if save_data else 0.0
     )
     return WorkEstimate(ops, memory, output)
 

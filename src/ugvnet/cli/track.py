@@ -228,6 +228,16 @@ def track(
         help="paper: one noise-free §5.1 track, Monte Carlo over the measurement noise; "
         "random-truth: every realization draws its own truth from P(0|0) with sigma_w = 0.5.",
     ),
+    store: str = typer.Option(
+        "full",
+        "--store",
+        help="full: keep every filter output of every realization (needed by --save-data); "
+        "summary: filter --chunk realizations at a time and keep only the statistics "
+        "(same summary, memory bounded by the chunk; docs/tracking.md).",
+    ),
+    chunk: int | None = typer.Option(
+        None, "--chunk", help="Realizations filtered at once with --store summary [250]."
+    ),
     force: bool = typer.Option(
         False, "--force", help="Run even beyond the work budget (docs/budget.md)."
     ),
@@ -237,6 +247,8 @@ def track(
     from ugvnet.cli.options import check_output_dir, check_output_file, option_names
     from ugvnet.estimation.config import load_tracking_config
     from ugvnet.estimation.study import (
+        DEFAULT_CHUNK,
+        STORE_MODES,
         json_ready,
         run_tracking_study,
         save_tracking_data,
@@ -272,21 +284,33 @@ def track(
             particles=particles,
         )
     check_output_dir(out, "--out")
+    if store not in STORE_MODES:
+        raise InputError("--store", store, " or ".join(STORE_MODES))
+    if chunk is not None and store != "summary":
+        raise InputError("--chunk", chunk, "only with --store summary")
+    if chunk is not None and chunk < 1:
+        raise InputError("--chunk", chunk, "an integer >= 1 (realizations)")
+    chunk = DEFAULT_CHUNK if chunk is None else chunk
     if save_data is not None:
         check_output_file(save_data, "--save-data")
+        if store != "full":
+            raise InputError("--save-data", str(save_data), "only with --store full")
     estimate = budget.check(
-        budget.tracking_estimate(cfg, save_data=save_data is not None), "track", force
+        budget.tracking_estimate(cfg, save_data=save_data is not None, store=store, chunk=chunk),
+        "track",
+        force,
     )
     phase = ["starting"]
     with Heartbeat("track", lambda: phase[-1]):
-        study = run_tracking_study(cfg, on_phase=phase.append)
+        study = run_tracking_study(cfg, on_phase=phase.append, store=store, chunk=chunk)
         phase.append("writing the figures and summary.json")
         paths = write_tracking_outputs(study, out)
     # A file or pipe gets a fixed, wide layout (rich would use 80 columns).
     console = Console(width=None if sys.stdout.isatty() else 150)
     summary = json_ready(study.summary)
     console.print(
-        f"ugvnet track (preset {preset}): {cfg.runs} realizations x {cfg.steps} steps "
+        f"ugvnet track (preset {preset}, store {store}): {cfg.runs} realizations x "
+        f"{cfg.steps} steps "
         f"(T = {cfg.period_s} s), "
         f"command {cfg.command} to the filter, {cfg.command_process} command process, "
         f"{study.stations.shape[0]} base stations, seed {cfg.seed}"

@@ -560,3 +560,8 @@ def make_ekf(
     """The ``ekf`` estimator's registry factory (deterministic: ``rng`` and ``options`` are
     not used)."""
     return ExtendedKalmanFilter(transition, measurement)
+
+
+#: Deterministic, each realization filtered on its own: a subset of realizations gives
+#: those realizations' results (registry.batch_invariant; the chunked summary study).
+make_ekf.batch_invariant = True  # type: ignore[attr-defined]

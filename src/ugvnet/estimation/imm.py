@@ -274,3 +274,8 @@ def make_imm(
     ``transition`` argument (possibly with the command folded into the noise) is not used."""
     known, levels, Pi, mu0 = require_command_chain(options, "imm")
     return InteractingMultipleModel(known, measurement, levels, Pi, mu0)
+
+
+#: Deterministic, each realization filtered on its own: a subset of realizations gives
+#: those realizations' results (registry.batch_invariant; the chunked summary study).
+make_imm.batch_invariant = True  # type: ignore[attr-defined]

@@ -66,6 +66,50 @@ class ZeroMeanTest:
     realization_passed: np.ndarray
 
 
+def realization_moments(e: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per realization and component of ``e`` (R, K, m): the valid (non-NaN) sample count,
+    the sample mean and the sum of squared deviations from that mean, each (R, m)."""
+    e = np.asarray(e, dtype=float)
+    valid = np.isfinite(e)
+    n_r = valid.sum(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean_r = np.where(valid, e, 0.0).sum(axis=1) / n_r
+        m2_r = (np.where(valid, (e - mean_r[:, None]) ** 2, 0.0)).sum(axis=1)
+    return n_r, mean_r, m2_r
+
+
+def realization_mean_passed(
+    n_r: np.ndarray, mean_r: np.ndarray, m2_r: np.ndarray, confidence: float
+) -> np.ndarray:
+    """Per realization and component (R, m): its own mean lies within z sqrt(var / N)."""
+    z = _z(confidence)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.abs(mean_r) < z * np.sqrt(m2_r / n_r / n_r)
+
+
+def zero_mean_from_moments(
+    samples: np.ndarray,
+    mean: np.ndarray,
+    m2: np.ndarray,
+    realization_passed: np.ndarray,
+    confidence: float,
+) -> ZeroMeanTest:
+    """The pooled zero-mean test from the pooled count, mean and sum of squared deviations
+    (each (m,)) and the per-realization verdicts (R, m)."""
+    z = _z(confidence)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        bound = z * np.sqrt(m2 / samples / samples)
+    return ZeroMeanTest(
+        statistic=mean,
+        bound=bound,
+        passed=np.abs(mean) < bound,
+        samples=samples,
+        realization_pass_fraction=realization_passed.mean(axis=0),
+        confidence=confidence,
+        realization_passed=realization_passed,
+    )
+
+
 def zero_mean_test(e: np.ndarray, confidence: float = 0.95) -> ZeroMeanTest:
     """Test that each component of ``e`` (R, K, m) (standardised innovations) has mean 0.
 
@@ -74,25 +118,13 @@ def zero_mean_test(e: np.ndarray, confidence: float = 0.95) -> ZeroMeanTest:
     """
     e = np.asarray(e, dtype=float)
     valid = np.isfinite(e)
-    n_r = valid.sum(axis=1)  # (R, m)
-    e0 = np.where(valid, e, 0.0)
-    z = _z(confidence)
+    n_r, mean_r, m2_r = realization_moments(e)
     with np.errstate(invalid="ignore", divide="ignore"):
-        mean_r = e0.sum(axis=1) / n_r
-        var_r = (np.where(valid, (e - mean_r[:, None]) ** 2, 0.0)).sum(axis=1) / n_r
-        pass_r = np.abs(mean_r) < z * np.sqrt(var_r / n_r)
         n = n_r.sum(axis=0)
-        mean = e0.sum(axis=(0, 1)) / n
-        var = (np.where(valid, (e - mean) ** 2, 0.0)).sum(axis=(0, 1)) / n
-        bound = z * np.sqrt(var / n)
-    return ZeroMeanTest(
-        statistic=mean,
-        bound=bound,
-        passed=np.abs(mean) < bound,
-        samples=n,
-        realization_pass_fraction=pass_r.mean(axis=0),
-        confidence=confidence,
-        realization_passed=pass_r,
+        mean = np.where(valid, e, 0.0).sum(axis=(0, 1)) / n
+        m2 = (np.where(valid, (e - mean) ** 2, 0.0)).sum(axis=(0, 1))
+    return zero_mean_from_moments(
+        n, mean, m2, realization_mean_passed(n_r, mean_r, m2_r, confidence), confidence
     )
 
 
@@ -118,11 +150,13 @@ class WhitenessTest:
     realization_passed: np.ndarray
 
 
-def _autocovariance_sums(e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def autocovariance_sums(e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Lagged product sums of the centred, zero-filled series along axis 1.
 
     e: (R, K, m) with NaN for missing. Returns sums (R, K, m) with sums[:, tau] =
-    sum_t c_t c_{t+tau} over pairs with both samples valid, and valid counts (R, m).
+    sum_t c_t c_{t+tau} over pairs with both samples valid, and valid counts (R, m). Each
+    realization's sums depend on its own series only (the streaming study adds them up
+    chunk by chunk, :mod:`ugvnet.estimation.streaming`).
     """
     valid = np.isfinite(e)
     n = valid.sum(axis=1)
@@ -134,6 +168,42 @@ def _autocovariance_sums(e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     spec = np.fft.rfft(c, n=nfft, axis=1)
     sums = np.fft.irfft(spec * np.conj(spec), n=nfft, axis=1)[:, :K]
     return sums, n
+
+
+def lags_outside(sums: np.ndarray, n_r: np.ndarray, confidence: float) -> np.ndarray:
+    """Per realization and component, the share of lags 1..N-1 whose rho(tau) lies
+    outside ±z/sqrt(N_valid): sums (R, K, m) and counts (R, m) of
+    :func:`autocovariance_sums`; returns (R, m)."""
+    z = _z(confidence)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rho_r = sums[:, 1:] / sums[:, :1]  # (R, K-1, m)
+        return (np.abs(rho_r) > (z / np.sqrt(n_r))[:, None, :]).mean(axis=1)
+
+
+def whiteness_from_sums(
+    pooled: np.ndarray,
+    samples: np.ndarray,
+    outside_r: np.ndarray,
+    confidence: float,
+    max_outside_fraction: float,
+) -> WhitenessTest:
+    """The whiteness test from the lagged sums summed over realizations (K, m), the valid
+    samples per component (m,) and each realization's share of lags outside (R, m)."""
+    z = _z(confidence)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rho = (pooled[1:] / pooled[:1]).T  # (m, K-1)
+        bound = z / np.sqrt(samples)
+    frac = (np.abs(rho) > bound[:, None]).mean(axis=1)
+    return WhitenessTest(
+        autocorrelation=rho,
+        bound=bound,
+        fraction_outside=frac,
+        passed=frac < max_outside_fraction,
+        realization_pass_fraction=(outside_r < max_outside_fraction).mean(axis=0),
+        max_outside_fraction=max_outside_fraction,
+        confidence=confidence,
+        realization_passed=outside_r < max_outside_fraction,
+    )
 
 
 def whiteness_test(
@@ -148,24 +218,13 @@ def whiteness_test(
     call a white sequence coloured, so it is a typo for "outside", as in Candy 2009.)
     """
     require(e.shape[1] >= 2, "innovations", e.shape, "at least 2 time steps")
-    sums, n_r = _autocovariance_sums(np.asarray(e, dtype=float))
-    z = _z(confidence)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        rho_r = sums[:, 1:] / sums[:, :1]  # (R, K-1, m)
-        out_r = (np.abs(rho_r) > (z / np.sqrt(n_r))[:, None, :]).mean(axis=1)
-        pooled = sums.sum(axis=0)  # (K, m)
-        rho = (pooled[1:] / pooled[:1]).T  # (m, K-1)
-        bound = z / np.sqrt(n_r.sum(axis=0))
-    frac = (np.abs(rho) > bound[:, None]).mean(axis=1)
-    return WhitenessTest(
-        autocorrelation=rho,
-        bound=bound,
-        fraction_outside=frac,
-        passed=frac < max_outside_fraction,
-        realization_pass_fraction=(out_r < max_outside_fraction).mean(axis=0),
-        max_outside_fraction=max_outside_fraction,
-        confidence=confidence,
-        realization_passed=out_r < max_outside_fraction,
+    sums, n_r = autocovariance_sums(np.asarray(e, dtype=float))
+    return whiteness_from_sums(
+        sums.sum(axis=0),
+        n_r.sum(axis=0),
+        lags_outside(sums, n_r, confidence),
+        confidence,
+        max_outside_fraction,
     )
 
 
@@ -231,27 +290,43 @@ def _window_sums(a: np.ndarray, window: int) -> np.ndarray:
     return c[..., window:] - c[..., :-window]
 
 
-def wssr_test(
-    innovations: np.ndarray, S: np.ndarray, window: int = 20, confidence: float = 0.95
-) -> WssrTest:
-    """WSSR test: rho(l) = sum over the window of nu_k^T S_k^-1 nu_k, ~ chi^2(window * m).
+def wssr_windows(q: np.ndarray, dof: np.ndarray, window: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per realization, the WSSR of every window and its degrees of freedom, both (R, W)
+    with W = K - window + 1, from the quadratic forms and their counts (R, K) of
+    :func:`innovation_quadratic_form`."""
+    return _window_sums(q, window), _window_sums(dof.astype(float), window)
 
-    Missing components reduce the degrees of freedom of their window. The average over R
-    realizations times R is chi^2 with the summed degrees of freedom.
-    """
-    K = innovations.shape[1]
-    require(1 <= window <= K, "wssr_window", window, f"an integer in [1, {K}] (steps)")
-    q, dof = innovation_quadratic_form(innovations, S)
-    wssr = _window_sums(q, window)
-    dof_w = _window_sums(dof.astype(float), window)
-    R = q.shape[0]
-    n_windows = wssr.shape[1]
-    dof_sum = dof_w.sum(axis=0)
-    mean_wssr = wssr.mean(axis=0)
+
+def _chi2_ppf(p: float, dof: np.ndarray) -> np.ndarray:
+    """chi2.ppf(p, dof) for an array of (few distinct) degrees of freedom, evaluated once
+    per distinct value."""
+    values, inverse = np.unique(dof, return_inverse=True)
+    return stats.chi2.ppf(p, values)[inverse.reshape(np.shape(dof))]
+
+
+def wssr_realization_passed(wssr: np.ndarray, dof_w: np.ndarray, confidence: float) -> np.ndarray:
+    """Per realization (R,): its WSSR (R, W) stays below its own simultaneous (Bonferroni
+    over the W windows) ``confidence`` chi^2 threshold in every window."""
+    family = 1.0 - (1.0 - confidence) / wssr.shape[1]
+    return np.asarray((wssr < _chi2_ppf(family, dof_w)).all(axis=1))
+
+
+def wssr_from_sums(
+    window: int,
+    wssr: np.ndarray,
+    wssr_sum: np.ndarray,
+    dof_sum: np.ndarray,
+    realization_passed: np.ndarray,
+    confidence: float,
+) -> WssrTest:
+    """The WSSR test from the per-realization WSSR (R, W), its sum over realizations (W,),
+    the summed degrees of freedom (W,) and the per-realization verdicts (R,)."""
+    R = realization_passed.shape[0]
+    n_windows = wssr_sum.shape[0]
+    mean_wssr = wssr_sum / R
     threshold = stats.chi2.ppf(confidence, dof_sum) / R
     family = 1.0 - (1.0 - confidence) / n_windows
     simultaneous = stats.chi2.ppf(family, dof_sum) / R
-    sim_r = stats.chi2.ppf(family, dof_w)
     ratio = mean_wssr / simultaneous
     return WssrTest(
         window=window,
@@ -263,9 +338,30 @@ def wssr_test(
         bound=1.0,
         passed=bool(np.max(ratio) < 1.0),
         fraction_above=float(np.mean(mean_wssr > threshold)),
-        realization_pass_fraction=float(np.mean((wssr < sim_r).all(axis=1))),
+        realization_pass_fraction=float(np.mean(realization_passed)),
         confidence=confidence,
-        realization_passed=(wssr < sim_r).all(axis=1),
+        realization_passed=realization_passed,
+    )
+
+
+def wssr_test(
+    innovations: np.ndarray, S: np.ndarray, window: int = 20, confidence: float = 0.95
+) -> WssrTest:
+    """WSSR test: rho(l) = sum over the window of nu_k^T S_k^-1 nu_k, ~ chi^2(window * m).
+
+    Missing components reduce the degrees of freedom of their window. The average over R
+    realizations times R is chi^2 with the summed degrees of freedom.
+    """
+    K = innovations.shape[1]
+    require(1 <= window <= K, "wssr_window", window, f"an integer in [1, {K}] (steps)")
+    wssr, dof_w = wssr_windows(*innovation_quadratic_form(innovations, S), window)
+    return wssr_from_sums(
+        window,
+        wssr,
+        wssr.sum(axis=0),
+        dof_w.sum(axis=0),
+        wssr_realization_passed(wssr, dof_w, confidence),
+        confidence,
     )
 
 
@@ -297,29 +393,37 @@ class ChiSquareBandTest:
     realization_passed: np.ndarray
 
 
-def chi_square_band_test(
+def band_realization_passed(
     values: np.ndarray,
     dof: np.ndarray | int,
     confidence: float = 0.95,
     max_outside_fraction: float = 0.10,
-) -> ChiSquareBandTest:
-    """Band test for per-realization chi^2 values (R, K) with degrees of freedom ``dof``.
+) -> np.ndarray:
+    """Per realization (R,): at most ``max_outside_fraction`` of its steps have a value
+    (R, K) outside the pointwise two-sided ``confidence`` chi^2(dof) interval."""
+    dof_rk = np.broadcast_to(np.asarray(dof, dtype=float), values.shape)
+    lo_rk = _chi2_ppf((1.0 - confidence) / 2.0, dof_rk)
+    hi_rk = _chi2_ppf((1.0 + confidence) / 2.0, dof_rk)
+    outside_r = ((values < lo_rk) | (values > hi_rk)).mean(axis=1)
+    return outside_r <= max_outside_fraction
 
-    R times the realization average is chi^2 with sum_r dof_rk degrees of freedom, so the
-    band of the average is chi2.ppf((1 -+ confidence)/2, D_k) / R.
-    """
-    values = np.asarray(values, dtype=float)
-    R = values.shape[0]
-    D = np.broadcast_to(np.asarray(dof, dtype=float), values.shape).sum(axis=0)
-    mean = values.mean(axis=0)
+
+def band_from_sums(
+    value_sum: np.ndarray,
+    dof_sum: np.ndarray,
+    realization_passed: np.ndarray,
+    confidence: float = 0.95,
+    max_outside_fraction: float = 0.10,
+) -> ChiSquareBandTest:
+    """The band test from the per-step sums over realizations of the values (K,) and of
+    their degrees of freedom (K,), and the per-realization verdicts (R,)."""
+    R = realization_passed.shape[0]
+    D = dof_sum
+    mean = value_sum / R
     lo = stats.chi2.ppf((1.0 - confidence) / 2.0, D) / R
     hi = stats.chi2.ppf((1.0 + confidence) / 2.0, D) / R
     above = float(np.mean(mean > hi))
     below = float(np.mean(mean < lo))
-    dof_rk = np.broadcast_to(np.asarray(dof, dtype=float), values.shape)
-    lo_rk = stats.chi2.ppf((1.0 - confidence) / 2.0, dof_rk)
-    hi_rk = stats.chi2.ppf((1.0 + confidence) / 2.0, dof_rk)
-    outside_r = ((values < lo_rk) | (values > hi_rk)).mean(axis=1)
     return ChiSquareBandTest(
         values=mean,
         lower=lo,
@@ -332,7 +436,28 @@ def chi_square_band_test(
         passed=above + below <= max_outside_fraction,
         max_outside_fraction=max_outside_fraction,
         confidence=confidence,
-        realization_passed=outside_r <= max_outside_fraction,
+        realization_passed=realization_passed,
+    )
+
+
+def chi_square_band_test(
+    values: np.ndarray,
+    dof: np.ndarray | int,
+    confidence: float = 0.95,
+    max_outside_fraction: float = 0.10,
+) -> ChiSquareBandTest:
+    """Band test for per-realization chi^2 values (R, K) with degrees of freedom ``dof``.
+
+    R times the realization average is chi^2 with sum_r dof_rk degrees of freedom, so the
+    band of the average is chi2.ppf((1 -+ confidence)/2, D_k) / R.
+    """
+    values = np.asarray(values, dtype=float)
+    return band_from_sums(
+        values.sum(axis=0),
+        np.broadcast_to(np.asarray(dof, dtype=float), values.shape).sum(axis=0),
+        band_realization_passed(values, dof, confidence, max_outside_fraction),
+        confidence,
+        max_outside_fraction,
     )
 
 

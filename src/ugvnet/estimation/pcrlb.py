@@ -81,6 +81,48 @@ def expected_inverse_noise(R: np.ndarray, p_miss: float) -> np.ndarray:
     return M
 
 
+def information_sum(
+    measurement: MeasurementModel, true_states: np.ndarray, p_miss: float = 0.0
+) -> np.ndarray:
+    """sum over the R trajectories of H_k^T M̄ H_k, H_k the Jacobian at the true state
+    x_k; true_states (R, K, n) -> (K, n, n). Additive over realizations, so the streaming
+    study adds it up chunk by chunk; divided by R it is the expectation of the recursion."""
+    X = np.asarray(true_states, dtype=float)
+    require(X.ndim == 3, "true_states", X.shape, "shape (R, K, n)")
+    M = expected_inverse_noise(measurement.noise_cov, p_miss)
+    K, n = X.shape[1:]
+    out = np.empty((K, n, n))
+    R_runs, m = X.shape[0], M.shape[0]
+    for k in range(K):  # one step at a time: (R, m, n) Jacobians, never (R, K, m, n)
+        H = measurement.jacobian(X[:, k])
+        # sum_r H_r^T (M H_r) as one (n, R m) x (R m, n) product
+        out[k] = H.reshape(R_runs * m, n).T @ (M @ H).reshape(R_runs * m, n)
+    return out
+
+
+def pcrlb_recursion(
+    F: np.ndarray, Q: np.ndarray, expected_information: np.ndarray, P0: np.ndarray
+) -> Pcrlb:
+    """The bound from E[H_k^T M̄ H_k] (K, n, n) (:func:`information_sum` / R)."""
+    F = np.asarray(F, dtype=float)
+    Q = np.asarray(Q, dtype=float)
+    K, n = expected_information.shape[:2]
+    J = np.linalg.inv(np.asarray(P0, dtype=float))
+    info = np.empty((K, n, n))
+    filt = np.empty((K, n, n))
+    pred = np.empty((K, n, n))
+    for k in range(K):
+        P_pred = Q + F @ np.linalg.solve(J, F.T)
+        P_pred = 0.5 * (P_pred + P_pred.T)
+        J = np.linalg.inv(P_pred) + expected_information[k]
+        J = 0.5 * (J + J.T)
+        info[k] = J
+        pred[k] = P_pred
+        inv = np.linalg.inv(J)
+        filt[k] = 0.5 * (inv + inv.T)
+    return Pcrlb(information=info, filtered=filt, predicted=pred)
+
+
 def pcrlb(
     F: np.ndarray,
     Q: np.ndarray,
@@ -102,23 +144,5 @@ def pcrlb(
     """
     X = np.asarray(true_states, dtype=float)
     require(X.ndim == 3, "true_states", X.shape, "shape (R, K, n)")
-    R_runs, K, n = X.shape
-    F = np.asarray(F, dtype=float)
-    Q = np.asarray(Q, dtype=float)
-    M = expected_inverse_noise(measurement.noise_cov, p_miss)
-    J = np.linalg.inv(np.asarray(P0, dtype=float))
-    info = np.empty((K, n, n))
-    filt = np.empty((K, n, n))
-    pred = np.empty((K, n, n))
-    for k in range(K):
-        H = measurement.jacobian(X[:, k])  # (R, m, n)
-        expected = np.einsum("rmi,mj,rjl->il", H, M, H) / R_runs
-        P_pred = Q + F @ np.linalg.solve(J, F.T)
-        P_pred = 0.5 * (P_pred + P_pred.T)
-        J = np.linalg.inv(P_pred) + expected
-        J = 0.5 * (J + J.T)
-        info[k] = J
-        pred[k] = P_pred
-        inv = np.linalg.inv(J)
-        filt[k] = 0.5 * (inv + inv.T)
-    return Pcrlb(information=info, filtered=filt, predicted=pred)
+    expected = information_sum(measurement, X, p_miss) / X.shape[0]
+    return pcrlb_recursion(F, Q, expected, P0)

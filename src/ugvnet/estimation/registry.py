@@ -93,6 +93,15 @@ def settings(name: str) -> tuple[str, ...]:
     return tuple(getattr(get(name), "settings", ()))
 
 
+def batch_invariant(name: str) -> bool:
+    """Whether estimator ``name`` gives each realization the result it would get alone (or
+    in any other batch): its factory sets ``batch_invariant = True``. A filter that draws
+    random numbers for the whole batch from one generator (a particle filter) does not, so
+    the chunked ``summary`` study (:func:`ugvnet.estimation.study.run_tracking_study`)
+    refuses it."""
+    return bool(getattr(get(name), "batch_invariant", False))
+
+
 def check_settings(name: str, values: Mapping[str, Any], field: str) -> None:
     """InputError naming ``<field>.<key>`` for a key that estimator ``name`` does not take."""
     allowed = settings(name)

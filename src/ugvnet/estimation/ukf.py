@@ -267,3 +267,8 @@ def make_ukf(
 
 
 make_ukf.settings = ("ukf_alpha", "ukf_beta", "ukf_kappa")  # type: ignore[attr-defined]
+
+
+#: Deterministic, each realization filtered on its own: a subset of realizations gives
+#: those realizations' results (registry.batch_invariant; the chunked summary study).
+make_ukf.batch_invariant = True  # type: ignore[attr-defined]

@@ -119,7 +119,7 @@ def rmse_vs_pcrlb(study: TrackingStudy) -> Figure:
     pos.set_ylabel("position (m)")
     vel.set_ylabel("velocity (m/s)")
     vel.set_xlabel("time (s)")
-    pos.set_title(f"RMSE over {study.truth.shape[0]} realizations vs sqrt(PCRLB)")
+    pos.set_title(f"RMSE over {study.runs} realizations vs sqrt(PCRLB)")
     for ax in (pos, vel):
         ax.axvline(study.config.transient_s, color="0.6", lw=0.7)
         ax.legend(fontsize=8)
@@ -206,7 +206,7 @@ def write_tracking_figures(study: TrackingStudy, out_dir: Path) -> dict[str, lis
 
 def tracking_captions(study: TrackingStudy) -> dict[str, str]:
     """A caption per figure: what is plotted, over what (realizations, time window)."""
-    R = study.truth.shape[0]
+    R = study.runs
     k0_s = study.config.transient_s
     names = ", ".join(study.outcomes)
     one = (

@@ -108,13 +108,22 @@ class RssiSensor:
         H[..., POS[1]] = scale * dy
         return H
 
-    def measure(self, rng: np.random.Generator, states: np.ndarray) -> np.ndarray:
+    def measure(
+        self,
+        rng: np.random.Generator,
+        states: np.ndarray,
+        miss_rng: np.random.Generator | None = None,
+    ) -> np.ndarray:
         """Noisy RSSI for true states of shape (..., 6); returns (..., M).
 
         Missing measurements (probability ``p_miss`` each) are NaN; estimators skip them.
+        The noise comes from ``rng``; the misses from ``miss_rng``, by default ``rng`` after
+        the noise. (A separate miss stream lets a caller measure realizations in chunks
+        with the draws of one call: see :func:`ugvnet.estimation.study.simulate_chunks`.)
         """
         z = self.h(states)
         z = z + self.sigma_v_db * rng.standard_normal(z.shape)
         if self.p_miss > 0.0:
-            z[rng.random(z.shape) < self.p_miss] = np.nan
+            misses = rng if miss_rng is None else miss_rng
+            z[misses.random(z.shape) < self.p_miss] = np.nan
         return z
