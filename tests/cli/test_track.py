@@ -176,3 +176,48 @@ def test_estimator_settings_are_checked_against_the_estimator(tmp_path, capsys) 
     assert code == 2 and "estimator_params" in err
     code, _, err = _run(["track", *SMALL, "--estimator-param", "pf-particles"], capsys)
     assert code == 2 and "NAME.KEY=VALUE" in err
+
+
+def _leaves(value, path=""):
+    """(path, value) of every leaf of a JSON tree, wall-clock timings left out."""
+    if isinstance(value, dict):
+        for key, v in value.items():
+            if key not in ("elapsed_s", "cost_per_step_us"):
+                yield from _leaves(v, f"{path}.{key}")
+    elif isinstance(value, list):
+        for i, v in enumerate(value):
+            yield from _leaves(v, f"{path}[{i}]")
+    else:
+        yield path, value
+
+
+def test_summary_store_gives_the_full_storage_summary_and_every_figure(tmp_path, capsys) -> None:
+    from ugvnet.estimation.config import load_tracking_config
+    from ugvnet.estimation.study import json_ready, run_tracking_study
+
+    cfg = _config(tmp_path, "p_miss = 0.1\n")
+    code, out, err = _run(
+        ["track", "--runs", "9", "--duration", "40", "--config", cfg, "--store", "summary",
+         "--chunk", "4", "--out", str(tmp_path / "sum")],
+        capsys,
+    )  # fmt: skip
+    assert code == 0, err
+    assert "store summary" in out
+    full = json_ready(
+        run_tracking_study(
+            load_tracking_config(cfg, preset="paper", runs=9, duration_s=40.0)
+        ).summary
+    )
+    summary = json.loads((tmp_path / "sum" / "summary.json").read_text())
+    a, b = list(_leaves(full)), list(_leaves(summary))
+    assert [p for p, _ in a] == [p for p, _ in b]
+    for (path, x), (_, y) in zip(a, b, strict=True):
+        if isinstance(x, float) and isinstance(y, float):
+            assert x == pytest.approx(y, rel=1e-9), path
+        else:
+            assert x == y, path
+    figures = json.loads((tmp_path / "sum" / "figures.json").read_text())
+    assert "over 9 realizations" in figures["rmse_vs_pcrlb"]["caption"]
+    for stem in ("fig4_track", "fig5_speed", "fig6_errors_ekf", "rmse_vs_pcrlb",
+                 "consistency", "innovations_ekf"):  # fmt: skip
+        assert (tmp_path / "sum" / figures[stem]["png"]).stat().st_size > 1000
