@@ -8,6 +8,9 @@ ways to filter R realizations of K steps:
 
 - batched: one :class:`~ugvnet.estimation.ekf.ExtendedKalmanFilter` run on all R at once
   (loop over time only);
+- streaming: the same filter's :meth:`~ugvnet.estimation.ekf.ExtendedKalmanFilter.steps`
+  on all R at once, means only (``innovation_covariance=False``): it keeps the posterior
+  means (R, K, 6), as FilterPy does here, and no covariance beyond the current step;
 - loop: the same class called with B = 1, once per realization (what the batching saves);
 - FilterPy: ``filterpy.kalman.ExtendedKalmanFilter`` (predict + Joseph-form update), one
   object per realization, when FilterPy is installed.
@@ -21,7 +24,8 @@ realizations and scaled (its throughput per step does not depend on R).
 What each side stores (printed with the rates): the batched run returns every output of
 :class:`~ugvnet.estimation.base.FilterResult` (prior and posterior means and covariances,
 innovations and their covariances: about 1.1 MB per step at R = 1000, all of it timed); the
-FilterPy loop keeps only the posterior means (R, K, 6), plus one filter object at a time.
+FilterPy loop keeps only the posterior means (R, K, 6), plus one filter object at a time;
+the streaming run keeps the same posterior means plus one step's buffers for all R.
 Throughput is "filter steps per second" (one realization advanced by one predict + update).
 The loop and FilterPy outputs are checked against the batched run so that the three compute
 the same thing.
@@ -31,8 +35,9 @@ oversubscribed machine it is far less noisy than wall time) and wall time. For t
 filter two figures: its first call in a fresh Python process (a child process that builds
 the same problem and calls ``run`` once: lazy imports, first-touch page faults of the
 output arrays and cache warm-up included, what a user running one study sees) and the best
-of ``--repeat`` calls in this process. FilterPy and the loop: best of ``--repeat`` (FilterPy
-of ``--filterpy-repeat``, default 1: one 1000 x 600 pass takes tens of seconds).
+of ``--repeat`` calls in this process; the same two for the streaming run. FilterPy and the
+loop: best of ``--repeat`` (FilterPy of ``--filterpy-repeat``, default 1: one 1000 x 600
+pass takes tens of seconds).
 """
 
 from __future__ import annotations
@@ -53,6 +58,7 @@ from ugvnet.sensing.rssi import RssiSensor
 
 P0 = np.diag([400.0, 15.0, 5.0, 400.0, 15.0, 5.0]) ** 2
 TARGET_VS_FILTERPY = 100.0  # issue 2, item 7 (stated for 1000 realizations)
+STREAMING_TARGET_VS_FILTERPY = 60.0  # issue 14: streaming EKF, first call, 1000 x 600
 
 
 def problem(runs: int, steps: int, seed: int = 0):
@@ -100,25 +106,40 @@ def run_filterpy(tr, sensor, commands, z):
     return x_post
 
 
-#: The child process of :func:`first_call`: the same problem, one timed ``run``.
+def run_streaming(ekf: ExtendedKalmanFilter, commands, z) -> np.ndarray:
+    """Posterior means (R, K, 6) of :meth:`ExtendedKalmanFilter.steps`, nothing else kept."""
+    R, K = z.shape[:2]
+    x_post = np.empty((K, 6, R))
+    for step in ekf.steps(z, SECTION51_X0, P0, commands, innovation_covariance=False):
+        x_post[step.k] = step.x_post
+    return np.moveaxis(x_post, -1, 0)
+
+
+#: The child process of :func:`first_call`: the same problem, one timed call.
 _FIRST_CALL = """
 import sys, time
 sys.path.insert(0, {bench_dir!r})
-from bench_ekf import P0, SECTION51_X0, problem
+from bench_ekf import P0, SECTION51_X0, problem, run_streaming
 from ugvnet.estimation.ekf import ExtendedKalmanFilter
 tr, sensor, commands, z = problem({runs}, {steps})
 ekf = ExtendedKalmanFilter(tr, sensor)
 c, w = time.process_time(), time.perf_counter()
-ekf.run(z, SECTION51_X0, P0, commands)
+if {streaming}:
+    run_streaming(ekf, commands, z)
+else:
+    ekf.run(z, SECTION51_X0, P0, commands)
 print(time.process_time() - c, time.perf_counter() - w)
 """
 
 
-def first_call(runs: int, steps: int) -> tuple[float, float]:
-    """(CPU seconds, wall seconds) of the batched filter's first call in a fresh process."""
+def first_call(runs: int, steps: int, streaming: bool = False) -> tuple[float, float]:
+    """(CPU seconds, wall seconds) of the batched (or streaming) filter's first call in a
+    fresh process."""
     from pathlib import Path
 
-    code = _FIRST_CALL.format(bench_dir=str(Path(__file__).parent), runs=runs, steps=steps)
+    code = _FIRST_CALL.format(
+        bench_dir=str(Path(__file__).parent), runs=runs, steps=steps, streaming=streaming
+    )
     out = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, check=True
     ).stdout
@@ -140,6 +161,9 @@ def bench(
     ekf = ExtendedKalmanFilter(tr, sensor)
     c_first, w_first = first_call(runs, steps)
     c_batch, w_batch, res = best_of(repeat, lambda: ekf.run(z, SECTION51_X0, P0, commands))
+    c_sfirst, w_sfirst = first_call(runs, steps, streaming=True)
+    c_stream, w_stream, stream_out = best_of(repeat, lambda: run_streaming(ekf, commands, z))
+    np.testing.assert_array_equal(stream_out, res.x_post)  # the same filter, bit for bit
     n_loop = min(loop_runs, runs)
 
     def loop():
@@ -154,12 +178,18 @@ def bench(
     rates = {
         "batched_first_call": (runs * steps / c_first, runs * steps / w_first),
         "batched": (runs * steps / c_batch, runs * steps / w_batch),
+        "streaming_first_call": (runs * steps / c_sfirst, runs * steps / w_sfirst),
+        "streaming": (runs * steps / c_stream, runs * steps / w_stream),
         "loop": (n_loop * steps / c_loop, n_loop * steps / w_loop),
     }
     stores = {
         "batched_first_call": f"{runs} realizations; stores all FilterResult arrays "
         f"({stored / 1e6:.1f} MB)",
         "batched": f"{runs} realizations; stores all FilterResult arrays ({stored / 1e6:.1f} MB)",
+        "streaming_first_call": f"{runs} realizations; stores posterior means only "
+        f"({stream_out.nbytes / 1e6:.1f} MB) and one step's buffers",
+        "streaming": f"{runs} realizations; stores posterior means only "
+        f"({stream_out.nbytes / 1e6:.1f} MB) and one step's buffers",
         "loop": f"{n_loop} realizations, scaled; stores all FilterResult arrays of each",
     }
     try:
@@ -205,11 +235,11 @@ def main() -> None:
         }
         print(f"{runs} realizations x {steps} steps (filter steps per second, CPU | wall):")
         for name, (cpu, wall) in rates.items():
-            print(f"  {name:18s} {cpu:12,.0f} | {wall:12,.0f}   {stores[name]}")
+            print(f"  {name:20s} {cpu:12,.0f} | {wall:12,.0f}   {stores[name]}")
         for base in ("loop", "filterpy"):
             if base not in rates:
                 continue
-            for ours in ("batched_first_call", "batched"):
+            for ours in ("batched_first_call", "batched", "streaming_first_call", "streaming"):
                 cpu = rates[ours][0] / rates[base][0]
                 wall = rates[ours][1] / rates[base][1]
                 print(f"  {ours} / {base} = {cpu:7.1f}x CPU | {wall:7.1f}x wall")
@@ -217,7 +247,14 @@ def main() -> None:
             ratio = rates["batched_first_call"][0] / rates["filterpy"][0]
             verdict = "met" if ratio >= TARGET_VS_FILTERPY else "NOT met"
             print(
-                f"  issue target >= {TARGET_VS_FILTERPY:.0f}x FilterPy (CPU, first call): {verdict}"
+                f"  issue 2 target >= {TARGET_VS_FILTERPY:.0f}x FilterPy (CPU, batched first "
+                f"call): {verdict}"
+            )
+            ratio = rates["streaming_first_call"][0] / rates["filterpy"][0]
+            verdict = "met" if ratio >= STREAMING_TARGET_VS_FILTERPY else "NOT met"
+            print(
+                f"  issue 14 target >= {STREAMING_TARGET_VS_FILTERPY:.0f}x FilterPy (CPU, "
+                f"streaming first call): {verdict}"
             )
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:

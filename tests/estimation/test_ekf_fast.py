@@ -149,6 +149,33 @@ def test_run_equals_stepping_by_hand() -> None:
     assert res.P_post.shape == (5, 40, 6, 6) and res.S.shape == (5, 40, 4, 4)
 
 
+@pytest.mark.parametrize("general", [False, True])
+def test_steps_give_runs_values_without_storing_them(monkeypatch, general) -> None:
+    """steps() reuses two covariance buffers; every step must still equal run()'s, on the
+    reduced and on the general update path, with and without S."""
+    rng = np.random.default_rng(9)
+    model = GaussMarkovModel()
+    sensor = RssiSensor.create(STATIONS, 90.0, eta=3.0, sigma_v_db=4.0, p_miss=0.2)
+    traj = model.simulate(rng, 6, 30, np.tile(X0_HAT, (6, 1)))
+    z = sensor.measure(rng, traj.states[:, 1:])
+    tr = gauss_markov_transition(model, "known")
+    flt = _general_filter(monkeypatch, tr, sensor) if general else ExtendedKalmanFilter(tr, sensor)
+    res = flt.run(z, X0_HAT, P0, traj.commands)
+    seen = []
+    for step in flt.steps(z, X0_HAT, P0, traj.commands):
+        k = step.k
+        seen.append(k)
+        for name, got in (("x_prior", step.x_prior), ("x_post", step.x_post),
+                          ("innovations", step.innovation)):  # fmt: skip
+            np.testing.assert_array_equal(np.moveaxis(got, -1, 0), getattr(res, name)[:, k])
+        for name, got in (("P_prior", step.P_prior), ("P_post", step.P_post), ("S", step.S)):
+            assert got is not None
+            np.testing.assert_array_equal(np.moveaxis(got, -1, 0), getattr(res, name)[:, k])
+    assert seen == list(range(30))
+    means = [s.x_post.copy() for s in flt.steps(z, X0_HAT, P0, traj.commands, False)]
+    np.testing.assert_array_equal(np.moveaxis(np.stack(means), -1, 0), res.x_post)
+
+
 @dataclass(frozen=True)
 class _PositionOnly:
     """z = x position + noise: one non-zero Jacobian column (the reduced path pads it)."""

@@ -52,6 +52,7 @@ path a run on one realization reproduces that realization of a batched run bit f
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -76,6 +77,21 @@ class GaussianState:
 
     x: np.ndarray
     P: np.ndarray
+
+
+@dataclass(frozen=True)
+class BatchLastStep:
+    """Step ``k`` of :meth:`ExtendedKalmanFilter.steps`, the batch axis last: x_prior,
+    x_post (n, B); P_prior, P_post (n, n, B); innovation (m, B), NaN where missing; S
+    (m, m, B). Views of reused buffers: valid until the next step."""
+
+    k: int
+    x_prior: np.ndarray
+    P_prior: np.ndarray
+    x_post: np.ndarray
+    P_post: np.ndarray
+    innovation: np.ndarray
+    S: np.ndarray | None
 
 
 def _sym(P: np.ndarray) -> np.ndarray:
@@ -251,7 +267,7 @@ def _reduced_update_batch_last(
     R_diag: np.ndarray,
     cols: np.ndarray,
     P_out: np.ndarray,
-    S_out: np.ndarray,
+    S_out: np.ndarray | None,
     work_nn: np.ndarray,
     work_mm: np.ndarray,
 ) -> np.ndarray:
@@ -324,6 +340,8 @@ def _reduced_update_batch_last(
     np.subtract(P, work_nn, out=P_out)
     np.multiply(w1[:, None], w1[None], out=work_nn)
     P_out -= work_nn
+    if S_out is None:
+        return x_post
     # S = H_r P_cc H_r^T + R = V V^T + R with V = H_r L, L L^T = P_cc (closed-form 2 x 2
     # Cholesky, a zero block allowed): a sum of outer products v v^T, exactly symmetric.
     l00 = np.sqrt(np.maximum(p00, 0.0))
@@ -449,12 +467,13 @@ class ExtendedKalmanFilter(Estimator):
         u: np.ndarray | None,
         P_prior: np.ndarray,
         P_post: np.ndarray,
-        S: np.ndarray,
+        S: np.ndarray | None,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Predict and update with the batch last: x (n, B), P (n, n, B), z (B, m).
 
         Writes P(k|k-1), P(k|k) (n, n, B) and S (m, m, B) into the given arrays; returns
-        x(k|k-1), x(k|k) (n, B) and the innovation (m, B) (NaN where missing).
+        x(k|k-1), x(k|k) (n, B) and the innovation (m, B) (NaN where missing). With S None
+        the reduced update does not form S (the recursion does not need it).
         """
         x_prior = self._predict_batch_last(x, P, u, P_prior)
         x_rows = x_prior.T  # (B, n) view for the measurement model
@@ -483,7 +502,8 @@ class ExtendedKalmanFilter(Estimator):
             self._R,
         )
         P_post[...] = np.moveaxis(Pb, 0, -1)
-        S[...] = np.moveaxis(Sb, 0, -1)
+        if S is not None:
+            S[...] = np.moveaxis(Sb, 0, -1)
         return x_prior, _to_batch_last(xb), innovation
 
     def step(
@@ -504,6 +524,42 @@ class ExtendedKalmanFilter(Estimator):
             S=_to_batch_first(S),
         )
         return GaussianState(x=out.x_post, P=out.P_post), out
+
+    def steps(
+        self,
+        z: np.ndarray,
+        x0: np.ndarray,
+        P0: np.ndarray,
+        commands: np.ndarray | None = None,
+        innovation_covariance: bool = True,
+    ) -> Iterator[BatchLastStep]:
+        """Filter measurements ``z`` (R, K, m) one step at a time, storing nothing.
+
+        ``innovation_covariance=False`` leaves S out (``S`` is None in every step) where the
+        reduced update applies: the recursion does not need it, and forming it is a fifth
+        of a step's cost (a means-only filter, e.g. ``benchmarks/bench_ekf.py``).
+
+        Yields one :class:`BatchLastStep` per step, k = 0..K-1, whose arrays are views of
+        buffers reused from step to step (valid until the next step is requested; copy
+        what must outlive it). The values are those of :meth:`run`, bit for bit; the memory
+        is O(R (n^2 + m^2)) whatever K, and no storage is touched for the first time at
+        every step (what makes :meth:`run`'s first call slow).
+        """
+        z = np.asarray(z, dtype=float)
+        R, K, m = z.shape
+        n = self.transition.dim
+        state = self.initial_state(x0, P0, R)
+        x, P = _to_batch_last(state.x), _to_batch_last(state.P)
+        P_prior = np.empty((n, n, R))
+        S = np.empty((m, m, R)) if innovation_covariance else None
+        # P(k|k) is read by step k + 1 while that step writes its own: two buffers in turn.
+        P_post = (np.empty((n, n, R)), np.empty((n, n, R)))
+        for k in range(K):
+            u = None if commands is None else commands[:, k]
+            out = P_post[k % 2]
+            xp, xf, nu = self._step_batch_last(x, P, z[:, k], u, P_prior, out, S)
+            yield BatchLastStep(k, xp, P_prior, xf, out, nu, S)
+            x, P = xf, out
 
     def run(
         self,
