@@ -82,6 +82,17 @@ def test_track_returns_rmse_per_estimator_and_time() -> None:
     assert info.value.field == "runs"
 
 
+def test_track_in_summary_store_gives_the_same_rmse_curves() -> None:
+    fields = dict(runs=5, duration_s=20.0, transient_s=5.0)
+    full = ugvnet.track(**fields).to_pandas()
+    summary = ugvnet.track(store="summary", chunk=2, **fields)
+    assert summary.study.store == "summary" and summary.study.truth.shape[0] == 1
+    np.testing.assert_allclose(
+        summary.to_pandas()["position_rmse_m"], full["position_rmse_m"], rtol=1e-12
+    )
+    assert isinstance(summary.track_figure(), Figure)
+
+
 def test_campaign_stores_runs_resumes_and_plots(tmp_path) -> None:
     config = {
         "name": "api",

@@ -208,11 +208,20 @@ class TrackingRun:
         return fig4_track(self.study)
 
 
-def track(config: TrackingConfig | Mapping[str, Any] | str | Path | None = None, **fields):
+def track(
+    config: TrackingConfig | Mapping[str, Any] | str | Path | None = None,
+    *,
+    store: str = "full",
+    chunk: int = 250,
+    **fields,
+):
     """Run a tracking study (``ugvnet track``) and return a :class:`TrackingRun`.
 
     ``fields`` override keys of :class:`~ugvnet.estimation.config.TrackingConfig`
-    (``runs=20``, ``estimators=["ekf", "pf"]``).
+    (``runs=20``, ``estimators=["ekf", "pf"]``). ``store="summary"`` filters ``chunk``
+    realizations at a time and keeps only the statistics (``ugvnet track --store
+    summary``; the same summary, and ``study.truth`` and each outcome's ``result`` hold
+    realization 0 only).
     """
     from ugvnet.config_io import build_model
     from ugvnet.estimation.config import TrackingConfig
@@ -220,7 +229,7 @@ def track(config: TrackingConfig | Mapping[str, Any] | str | Path | None = None,
 
     data = {**_base_dict(config, TrackingConfig, _read_toml), **fields}
     cfg = build_model(TrackingConfig, data)
-    return TrackingRun(cfg, run_tracking_study(cfg))
+    return TrackingRun(cfg, run_tracking_study(cfg, store=store, chunk=chunk))
 
 
 # --------------------------------------------------------------------------- campaign
