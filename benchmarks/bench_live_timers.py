@@ -1,5 +1,5 @@
 """Real-time behaviour of ``ugvnet emulate``: timer lateness and Hello-based neighbour
-liveness with one router process per node.
+liveness with every router of the run on the emulator's one asyncio loop.
 
     python benchmarks/bench_live_timers.py                       # 5 and 20 nodes, 30 s each
     python benchmarks/bench_live_timers.py --nodes 20 --duration 300   # the 5-minute soak
@@ -7,18 +7,21 @@ liveness with one router process per node.
 Scenario: N static nodes on a grid with 100 m spacing (range 250 m, so each node has 4-11
 neighbours), AODV with ``hello_mode = "all"`` (every node sends a Hello every second, as
 LocPred does), two CBR flows of 4 packets/s across the grid. Every timer firing of every
-daemon is compared with the instant it was set for (``time.monotonic``); the table shows
-the worst lateness of any timer, the 99th percentile of the worst node, and how many
-neighbours were declared lost by Hello loss (none is correct: no link ever breaks). The
-first run (5 nodes, ordinary scheduling) is the baseline of the ratios; all run on the same
-machine one after another, with the daemons as ordinary processes and under ``SCHED_RR``
-(``--rt-priority``). Needs root (network namespaces).
+router is compared with the instant it was set for (``time.monotonic``); each line shows
+the median and 99th percentile of all firings of all nodes together, the 99th percentile of
+the worst node, the worst lateness of any timer, and how many neighbours were declared lost
+by Hello loss (none is correct: no link ever breaks), with the 1-minute load average before
+and after the run (the host may be shared). The first run (5 nodes, ordinary scheduling) is
+the baseline of the ratios; all run on the same machine one after another, with the
+emulator as an ordinary process and under ``SCHED_RR`` (``--rt-priority``). Needs root
+(network namespaces).
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
 
 from ugvnet.live.emulate import Emulation
 from ugvnet.netsim.config import config_from_dict
@@ -56,14 +59,18 @@ def main() -> None:
     rows = []
     for prio in (int(x) for x in args.rt_priority.split(",")):
         for n in (int(x) for x in args.nodes.split(",")):
+            load_before = os.getloadavg()[0]
             m = run(n, args.duration, prio)
             live = m["live"]
             rows.append((f"{n} nodes, rt {prio}", m, live))
             print(
                 f"{n:3d} nodes, rt priority {prio:2d}, {args.duration:g} s: "
+                f"load {load_before:.2f}->{os.getloadavg()[0]:.2f}, "
                 f"timers {live['timers_fired']}, "
-                f"late max {live['timer_late_ms_max']:.2f} ms, "
+                f"late p50 {live['timer_late_ms_p50']:.2f} ms, "
+                f"p99 {live['timer_late_ms_p99']:.2f} ms, "
                 f"p99 worst node {live['timer_late_ms_p99_worst_node']:.2f} ms, "
+                f"max {live['timer_late_ms_max']:.2f} ms, "
                 f"neighbours lost {m['router']['neighbours_lost']}, "
                 f"hellos sent {m['router']['hello_sent']}, PDR {m['pdr']:.3f}, "
                 f"link tick late max {live['link_tick_late_ms_max']:.1f} ms",

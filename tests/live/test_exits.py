@@ -1,6 +1,6 @@
 """Every way `ugvnet emulate` can end leaves the host as it was: a normal exit (whose PDR
 and hop counts also match the simulator on the same static topology), Ctrl-C, SIGTERM, the
-crash of one node daemon, and kill -9 of the emulator followed by ``--cleanup``."""
+failure of one node's router, and kill -9 of the emulator followed by ``--cleanup``."""
 
 from __future__ import annotations
 
@@ -52,9 +52,9 @@ def _start(tmp_path: Path, run_id: str, duration: float, *extra: str) -> subproc
 def _wait_up(proc: subprocess.Popen) -> None:
     assert proc.stderr is not None
     for line in proc.stderr:
-        if "daemons up" in line:
+        if "routers up" in line:
             return
-    raise AssertionError(f"emulator ended before its daemons were up: {proc.wait()}")
+    raise AssertionError(f"emulator ended before its routers were up: {proc.wait()}")
 
 
 def test_normal_exit_agrees_with_simulator(tmp_path, run_id, clean_host):
@@ -79,27 +79,59 @@ def test_normal_exit_agrees_with_simulator(tmp_path, run_id, clean_host):
 
 
 @pytest.mark.parametrize(
-    ("how", "status"),
-    [("sigint", 130), ("sigterm", 1), ("node-crash", 1)],
+    ("sig", "status"), [(signal.SIGINT, 130), (signal.SIGTERM, 1)], ids=["sigint", "sigterm"]
 )
-def test_interrupted_runs_remove_everything(tmp_path, run_id, clean_host, how, status):
-    from ugvnet.live.emulate import pids_in_netns
-
+def test_interrupted_runs_remove_everything(tmp_path, run_id, clean_host, sig, status):
     proc = _start(tmp_path, run_id, 60.0)
     _wait_up(proc)
     time.sleep(0.5)
-    if how == "sigint":
-        proc.send_signal(signal.SIGINT)
-    elif how == "sigterm":
-        proc.send_signal(signal.SIGTERM)
-    else:
-        (daemon,) = pids_in_netns(f"ugvemu-{run_id}-1")
-        os.kill(daemon, signal.SIGKILL)
+    proc.send_signal(sig)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == status, err
-    last = err.strip().splitlines()[-1]
-    if how == "node-crash":
-        assert "node 1 daemon exited with status -9" in last
+
+
+FAULT_AT_S = 1.0
+
+
+def test_router_failure_stops_the_run_and_removes_everything(tmp_path, run_id, clean_host):
+    """Node 1's router raises on its first event after FAULT_AT_S (a bug in a user's
+    router): the run ends at once with that node and exception named, nothing left."""
+    from ugvnet.live.emulate import Emulation, EmulationError
+    from ugvnet.netsim.config import config_from_dict
+    from ugvnet.routing import registry
+
+    aodv = registry.get("aodv")
+
+    def faulty(address, params):
+        router = aodv(address, params)
+        if address == 1:
+            handle = router.handle
+
+            def failing_handle(now, event):
+                if now > FAULT_AT_S:
+                    raise RuntimeError("injected fault")
+                return handle(now, event)
+
+            router.handle = failing_handle
+        return router
+
+    name = f"faulty-{run_id}"
+    registry.register(name, faulty)
+    data = {
+        "nodes": 3,
+        "mobility": {"model": "static", "params": {"positions": [[0, 0], [200, 0], [400, 0]]}},
+        "protocol": {"name": name},
+        "traffic": {"flows": [{"src": 0, "dst": 2}]},
+    }
+    try:
+        with Emulation(config_from_dict(data), run_id=run_id) as emu:
+            t0 = time.monotonic()
+            with pytest.raises(EmulationError, match=r"node 1 router failed: .*injected fault"):
+                emu.run(30.0)
+    finally:
+        registry.PROTOCOL_REGISTRY.unregister(name)
+    # node 1 has an event at least every Hello interval (1 s) and relays CBR from 1 s on
+    assert time.monotonic() - t0 < FAULT_AT_S + 2.0
 
 
 def test_kill_9_then_cleanup(tmp_path, run_id, clean_host):

@@ -77,7 +77,7 @@ def register(app: typer.Typer) -> None:
             None, "--prefix", help="Run id in the namespace names ugvemu-ID-* (default: pid)."
         ),
         rt_priority: int = typer.Option(
-            0, "--rt-priority", help="Run emulator and daemons under SCHED_RR (1-99; 0 off)."
+            0, "--rt-priority", help="Run the emulator under SCHED_RR (1-99; 0 off)."
         ),
         cleanup: bool = typer.Option(
             False, "--cleanup", help="Remove what killed runs left (all dead runs, or --prefix)."

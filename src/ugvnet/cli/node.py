@@ -29,6 +29,7 @@ def register(app: typer.Typer) -> None:
         from ugvnet.config_io import build_model, read_toml
         from ugvnet.live.daemon import NodeConfig, run_node
         from ugvnet.live.dataplane import missing_privileges
+        from ugvnet.live.driver import RouterFailure
 
         missing = missing_privileges()
         if missing is not None:
@@ -43,4 +44,8 @@ def register(app: typer.Typer) -> None:
         logging.basicConfig(
             level=logging.INFO, format="%(asctime)s %(message)s", stream=sys.stderr, force=True
         )
-        run_node(iface, cfg, stats_out)
+        try:
+            run_node(iface, cfg, stats_out)
+        except RouterFailure as exc:  # the daemon has removed what it created
+            sys.stderr.write(f"ugvnet: error: {exc}\n")
+            raise SystemExit(1) from None

@@ -22,13 +22,19 @@ What :class:`TunDataPlane` sets up in the current network namespace (and removes
 - ``rp_filter = 2`` (loose) on the radio interface, because the strict check would drop
   datagrams from neighbours whose addresses the TUN route covers.
 
+With ``netns`` set, :class:`TunDataPlane` does all of this inside that network namespace
+(:func:`in_netns`), so one process can hold the data planes of many emulated nodes: a TUN
+device, like a socket, stays in the namespace it was created in.
+
 All netlink work goes through pyroute2; nothing here writes ioctls by hand.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import socket
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -45,6 +51,8 @@ TUN_RULE_PRIORITY = 1001
 #: TUN MTU: 1500 minus the outer IPv4/UDP (28) and an encapsulation header with up to 64
 #: visited nodes (133), rounded down, so encapsulated packets never fragment on the radio.
 TUN_MTU = 1300
+#: Where iproute2 (``ip netns add``) keeps the named network namespaces.
+NETNS_DIR = "/run/netns"
 
 
 def missing_privileges() -> str | None:
@@ -81,6 +89,30 @@ def interface_address(iface: str) -> int:
     raise InputError("iface", iface, "an interface with an IPv4 address in 10.0.0.0/16")
 
 
+@contextlib.contextmanager
+def in_netns(name: str | None) -> Iterator[None]:
+    """Run the block with the calling thread in network namespace ``name`` (None: stay).
+
+    Sockets, netlink handles and TUN devices opened in the block belong to ``name`` for
+    their whole life; ``/proc/sys/net`` shows ``name``'s settings. A namespace that does not
+    exist is an error (``FileNotFoundError``), never created.
+    """
+    if name is None:
+        yield
+        return
+    from pyroute2 import netns
+
+    fd = os.open(os.path.join(NETNS_DIR, name), os.O_RDONLY)
+    try:
+        netns.pushns(fd)  # an fd, not a name: pyroute2 would create a missing namespace
+    finally:
+        os.close(fd)
+    try:
+        yield
+    finally:
+        netns.popns()
+
+
 def _write_sysctl(path: Path, value: str) -> str | None:
     """Write ``value`` to ``path``; return the previous value (None if absent)."""
     if not path.exists():
@@ -94,14 +126,21 @@ def _write_sysctl(path: Path, value: str) -> str | None:
 class TunDataPlane:
     """TUN device and policy routing of one node (see the module docstring).
 
-    ``address`` is the node index, ``iface`` the radio (or veth) interface.
+    ``address`` is the node index, ``iface`` the radio (or veth) interface, ``netns`` the
+    network namespace of both (None: the caller's).
     """
 
     address: int
     iface: str
     tun_name: str = "ugv0"
+    netns: str | None = None
     _tun: object | None = field(default=None, init=False, repr=False)
     _rp_filter_old: str | None = field(default=None, init=False, repr=False)
+
+    @property
+    def is_open(self) -> bool:
+        """Whether the TUN device exists (between :meth:`open` and :meth:`close`)."""
+        return self._tun is not None
 
     @property
     def fd(self) -> int:
@@ -112,6 +151,10 @@ class TunDataPlane:
 
     def open(self) -> None:
         """Create the TUN device, the two routing tables and their rules."""
+        with in_netns(self.netns):
+            self._open()
+
+    def _open(self) -> None:
         import pytun
         from pyroute2 import IPRoute
 
@@ -144,11 +187,15 @@ class TunDataPlane:
                 Path(f"/proc/sys/net/ipv4/conf/{self.iface}/rp_filter"), "2"
             )
         except BaseException:
-            self.close()
+            self._close()
             raise
 
     def close(self) -> None:
         """Remove the rules and routes and close (and so delete) the TUN device."""
+        with in_netns(self.netns):
+            self._close()
+
+    def _close(self) -> None:
         from pyroute2 import IPRoute
         from pyroute2.netlink.exceptions import NetlinkError
 

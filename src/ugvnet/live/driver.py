@@ -19,6 +19,14 @@ the router events with the current time and carries out the actions it returns, 
   ``Deliver`` writes the packet to the TUN for the local application.
 - No link-layer feedback exists on a plain socket, so the driver never raises
   ``LinkFailure``: links break by Hello loss (the router's neighbour timers).
+- Several drivers can share one loop (``ugvnet emulate`` runs every node of a run in one
+  process): each opens its sockets inside its node's network namespace (``netns``), and a
+  socket stays in the namespace it was created in. :meth:`LiveDriver.open`,
+  :meth:`~LiveDriver.start` and :meth:`~LiveDriver.stop` are the steps; :meth:`~LiveDriver.run`
+  does all three for a daemon that owns its loop.
+- An exception raised while the router handles an event (a bug in a user's router, say)
+  stops this driver and is reported to ``on_failure`` (asyncio alone would log it and keep
+  serving a router in an unknown state); :attr:`LiveDriver.failure` keeps it.
 
 The driver logs route changes (destination, next hop, hop count) after each event and
 keeps counters that ``summary`` returns as a JSON-able dict.
@@ -37,7 +45,7 @@ from typing import Any
 
 import numpy as np
 
-from ugvnet.live.dataplane import RADIO_MARK, TunDataPlane
+from ugvnet.live.dataplane import RADIO_MARK, TunDataPlane, in_netns
 from ugvnet.live.wire import (
     ENCAP_PORT,
     LOCAL_HOPS_KEY,
@@ -80,6 +88,10 @@ _ADHOC_NET = 0x0A000000
 _ADHOC_MASK = 0xFFFF0000
 
 log = logging.getLogger("ugvnet.live")
+
+
+class RouterFailure(RuntimeError):
+    """A router raised an exception while handling an event (the driver has stopped)."""
 
 
 def _node_of(addr: int) -> int | None:
@@ -144,6 +156,8 @@ class LiveDriver:
         times of CBR packets by their uid (for ``ugvnet emulate``'s metrics).
     on_route_change:
         Called with a log line for every route that appears, changes or disappears.
+    netns:
+        Network namespace of ``iface`` where the sockets are opened (None: the caller's).
     """
 
     def __init__(
@@ -155,6 +169,7 @@ class LiveDriver:
         jitter_max_s: float = 0.01,
         cbr_port: int = 9,
         on_route_change: Callable[[str], None] | None = None,
+        netns: str | None = None,
     ) -> None:
         self.router = router
         self.address = router.address
@@ -164,6 +179,10 @@ class LiveDriver:
         self.jitter_max_s = jitter_max_s
         self.cbr_port = cbr_port
         self.on_route_change = on_route_change
+        self.netns = netns
+        #: The exception that stopped the router (None while it runs or after a clean stop).
+        self.failure: BaseException | None = None
+        self._on_failure: Callable[[BaseException], None] | None = None
         self.t0 = 0.0
         self.timers: dict[Hashable, tuple[asyncio.TimerHandle, float]] = {}
         self.timer_lateness_s: list[float] = []
@@ -185,30 +204,83 @@ class LiveDriver:
         return time.monotonic() - self.t0
 
     # ------------------------------------------------------------------ lifecycle
-    async def run(self, stop: asyncio.Event) -> None:
-        """Open the sockets, start the router and serve until ``stop`` is set."""
-        loop = asyncio.get_running_loop()
+    def open(self) -> None:
+        """Open the control and data sockets on ``iface`` (in namespace ``netns``)."""
+        with in_netns(self.netns):
+            ctrl = open_radio_socket(self.iface, AODV_PORT)
+            try:
+                data = open_radio_socket(self.iface, ENCAP_PORT)
+            except BaseException:
+                ctrl.close()
+                raise
+        self._ctrl, self._data = ctrl, data
+
+    def start(
+        self,
+        loop: asyncio.AbstractEventLoop,
+        on_failure: Callable[[BaseException], None] | None = None,
+    ) -> None:
+        """Start the router (time 0 is now) and serve its sockets and timers on ``loop``
+        (the sockets are open). ``on_failure`` is called once if the router raises."""
+        assert self._ctrl is not None and self._data is not None
         self._loop = loop
-        self._ctrl = open_radio_socket(self.iface, AODV_PORT)
-        self._data = open_radio_socket(self.iface, ENCAP_PORT)
+        self._on_failure = on_failure
+        self.t0 = time.monotonic()
+        loop.add_reader(self._ctrl.fileno(), self._guarded, self._on_control_readable)
+        loop.add_reader(self._data.fileno(), self._guarded, self._on_data_readable)
+        if self.dataplane is not None:
+            loop.add_reader(self.dataplane.fd, self._guarded, self._on_tun_readable)
+        self._guarded(self._start_router)
+
+    def stop(self) -> None:
+        """Cancel the timers, stop reading and close the sockets (idempotent)."""
+        self._quiesce()
+        for sock in (self._ctrl, self._data):
+            if sock is not None:
+                sock.close()
+        self._ctrl = self._data = None
+
+    async def run(self, stop: asyncio.Event) -> None:
+        """Open the sockets, start the router and serve until ``stop`` is set
+        (:class:`RouterFailure` if the router raised)."""
+        self.open()
         try:
-            self.t0 = time.monotonic()
-            loop.add_reader(self._ctrl.fileno(), self._on_control_readable)
-            loop.add_reader(self._data.fileno(), self._on_data_readable)
-            if self.dataplane is not None:
-                loop.add_reader(self.dataplane.fd, self._on_tun_readable)
-            self._dispatch(self.router.start(self.now()), self.now())
+            self.start(asyncio.get_running_loop(), lambda _exc: stop.set())
             await stop.wait()
         finally:
-            for handle, _ in self.timers.values():
-                handle.cancel()
-            self.timers.clear()
-            for fd in (self._ctrl.fileno(), self._data.fileno()):
-                loop.remove_reader(fd)
-            if self.dataplane is not None:
-                loop.remove_reader(self.dataplane.fd)
-            self._ctrl.close()
-            self._data.close()
+            self.stop()
+        if self.failure is not None:
+            raise RouterFailure(
+                f"node {self.address}: router failed: {self.failure!r}"
+            ) from self.failure
+
+    def _quiesce(self) -> None:
+        for handle, _ in self.timers.values():
+            handle.cancel()
+        self.timers.clear()
+        if self._loop is not None:
+            for sock in (self._ctrl, self._data):
+                if sock is not None:
+                    self._loop.remove_reader(sock.fileno())
+            if self.dataplane is not None and self.dataplane.is_open:
+                self._loop.remove_reader(self.dataplane.fd)
+
+    def _start_router(self) -> None:
+        now = self.now()
+        self._dispatch(self.router.start(now), now)
+
+    def _guarded(self, callback: Callable[..., None], *args: Any) -> None:
+        """Run an event callback; an exception stops this driver (module docstring)."""
+        if self.failure is not None or self._ctrl is None:
+            return  # stopped: a jittered send or a reader woken in the same loop turn
+        try:
+            callback(*args)
+        except Exception as exc:
+            self.failure = exc
+            log.error("node %d: router failed: %r", self.address, exc)
+            self._quiesce()
+            if self._on_failure is not None:
+                self._on_failure(exc)
 
     # ------------------------------------------------------------------ events in
     def _handle(self, event: Event) -> None:
@@ -311,7 +383,8 @@ class LiveDriver:
                     old[0].cancel()
                 due = self.t0 + max(action.at_s, now)
                 assert self._loop is not None
-                self.timers[action.key] = (self._loop.call_at(due, self._fire, action.key), due)
+                handle = self._loop.call_at(due, self._guarded, self._fire, action.key)
+                self.timers[action.key] = (handle, due)
             elif isinstance(action, CancelTimer):
                 old = self.timers.pop(action.key, None)
                 if old is not None:
@@ -338,7 +411,7 @@ class LiveDriver:
         if action.jitter and action.next_hop == BROADCAST and self.jitter_max_s > 0:
             assert self._loop is not None
             delay = float(self.rng.random()) * self.jitter_max_s
-            self._loop.call_later(delay, self._transmit_control, action)
+            self._loop.call_later(delay, self._guarded, self._transmit_control, action)
         else:
             self._transmit_control(action)
 

@@ -1,5 +1,5 @@
 """``ugvnet emulate``: N network namespaces on one emulated medium, links switched by the
-mobility model, one real router daemon per node, CBR over real UDP sockets.
+mobility model, a real router per node, CBR over real UDP sockets.
 
 Layout of a run with id ``RUN`` (every object lives in a namespace named
 ``ugvemu-RUN-*``, so the host's own interfaces, routes and nftables ruleset are never
@@ -12,16 +12,23 @@ touched, and no packet can leave):
   ``link_interval_s`` (0.1 s) from the mobility model's positions (unit disk of
   ``channel.range_m``) or from an explicit :class:`LinkSchedule`.
 - ``ugvemu-RUN-<i>``, node i: ``eth0`` (the other end of ``p<i>``) with ``10.0.x.y/32`` and
-  MAC ``02:00:0a:00:x:y`` as in the simulator's pcap, and the daemon ``ugvnet node --iface
-  eth0`` (its own process; ``dataplane.py`` adds the TUN and policy routes).
+  MAC ``02:00:0a:00:x:y`` as in the simulator's pcap, node i's TUN data plane and policy
+  routes (``dataplane.py``), and node i's router sockets.
+- One process, one asyncio loop: the emulator runs every node's router in a
+  :class:`~ugvnet.live.driver.LiveDriver` on its own loop, next to the link switching and
+  the CBR sources and sinks. Each node's sockets and TUN device are created with the thread
+  briefly inside the node's namespace (:func:`~ugvnet.live.dataplane.in_netns`) and stay
+  bound to it, so the kernel still routes each namespace's packets on its own and ``ping``
+  in a namespace works as on a separate host. One process instead of one per node keeps
+  the timers on time: N Python processes on a few cores wait for each other's time slices.
 - ``/run/ugvnet/RUN.pid`` holds the pid of the emulator, so ``--cleanup`` can tell a run
   whose emulator died (``kill -9``) from one that is running.
 
 CBR: for each flow a UDP socket in the source's namespace sends the simulator's payload
 (flow, seq, uid) to the destination's port ``traffic.port`` with IP TTL ``traffic.ttl`` at
-``start + k / rate`` (s after all daemons are up); a socket in the destination's namespace
+``start + k / rate`` (s after the routers start); a socket in the destination's namespace
 receives them. Metrics are those of ``ugvnet simulate`` (``netsim/metrics.py``), computed
-from these real packets plus what each daemon reports on exit (the hop path of every
+from these real packets plus what each node's driver recorded (the hop path of every
 delivered packet, the source's first transmission of each, drops by reason, control
 packets sent).
 
@@ -34,7 +41,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import json
+import logging
 import os
 import re
 import shutil
@@ -42,7 +49,6 @@ import signal
 import socket
 import struct
 import subprocess
-import sys
 import threading
 import time
 from collections.abc import Callable, Iterable
@@ -53,24 +59,28 @@ from typing import Any
 import numpy as np
 
 from ugvnet.errors import InputError
-from ugvnet.live.driver import IP_RECVTTL
+from ugvnet.live.dataplane import NETNS_DIR as _NETNS_DIR
+from ugvnet.live.dataplane import TunDataPlane, in_netns
+from ugvnet.live.driver import IP_RECVTTL, LiveDriver
 from ugvnet.live.wire import cbr_header, cbr_payload
 from ugvnet.mobility import registry as mobility_registry
 from ugvnet.mobility.base import NodeMobility
 from ugvnet.netsim.config import SimulationConfig
 from ugvnet.netsim.metrics import MetricsCollector, reachability
 from ugvnet.netsim.traffic import flow_pairs, generation_times
+from ugvnet.routing import registry as protocol_registry
 from ugvnet.routing.aodv.messages import node_to_ipv4, node_to_ipv4_int
 from ugvnet.routing.base import DataPacket
 
+_log = logging.getLogger("ugvnet.live")
+
 NS_MARK = "ugvemu-"
 RUN_DIR = Path("/run/ugvnet")
-NETNS_DIR = Path("/run/netns")
+NETNS_DIR = Path(_NETNS_DIR)
 _RUN_ID = re.compile(r"^[a-z0-9]{1,16}$")
 NFT_TABLE = "ugvnet"
-#: Seconds a node daemon may take to come up (import, TUN, routes) before the run fails.
-READY_TIMEOUT_S = 60.0
-#: One daemon process per node: beyond this a host runs out of CPU long before namespaces.
+#: Every router on one loop (3 file descriptors per node): beyond this one core cannot serve
+#: the Hellos of a dense run on time long before the host runs out of namespaces.
 MAX_NODES = 200
 
 Pair = tuple[int, int]
@@ -79,7 +89,7 @@ LinkSchedule = Callable[[float], frozenset[Pair]]
 
 
 class EmulationError(RuntimeError):
-    """The emulation could not go on (a node daemon died, a tool failed)."""
+    """The emulation could not go on (a node's router failed, a tool failed)."""
 
 
 def node_mac(node: int) -> str:
@@ -249,20 +259,8 @@ def cleanup(run_id: str | None = None) -> list[str]:
     return removed
 
 
-@contextlib.contextmanager
-def _in_netns(name: str):
-    """Run the block with this thread in network namespace ``name``."""
-    from pyroute2 import netns
-
-    netns.pushns(name)
-    try:
-        yield
-    finally:
-        netns.popns()
-
-
 def _netns_socket(name: str, family: int, kind: int) -> socket.socket:
-    with _in_netns(name):
+    with in_netns(name):
         return socket.socket(family, kind)
 
 
@@ -288,19 +286,20 @@ class Emulation:
     links: LinkSchedule | None = None
     pcap: Path | None = None
     link_interval_s: float = 0.1
-    #: 0: ordinary processes; 1-99: the emulator and every daemon run under SCHED_RR with
-    #: this priority (``live.daemon.NodeConfig.realtime_priority``).
+    #: 0: an ordinary process; 1-99: the emulator (every router) runs under SCHED_RR with
+    #: this priority while the run lasts.
     realtime_priority: int = 0
     log: Callable[[str], None] = lambda line: None
     mobility: NodeMobility | None = field(default=None, init=False)
     link_updates: int = field(default=0, init=False)
     link_update_late_s: list[float] = field(default_factory=list, init=False)
     #: After :meth:`run`: ``(uid, created s, received s, hop path)`` of each delivered CBR
-    #: packet (times since the start, path from the daemons' reports, [] if unknown).
+    #: packet (times since the start, path from the nodes' records, [] if unknown).
     deliveries: list[tuple[int, float, float, list[int]]] = field(default_factory=list, init=False)
     #: Wall-clock (``time.time()``) instant of the run's time 0 (for reading a capture).
     t0_wall: float | None = field(default=None, init=False)
-    _procs: list[subprocess.Popen] = field(default_factory=list, init=False)
+    _planes: list[TunDataPlane] = field(default_factory=list, init=False)
+    _drivers: list[LiveDriver] = field(default_factory=list, init=False)
     _capture: subprocess.Popen | None = field(default=None, init=False)
     _current: frozenset[Pair] | None = field(default=None, init=False)
     _closed: bool = field(default=False, init=False)
@@ -345,7 +344,7 @@ class Emulation:
             self._apply_links(self.links(0.0))
             if self.pcap is not None:
                 self._start_capture()
-            self._start_daemons()
+            self._open_routers()
         except BaseException:
             self.close()
             raise
@@ -383,7 +382,7 @@ class Emulation:
             "  set links { type ifname . ifname; }\n"
             "  chain forward {\n"
             "    type filter hook forward priority 0; policy drop;\n"
-            "    iifname . oifname @links accept\n"
+            f"    iifname . oifname @links accept\n"
             "  }\n"
             "}\n"
         )
@@ -457,85 +456,54 @@ class Emulation:
             time.sleep(0.05)
         time.sleep(0.3)  # dumpcap writes the header before every interface is open
 
-    def _start_daemons(self) -> None:
+    def _open_routers(self) -> None:
+        """One router, driver and TUN data plane per node, their sockets and TUN device
+        created inside the node's namespace (started later, on the run's loop)."""
         cfg = self.config
-        node_toml = self.run_dir / "node.toml"
-        node_toml.write_text(
-            _toml_node_config(
-                cfg.protocol.name,
-                cfg.protocol.params,
-                cfg.link.jitter_max_s,
-                cfg.traffic.port,
-                self.realtime_priority,
-            )
-        )
+        factory = protocol_registry.get(cfg.protocol.name)
         seeds = _seed_streams(cfg.seed)["jitter"].spawn(cfg.nodes)
         for i in range(cfg.nodes):
-            logfile = (self.run_dir / f"node-{i}.log").open("w")
-            cmd = [
-                "ip",
-                "netns",
-                "exec",
-                self.node_ns(i),
-                sys.executable,
-                "-c",
-                "from ugvnet.cli.app import main; main()",
-                "node",
-                "--iface",
+            plane = TunDataPlane(i, "eth0", netns=self.node_ns(i))
+            plane.open()
+            self._planes.append(plane)
+            driver = LiveDriver(
+                factory(i, cfg.protocol.params or None),
                 "eth0",
-                "--config",
-                str(node_toml),
-                "--seed",
-                str(int(seeds[i].generate_state(1)[0])),
-                "--stats-out",
-                str(self.run_dir / f"node-{i}.json"),
-            ]
-            self._procs.append(
-                subprocess.Popen(
-                    cmd,
-                    stdout=logfile,
-                    stderr=subprocess.STDOUT,
-                    stdin=subprocess.DEVNULL,
-                    start_new_session=True,
-                )
+                plane,
+                np.random.default_rng(seeds[i]),
+                cfg.link.jitter_max_s,
+                cfg.traffic.port,
+                on_route_change=lambda line, i=i: _log.debug("node %d %s", i, line),
+                netns=self.node_ns(i),
             )
-            logfile.close()
-        deadline = time.monotonic() + READY_TIMEOUT_S
-        waiting = set(range(cfg.nodes))
-        while waiting:
-            for i in sorted(waiting):
-                self._check_daemon(i)
-                if "listening" in (self.run_dir / f"node-{i}.log").read_text():
-                    waiting.discard(i)
-            if time.monotonic() > deadline:
-                raise EmulationError(
-                    f"node daemons {sorted(waiting)} not up in {READY_TIMEOUT_S} s"
-                )
-            time.sleep(0.05)
-        self.log(f"{cfg.nodes} node daemons up in namespaces {self.node_ns(0)}..")
-
-    def _check_daemon(self, i: int) -> None:
-        code = self._procs[i].poll()
-        if code is not None:
-            tail = (self.run_dir / f"node-{i}.log").read_text().strip().splitlines()[-1:]
-            raise EmulationError(
-                f"node {i} daemon exited with status {code}" + (f": {tail[0]}" if tail else "")
-            )
+            driver.open()
+            self._drivers.append(driver)
+        self.log(f"{cfg.nodes} routers up in namespaces {self.node_ns(0)}..")
 
     # ---------------------------------------------------------------- run
     def run(self, duration_s: float | None = None) -> dict[str, Any]:
         """Run for ``duration_s`` (default ``config.duration_s``) seconds of wall-clock time
         and return the metrics. SIGINT/SIGTERM stop the run early (KeyboardInterrupt /
-        :class:`EmulationError` after the daemons are stopped)."""
+        :class:`EmulationError` after everything is removed); so does the failure of a
+        node's router (:class:`EmulationError`)."""
         seconds = self.config.duration_s if duration_s is None else duration_s
-        if not self.realtime_priority:
-            return asyncio.run(self._run(seconds))
-        policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
-        os.sched_setscheduler(0, os.SCHED_RR, os.sched_param(self.realtime_priority))
         try:
-            return asyncio.run(self._run(seconds))
-        finally:
-            os.sched_setscheduler(0, policy, param)
+            if not self.realtime_priority:
+                return asyncio.run(self._run(seconds))
+            policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
+            os.sched_setscheduler(0, os.SCHED_RR, os.sched_param(self.realtime_priority))
+            try:
+                return asyncio.run(self._run(seconds))
+            finally:
+                os.sched_setscheduler(0, policy, param)
+        except _Stopped as stopped:
+            # teardown after the loop: pyroute2's netlink calls run a loop of their own
+            self.close()
+            if stopped.reason == "SIGINT":
+                raise KeyboardInterrupt from None
+            if stopped.reason == "SIGTERM":
+                raise EmulationError("stopped by SIGTERM") from None
+            raise EmulationError(stopped.reason) from None
 
     async def _run(self, duration_s: float) -> dict[str, Any]:
         loop = asyncio.get_running_loop()
@@ -546,6 +514,10 @@ class Emulation:
             why.append(name)
             stop.set()
 
+        def on_failure(node: int, exc: BaseException) -> None:
+            why.append(f"node {node} router failed: {exc!r}")
+            stop.set()
+
         before = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
         loop.add_signal_handler(signal.SIGINT, on_signal, "SIGINT")
         loop.add_signal_handler(signal.SIGTERM, on_signal, "SIGTERM")
@@ -554,6 +526,8 @@ class Emulation:
         received: dict[int, tuple[float, int]] = {}
         generated: list[tuple[int, int, int, int, float]] = []
         sinks = self._open_sinks(flows, received, loop)
+        for i, driver in enumerate(self._drivers):
+            driver.start(loop, lambda exc, i=i: on_failure(i, exc))
         t0 = time.monotonic()
         self.t0_wall = time.time()
         uid = [0]
@@ -567,6 +541,8 @@ class Emulation:
         try:
             await self._tick_links(t0, duration_s, stop)
         finally:
+            for driver in self._drivers:
+                driver.stop()
             for f in flows:
                 if f.sock is not None:
                     f.sock.close()
@@ -578,11 +554,8 @@ class Emulation:
                 signal.signal(sig, handler)
         wall_s = time.perf_counter() - wall0
         if why:
-            self.close()
-            if why[0] == "SIGINT":
-                raise KeyboardInterrupt
-            raise EmulationError(f"stopped by {why[0]}")
-        reports = self._stop_daemons()
+            raise _Stopped(why[0])
+        reports = [driver.summary() for driver in self._drivers]
         return self._metrics(generated, received, reports, t0, wall_s, duration_s)
 
     def _flows(self, duration_s: float) -> list[_Flow]:
@@ -644,30 +617,9 @@ class Emulation:
             if stop.is_set():
                 return
             self.link_update_late_s.append(time.monotonic() - due)
-            for i in range(self.config.nodes):
-                self._check_daemon(i)
             await self._apply_links_async(self.links(time.monotonic() - t0))
 
     # ---------------------------------------------------------------- stop and measure
-    def _stop_daemons(self) -> list[dict[str, Any]]:
-        for p in self._procs:
-            if p.poll() is None:
-                p.send_signal(signal.SIGTERM)
-        deadline = time.monotonic() + 10.0
-        for p in self._procs:
-            try:
-                p.wait(timeout=max(0.1, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
-        reports = []
-        for i in range(self.config.nodes):
-            path = self.run_dir / f"node-{i}.json"
-            if not path.exists():
-                raise EmulationError(f"node {i} daemon wrote no report")
-            reports.append(json.loads(path.read_text()))
-        return reports
-
     def _metrics(self, generated, received, reports, t0, wall_s, duration_s) -> dict[str, Any]:
         cfg = self.config
         metrics = MetricsCollector(record_paths=True)
@@ -720,6 +672,7 @@ class Emulation:
             "timers_fired": int(sum(r["timers_fired"] for r in reports)),
             "timer_late_ms_max": max(late) if late else None,
             "timer_late_ms_p99_worst_node": max(p99) if p99 else None,
+            **_pooled_lateness_ms([d.timer_lateness_s for d in self._drivers]),
             "link_updates": self.link_updates,
             "link_tick_late_ms_max": float(link_late.max()) if link_late.size else None,
             "ttl_hops_agree": all(
@@ -756,15 +709,10 @@ class Emulation:
                 signal.signal(signal.SIGTERM, self._old_sigterm)
 
     def _teardown(self) -> None:
-        for p in self._procs:
-            if p.poll() is None:
-                p.send_signal(signal.SIGTERM)
-        for p in self._procs:
-            try:
-                p.wait(timeout=5.0)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
+        for driver in self._drivers:
+            driver.stop()
+        for plane in self._planes:  # before the namespaces go: it closes inside its own
+            plane.close()
         if self._capture is not None:
             if self._capture.poll() is None:
                 self._capture.send_signal(signal.SIGTERM)
@@ -779,38 +727,29 @@ class Emulation:
         cleanup(self.run_id)
 
 
+class _Stopped(Exception):
+    """The run's loop ended early: ``reason`` is ``SIGINT``, ``SIGTERM`` or the failure."""
+
+    def __init__(self, reason: str) -> None:
+        super().__init__(reason)
+        self.reason = reason
+
+
+def _pooled_lateness_ms(per_node: list[list[float]]) -> dict[str, float | None]:
+    """Median and 99th percentile (ms) of every timer firing of every node together."""
+    late = np.concatenate([np.asarray(x, dtype=float) for x in per_node]) * 1e3 if per_node else []
+    if not len(late):
+        return {"timer_late_ms_p50": None, "timer_late_ms_p99": None}
+    p50, p99 = np.percentile(late, [50, 99])
+    return {"timer_late_ms_p50": float(p50), "timer_late_ms_p99": float(p99)}
+
+
 def _seed_streams(seed: int) -> dict[str, np.random.SeedSequence]:
     """Independent seed sequences of a run: mobility, traffic pairs, per-node jitter (the
-    daemons' seeds are the children of ``jitter``)."""
+    nodes' jitter generators are seeded with the children of ``jitter``)."""
     names = ("mobility", "traffic", "jitter")
     return dict(zip(names, np.random.SeedSequence(seed).spawn(len(names)), strict=True))
 
 
 def _terminated(signum: int, frame: object) -> None:
     raise EmulationError("stopped by SIGTERM")
-
-
-def _toml_value(value: Any) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int | float | str):
-        return json.dumps(value)
-    if isinstance(value, list | tuple):
-        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
-    raise InputError("protocol.params", value, "numbers, strings, booleans or lists of them")
-
-
-def _toml_node_config(
-    protocol: str, params: dict[str, Any], jitter_s: float, port: int, rt_priority: int
-) -> str:
-    """The node daemons' TOML (``live.daemon.NodeConfig``)."""
-    lines = [
-        f"jitter_max_s = {_toml_value(jitter_s)}",
-        f"cbr_port = {port}",
-        f"realtime_priority = {rt_priority}",
-        "[protocol]",
-    ]
-    lines.append(f"name = {_toml_value(protocol)}")
-    lines.append("[protocol.params]")
-    lines += [f"{k} = {_toml_value(v)}" for k, v in params.items()]
-    return "\n".join(lines) + "\n"
