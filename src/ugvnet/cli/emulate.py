@@ -79,6 +79,12 @@ def register(app: typer.Typer) -> None:
         rt_priority: int = typer.Option(
             0, "--rt-priority", help="Run the emulator under SCHED_RR (1-99; 0 off)."
         ),
+        link_loss: float = typer.Option(
+            0.0, "--link-loss", help="Probability a link loses a frame (0 <= P < 1)."
+        ),
+        link_delay_ms: float = typer.Option(
+            0.0, "--link-delay-ms", help="Delay of every frame on a link, ms (tc netem)."
+        ),
         cleanup: bool = typer.Option(
             False, "--cleanup", help="Remove what killed runs left (all dead runs, or --prefix)."
         ),
@@ -86,7 +92,13 @@ def register(app: typer.Typer) -> None:
         """Emulate a MANET in network namespaces with real router daemons and CBR traffic."""
         from ugvnet.config_io import read_toml
         from ugvnet.live.dataplane import missing_privileges
-        from ugvnet.live.emulate import Emulation, EmulationError, default_run_id, validate_run_id
+        from ugvnet.live.emulate import (
+            Emulation,
+            EmulationError,
+            default_run_id,
+            validate_link_impairments,
+            validate_run_id,
+        )
         from ugvnet.live.emulate import cleanup as do_cleanup
         from ugvnet.netsim.config import config_from_dict
 
@@ -117,6 +129,7 @@ def register(app: typer.Typer) -> None:
         run_id = validate_run_id(prefix) if prefix is not None else default_run_id()
         if not 0 <= rt_priority <= 99:
             raise InputError("rt-priority", rt_priority, "0 (off) or a priority 1-99")
+        validate_link_impairments(link_loss, link_delay_ms)
 
         def log(line: str) -> None:
             if not as_json:  # with --json nothing is logged
@@ -124,7 +137,13 @@ def register(app: typer.Typer) -> None:
 
         try:
             with Emulation(
-                cfg, run_id=run_id, pcap=pcap, log=log, realtime_priority=rt_priority
+                cfg,
+                run_id=run_id,
+                pcap=pcap,
+                log=log,
+                realtime_priority=rt_priority,
+                link_loss=link_loss,
+                link_delay_ms=link_delay_ms,
             ) as emu:
                 result = emu.run()
         except EmulationError as exc:

@@ -21,6 +21,10 @@ touched, and no packet can leave):
   bound to it, so the kernel still routes each namespace's packets on its own and ``ping``
   in a namespace works as on a separate host. One process instead of one per node keeps
   the timers on time: N Python processes on a few cores wait for each other's time slices.
+- Links of the medium can lose frames (``link_loss``: each frame on each link independently
+  with that probability, an nftables ``numgen random`` match in the same forward chain) and
+  delay them (``link_delay_ms``: tc netem on every port of the bridge, so each frame is
+  delayed once, on its way to its receiver).
 - ``/run/ugvnet/RUN.pid`` holds the pid of the emulator, so ``--cleanup`` can tell a run
   whose emulator died (``kill -9``) from one that is running.
 
@@ -82,6 +86,8 @@ NFT_TABLE = "ugvnet"
 #: Every router on one loop (3 file descriptors per node): beyond this one core cannot serve
 #: the Hellos of a dense run on time long before the host runs out of namespaces.
 MAX_NODES = 200
+#: Upper bound of ``link_delay_ms`` (ms): a MANET link, not a satellite hop.
+MAX_LINK_DELAY_MS = 10_000.0
 
 Pair = tuple[int, int]
 #: Links at time t (s since the start): a set of unordered pairs (a < b) that hear each other.
@@ -264,6 +270,14 @@ def _netns_socket(name: str, family: int, kind: int) -> socket.socket:
         return socket.socket(family, kind)
 
 
+def validate_link_impairments(loss: float, delay_ms: float) -> None:
+    """:class:`InputError` unless ``0 <= loss < 1`` and ``0 <= delay_ms <= 10 s``."""
+    if not 0.0 <= loss < 1.0:  # also rejects NaN
+        raise InputError("link-loss", loss, "a frame loss probability 0 <= P < 1")
+    if not 0.0 <= delay_ms <= MAX_LINK_DELAY_MS:
+        raise InputError("link-delay-ms", delay_ms, f"a delay 0-{MAX_LINK_DELAY_MS:g} ms")
+
+
 # ============================================================================ the run
 @dataclass
 class _Flow:
@@ -289,6 +303,10 @@ class Emulation:
     #: 0: an ordinary process; 1-99: the emulator (every router) runs under SCHED_RR with
     #: this priority while the run lasts.
     realtime_priority: int = 0
+    #: Probability that a link loses a frame (each frame, each receiver, independently).
+    link_loss: float = 0.0
+    #: Delay of every frame on every link, ms (tc netem).
+    link_delay_ms: float = 0.0
     log: Callable[[str], None] = lambda line: None
     mobility: NodeMobility | None = field(default=None, init=False)
     link_updates: int = field(default=0, init=False)
@@ -321,6 +339,7 @@ class Emulation:
     # ---------------------------------------------------------------- build
     def __enter__(self) -> Emulation:
         validate_run_id(self.run_id)
+        validate_link_impairments(self.link_loss, self.link_delay_ms)
         if self.config.nodes > MAX_NODES:
             raise InputError("nodes", self.config.nodes, f"at most {MAX_NODES} emulated nodes")
         if list_run_namespaces(self.run_id):
@@ -382,11 +401,40 @@ class Emulation:
             "  set links { type ifname . ifname; }\n"
             "  chain forward {\n"
             "    type filter hook forward priority 0; policy drop;\n"
-            f"    iifname . oifname @links accept\n"
+            f"    iifname . oifname @links {self._loss_match()}accept\n"
             "  }\n"
             "}\n"
         )
         self._nft(ruleset)
+        if self.link_delay_ms > 0:
+            self._add_netem(n)
+
+    #: Resolution of the loss probability in the nftables match (one part in a million).
+    _LOSS_SCALE = 1_000_000
+
+    def _loss_match(self) -> str:
+        """nftables expression that passes a frame with probability ``1 - link_loss``."""
+        if self.link_loss <= 0:
+            return ""
+        threshold = round(self.link_loss * self._LOSS_SCALE)
+        return f"numgen random mod {self._LOSS_SCALE} >= {threshold} "
+
+    def _add_netem(self, n: int) -> None:
+        if shutil.which("tc") is None:
+            raise InputError("link-delay-ms", self.link_delay_ms, "0 (tc is not installed)")
+        delay = f"{self.link_delay_ms:g}ms"
+        for i in range(n):
+            done = subprocess.run(
+                ["tc", "-n", self.medium_ns, "qdisc", "add", "dev", f"p{i}", "root", "netem",
+                 "delay", delay, "limit", "10000"],
+                capture_output=True, text=True,
+            )  # fmt: skip
+            if done.returncode != 0:
+                raise InputError(
+                    "link-delay-ms",
+                    self.link_delay_ms,
+                    f"0 (tc netem failed: {done.stderr.strip()}; is sch_netem available?)",
+                )
 
     def _nft(self, script: str) -> None:
         done = subprocess.run(
