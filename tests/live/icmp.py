@@ -21,13 +21,10 @@ def _checksum(data: bytes) -> int:
 
 def ping(namespace: str, dst: str, count: int, interval_s: float, timeout_s: float):
     """Send ``count`` echo requests; return ``[(seq, reply TTL, rtt s)]`` of the replies."""
-    from pyroute2 import netns
+    from ugvnet.live.dataplane import in_netns
 
-    netns.pushns(namespace)
-    try:
+    with in_netns(namespace):  # per thread: the emulator's thread may be in another one
         sock = socket.socket(socket.AF_INET, socket.SOCK_RAW, socket.IPPROTO_ICMP)
-    finally:
-        netns.popns()
     ident = os.getpid() & 0xFFFF
     sent: dict[int, float] = {}
     replies = []

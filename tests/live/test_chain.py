@@ -64,7 +64,7 @@ def test_chain_ping_cbr_capture_and_simulator_agreement(tmp_path, run_id, clean_
     assert m["live"]["ttl_hops_agree"]
     assert all(path == [0, 1, 2, 3, 4] for _, _, _, path in emu.deliveries)
 
-    # capture: nothing malformed, every control packet the daemons sent is in it
+    # capture: nothing malformed, every control packet the routers sent is in it
     assert malformed_count(pcap) == 0
     rows = aodv_rows(pcap)
     assert len(rows) == m["control_packets"]

@@ -89,7 +89,7 @@ def register(app: typer.Typer) -> None:
             False, "--cleanup", help="Remove what killed runs left (all dead runs, or --prefix)."
         ),
     ) -> None:
-        """Emulate a MANET in network namespaces with real router daemons and CBR traffic."""
+        """Emulate a MANET in network namespaces with real routers and CBR traffic."""
         from ugvnet.config_io import read_toml
         from ugvnet.live.dataplane import missing_privileges
         from ugvnet.live.emulate import (

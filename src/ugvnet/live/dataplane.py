@@ -102,15 +102,21 @@ def in_netns(name: str | None) -> Iterator[None]:
         return
     from pyroute2 import netns
 
-    fd = os.open(os.path.join(NETNS_DIR, name), os.O_RDONLY)
+    # our own saved descriptor, not pyroute2's pushns/popns: their stack is one per process
+    # (not per thread) and saves /proc/self, the main thread's namespace
+    target = os.open(os.path.join(NETNS_DIR, name), os.O_RDONLY)
     try:
-        netns.pushns(fd)  # an fd, not a name: pyroute2 would create a missing namespace
+        here = os.open("/proc/thread-self/ns/net", os.O_RDONLY)
+        try:
+            netns.setns(target)  # an fd, not a name: pyroute2 would create a missing name
+            try:
+                yield
+            finally:
+                netns.setns(here)
+        finally:
+            os.close(here)
     finally:
-        os.close(fd)
-    try:
-        yield
-    finally:
-        netns.popns()
+        os.close(target)
 
 
 def _write_sysctl(path: Path, value: str) -> str | None:
