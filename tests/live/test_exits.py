@@ -96,7 +96,7 @@ FAULT_AT_S = 1.0
 def test_router_failure_stops_the_run_and_removes_everything(tmp_path, run_id, clean_host):
     """Node 1's router raises on its first event after FAULT_AT_S (a bug in a user's
     router): the run ends at once with that node and exception named, nothing left."""
-    from ugvnet.live.emulate import Emulation, EmulationError
+    from ugvnet.live.emulate import START_SPREAD_S, Emulation, EmulationError
     from ugvnet.netsim.config import config_from_dict
     from ugvnet.routing import registry
 
@@ -131,7 +131,7 @@ def test_router_failure_stops_the_run_and_removes_everything(tmp_path, run_id, c
     finally:
         registry.PROTOCOL_REGISTRY.unregister(name)
     # node 1 has an event at least every Hello interval (1 s) and relays CBR from 1 s on
-    assert time.monotonic() - t0 < FAULT_AT_S + 2.0
+    assert time.monotonic() - t0 < START_SPREAD_S + FAULT_AT_S + 2.0
 
 
 def test_kill_9_then_cleanup(tmp_path, run_id, clean_host):

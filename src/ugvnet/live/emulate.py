@@ -86,6 +86,13 @@ NFT_TABLE = "ugvnet"
 #: Every router on one loop (3 file descriptors per node): beyond this one core cannot serve
 #: the Hellos of a dense run on time long before the host runs out of namespaces.
 MAX_NODES = 200
+#: The routers start at random instants within this many seconds before the run's time 0
+#: (s; RFC 3561's HELLO_INTERVAL), as real nodes boot one by one. Started together, every
+#: node's Hello timer is in phase with the others and with the CBR start (a whole second),
+#: and a Hello suppressed by an RREQ broadcast a few ms after the previous Hello (§6.9)
+#: leaves the neighbours two intervals of silence, the whole neighbour lifetime: started
+#: together, 20 nodes lost 4-15 neighbours in the first 3 s (bench_live_timers, SCHED_RR).
+START_SPREAD_S = 1.0
 #: Upper bound of ``link_delay_ms`` (ms): a MANET link, not a satellite hop.
 MAX_LINK_DELAY_MS = 10_000.0
 
@@ -574,10 +581,17 @@ class Emulation:
         received: dict[int, tuple[float, int]] = {}
         generated: list[tuple[int, int, int, int, float]] = []
         sinks = self._open_sinks(flows, received, loop)
-        for i, driver in enumerate(self._drivers):
-            driver.start(loop, lambda exc, i=i: on_failure(i, exc))
-        t0 = time.monotonic()
-        self.t0_wall = time.time()
+        # the routers start at seeded random instants in the START_SPREAD_S before time 0
+        spread_rng = np.random.default_rng(_seed_streams(cfg.seed)["start"])
+        boot = time.monotonic()
+        starts = [
+            loop.call_at(boot + offset, driver.start, loop, lambda exc, i=i: on_failure(i, exc))
+            for i, (driver, offset) in enumerate(
+                zip(self._drivers, spread_rng.uniform(0.0, START_SPREAD_S, cfg.nodes), strict=True)
+            )
+        ]
+        t0 = boot + START_SPREAD_S
+        self.t0_wall = time.time() + START_SPREAD_S
         uid = [0]
         for f in flows:
             f.sock = _netns_socket(self.node_ns(f.src), socket.AF_INET, socket.SOCK_DGRAM)
@@ -589,6 +603,8 @@ class Emulation:
         try:
             await self._tick_links(t0, duration_s, stop)
         finally:
+            for handle in starts:  # a signal during the spread: some never started
+                handle.cancel()
             for driver in self._drivers:
                 driver.stop()
             for f in flows:
@@ -794,8 +810,9 @@ def _pooled_lateness_ms(per_node: list[list[float]]) -> dict[str, float | None]:
 
 def _seed_streams(seed: int) -> dict[str, np.random.SeedSequence]:
     """Independent seed sequences of a run: mobility, traffic pairs, per-node jitter (the
-    nodes' jitter generators are seeded with the children of ``jitter``)."""
-    names = ("mobility", "traffic", "jitter")
+    nodes' jitter generators are seeded with the children of ``jitter``), router start
+    times. (Children of one ``SeedSequence`` do not depend on how many are spawned.)"""
+    names = ("mobility", "traffic", "jitter", "start")
     return dict(zip(names, np.random.SeedSequence(seed).spawn(len(names)), strict=True))
 
 
