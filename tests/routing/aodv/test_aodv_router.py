@@ -395,6 +395,33 @@ def test_link_break_sends_rerr_to_precursors_and_it_propagates() -> None:
     assert [d[3] for d in net.dropped] == ["link_break"]
 
 
+def test_link_break_keeps_the_sequence_number_with_seq_on_break_unchanged() -> None:
+    """ns-3 3.44's behaviour (docs/ns3-validation.md): neither the detecting node (§6.11
+    rule 1 would increment) nor the nodes upstream (case iii would copy the RERR's number)
+    change the broken route's destination sequence number."""
+    net = Net(4, [(0, 1), (1, 2), (2, 3)], AodvParams(seq_on_break="unchanged"))
+    net.start()
+    net.send(1.0, 0, 3)
+    net.run(1.5)
+    seq_before = {n: net.routers[n].routes.valid(3, 1.5).dest_seq for n in (0, 1, 2)}
+    net.unlink(2, 3)
+    net.send(1.6, 0, 3)
+    net.run(1.7)
+    rerrs = [m for _, _, _, m in net.control(kind=Rerr)]
+    assert rerrs[0].unreachable == ((3, seq_before[2]),)  # not incremented
+    for node in (0, 1, 2):
+        assert net.routers[node].routes.valid(3, 1.7) is None
+        assert net.routers[node].routes.get(3, 1.7).dest_seq == seq_before[node]
+
+
+def test_rerr_number_is_not_copied_with_seq_on_break_unchanged() -> None:
+    r = AodvRouter(0, AodvParams(seq_on_break="unchanged"))
+    rx(r, 0.0, Rrep(dest=8, dest_seq=1, orig=0, lifetime_ms=6000, hop_count=1), sender=1)
+    rx(r, 0.1, Rerr(((8, 5),)), sender=1)
+    entry = r.routes.get(8, 0.1)
+    assert r.routes.valid(8, 0.1) is None and entry.dest_seq == 1
+
+
 def test_two_missed_hello_intervals_expire_a_neighbour() -> None:
     r = AodvRouter(0)
     out = rx(r, 0.0, make_hello(7, seq=3, lifetime_ms=2000), sender=7)

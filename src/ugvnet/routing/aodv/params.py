@@ -14,6 +14,7 @@ from pydantic import Field, model_validator
 from ugvnet.config_io import StrictModel
 
 HelloMode = Literal["active-routes", "all", "off"]
+SeqOnBreak = Literal["rfc", "unchanged"]
 
 
 class AodvParams(StrictModel):
@@ -43,6 +44,15 @@ class AodvParams(StrictModel):
         Set the A flag on every RREP we send or forward and blacklist the next hop when no
         RREP-ACK comes back within NEXT_HOP_WAIT (§6.8). Off by default: with link-layer
         feedback a failed RREP transmission already blacklists the next hop.
+    ``seq_on_break``
+        ``"rfc"`` (default): §6.11 rule 1, a route invalidated by a detected link break
+        (cases i and ii) gets its destination sequence number incremented, and one
+        invalidated by a RERR (case iii) takes the RERR's number, so that the next RREQ asks
+        for a route fresher than the broken one. ``"unchanged"``: the number stays as it
+        was in both cases, as in ns-3 3.44's AODV (``RoutingTableEntry::Invalidate`` and
+        ``RecvError``); then every RREQ for a destination asks for the number it already
+        announced and any node with a valid route answers it (docs/ns3-validation.md).
+        Only for comparisons with ns-3.
     ``delete_period_k``
         K in DELETE_PERIOD = K * max(ACTIVE_ROUTE_TIMEOUT, HELLO_INTERVAL) (§10, K = 5).
     ``local_repair``
@@ -91,6 +101,7 @@ class AodvParams(StrictModel):
     destination_only: bool = False
     rrep_ack_required: bool = False
     local_repair: bool = False
+    seq_on_break: SeqOnBreak = "rfc"
 
     @model_validator(mode="after")
     def _consistent(self) -> AodvParams:

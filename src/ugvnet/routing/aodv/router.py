@@ -186,6 +186,7 @@ class AodvRouter(Router):
         self._delete_period_s = p.delete_period_s
         self._net_traversal_s = p.net_traversal_time_s
         self._ntt = p.node_traversal_time_s
+        self._break_bumps_seq = p.seq_on_break == "rfc"  # §6.11 rule 1 (AodvParams)
         # duplicates may skip decoding only when no subclass wants to see them
         self._fast_duplicates = type(self).on_duplicate_rreq is AodvRouter.on_duplicate_rreq
 
@@ -298,8 +299,8 @@ class AodvRouter(Router):
                 # field is updated to current time plus DELETE_PERIOD."
                 entry.lifetime_s = now + self._delete_period_s
             if self._rerr_allowed(now):
-                if entry is not None and entry.valid_seq:  # §6.11 rule 1, case (ii)
-                    entry.dest_seq = seq_increment(entry.dest_seq)
+                if entry is not None and entry.valid_seq and self._break_bumps_seq:
+                    entry.dest_seq = seq_increment(entry.dest_seq)  # §6.11 rule 1, case (ii)
                 seq = entry.dest_seq if entry is not None and entry.valid_seq else 0
                 actions += self._send_rerr(now, [(packet.dst, seq)], {came_from})
             else:
@@ -1004,7 +1005,7 @@ class AodvRouter(Router):
         self.routes.remove_precursor(neighbour)
         broken = self.routes.valid_via(neighbour, now)
         for entry in broken:
-            if entry.valid_seq:
+            if entry.valid_seq and self._break_bumps_seq:
                 entry.dest_seq = seq_increment(entry.dest_seq)
             entry.state = RouteState.INVALID
             entry.lifetime_s = now + self._delete_period_s
@@ -1026,8 +1027,9 @@ class AodvRouter(Router):
                 continue
             # §6.11 (iii): the number is copied from the RERR, unless that would make it
             # older (§6.1: stale information MUST be discarded)
-            entry.dest_seq = seq_max(entry.dest_seq, seq) if entry.valid_seq else seq
-            entry.valid_seq = True
+            if self._break_bumps_seq:
+                entry.dest_seq = seq_max(entry.dest_seq, seq) if entry.valid_seq else seq
+                entry.valid_seq = True
             entry.state = RouteState.INVALID
             entry.lifetime_s = now + self._delete_period_s
         report = [e for e in affected if e.precursors - {sender}]
