@@ -529,7 +529,7 @@ def ugvnet_config(args: argparse.Namespace, nodes: int, seed: int, trace: Path) 
             "link": link,
             "traffic": {"pairs": args.pairs, "rate_pps": 4.0, "size_bytes": 512, "start_s": 1.0},
             # ns-3's AODV has no "Hellos only on active routes" mode: every node sends them
-            "protocol": {"name": "aodv", "params": {"hello_mode": "all"}},
+            "protocol": {"name": "aodv", "params": {"hello_mode": "all", **args.aodv_param}},
             "outputs": {"trace_out": str(trace), "record_paths": False},
         }
     )
@@ -564,7 +564,10 @@ def run_ugvnet(args: argparse.Namespace, nodes: int, seed: int, workdir: Path) -
             "reachable_frac": m["reachable_frac"],
             "delay_ms_mean": m["delay_ms_mean"],
             "rreq": r.get("rreq_sent", 0) + r.get("rreq_forwarded", 0),
-            "rrep": r.get("rrep_sent", 0) + r.get("rrep_forwarded", 0),
+            # every RREP put on the air, as ns-3 counts them: gratuitous ones included
+            "rrep": r.get("rrep_sent", 0)
+            + r.get("rrep_forwarded", 0)
+            + r.get("rrep_gratuitous_sent", 0),
             "rerr": r.get("rerr_sent", 0),
             "rrep_ack": r.get("rrep_ack_sent", 0),
             "hello": r.get("hello_sent", 0),
@@ -738,6 +741,18 @@ def format_table(rows: list[dict[str, Any]], arps: list[str], mac: str) -> str:
 
 
 # ----------------------------------------------------------------------------- main
+def _aodv_param(text: str) -> tuple[str, Any]:
+    """``NAME=VALUE`` of ``--aodv-param``; VALUE is read as JSON when it parses, else kept
+    as a string (``seq_on_break=unchanged``, ``ttl_start=1``, ``gratuitous_rrep=false``)."""
+    name, sep, value = text.partition("=")
+    if not sep or not name:
+        raise argparse.ArgumentTypeError(f"expected NAME=VALUE, got {text!r}")
+    try:
+        return name, json.loads(value)
+    except json.JSONDecodeError:
+        return name, value
+
+
 def _int_list(text: str) -> list[int]:
     out: list[int] = []
     for part in text.split(","):
@@ -789,11 +804,21 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--jobs", type=int, default=1, help="ns-3 child processes at once")
     parser.add_argument("--cache", default=".ns3-cache", help="ns-3 result cache folder")
     parser.add_argument("--json", default=None, help="write runs and table here")
+    parser.add_argument(
+        "--aodv-param",
+        action="append",
+        type=_aodv_param,
+        default=[],
+        metavar="NAME=VALUE",
+        help="ugvnet AodvParams field (repeatable), e.g. seq_on_break=unchanged; the ns-3 "
+        "attributes follow the fields ns-3 has",
+    )
     parser.add_argument("--ns3-worker", nargs=3, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.ns3_worker:
         _ns3_worker(*args.ns3_worker)
         return 0
+    args.aodv_param = dict(args.aodv_param)
     arps = [a for a in args.arp.split(",") if a]
     if not arps or any(a not in ARP_MODES for a in arps):
         parser.error(f"--arp takes a comma list of {', '.join(ARP_MODES)}")
@@ -827,7 +852,9 @@ def main(argv: list[str] | None = None) -> int:
                 runs.append(run)
     progress.close()
     rows = summarize(runs, arps)
-    table = format_table(rows, arps, args.mac + (" + collisions" if args.collisions else ""))
+    label = args.mac + (" + collisions" if args.collisions else "")
+    label += "".join(f", {k}={v}" for k, v in args.aodv_param.items())
+    table = format_table(rows, arps, label)
     print(table)
     if args.json:
         Path(args.json).write_text(
