@@ -422,6 +422,27 @@ def test_rerr_number_is_not_copied_with_seq_on_break_unchanged() -> None:
     assert r.routes.valid(8, 0.1) is None and entry.dest_seq == 1
 
 
+@pytest.mark.parametrize(("mode", "forwarded"), [("rfc", False), ("every", True)])
+def test_rrep_that_updates_nothing_is_forwarded_only_with_rrep_forwarding_every(
+    mode, forwarded
+) -> None:
+    """§6.7: an RREP is forwarded when the forward route "has been created or updated";
+    ns-3 3.44 forwards every RREP it has a reverse route for."""
+    r = AodvRouter(2, AodvParams(rrep_forwarding=mode))
+    rx(r, 0.0, Rreq(1, 9, 0, 0, 1, hop_count=0, unknown_seq=True), sender=1, ttl=5)  # reverse
+    first = rx(r, 0.01, Rrep(dest=9, dest_seq=5, orig=0, lifetime_ms=6000, hop_count=1), 3)
+    ((fwd1, a1),) = sent(first, Rrep)
+    assert a1.next_hop == 1 and fwd1.hop_count == 2
+    # same sequence number, more hops, another neighbour: the route stays via 3
+    second = rx(r, 0.02, Rrep(dest=9, dest_seq=5, orig=0, lifetime_ms=6000, hop_count=3), 4)
+    assert r.routes.valid(9, 0.02).next_hop == 3 and r.routes.valid(9, 0.02).hop_count == 2
+    out = sent(second, Rrep)
+    assert bool(out) is forwarded
+    if forwarded:
+        ((fwd2, a2),) = out
+        assert a2.next_hop == 1 and fwd2.hop_count == 4
+
+
 def test_two_missed_hello_intervals_expire_a_neighbour() -> None:
     r = AodvRouter(0)
     out = rx(r, 0.0, make_hello(7, seq=3, lifetime_ms=2000), sender=7)

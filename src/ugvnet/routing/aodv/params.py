@@ -15,6 +15,7 @@ from ugvnet.config_io import StrictModel
 
 HelloMode = Literal["active-routes", "all", "off"]
 SeqOnBreak = Literal["rfc", "unchanged"]
+RrepForwarding = Literal["rfc", "every"]
 
 
 class AodvParams(StrictModel):
@@ -53,6 +54,12 @@ class AodvParams(StrictModel):
         ``RecvError``); then every RREQ for a destination asks for the number it already
         announced and any node with a valid route answers it (docs/ns3-validation.md).
         Only for comparisons with ns-3.
+    ``rrep_forwarding``
+        ``"rfc"`` (default): §6.7, an intermediate node forwards an RREP only when it
+        created or updated its route to the RREP's destination (or the RREP confirms the
+        route it holds). ``"every"``: it forwards every RREP it has a valid reverse route
+        for, as ns-3 3.44's ``RecvReply`` does, also those that changed nothing (a second
+        reply with the same sequence number and more hops). Only for comparisons with ns-3.
     ``delete_period_k``
         K in DELETE_PERIOD = K * max(ACTIVE_ROUTE_TIMEOUT, HELLO_INTERVAL) (§10, K = 5).
     ``local_repair``
@@ -102,6 +109,7 @@ class AodvParams(StrictModel):
     rrep_ack_required: bool = False
     local_repair: bool = False
     seq_on_break: SeqOnBreak = "rfc"
+    rrep_forwarding: RrepForwarding = "rfc"
 
     @model_validator(mode="after")
     def _consistent(self) -> AodvParams:

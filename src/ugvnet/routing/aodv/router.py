@@ -187,6 +187,7 @@ class AodvRouter(Router):
         self._net_traversal_s = p.net_traversal_time_s
         self._ntt = p.node_traversal_time_s
         self._break_bumps_seq = p.seq_on_break == "rfc"  # §6.11 rule 1 (AodvParams)
+        self._forward_every_rrep = p.rrep_forwarding == "every"  # §6.7 (AodvParams)
         # duplicates may skip decoding only when no subclass wants to see them
         self._fast_duplicates = type(self).on_duplicate_rreq is AodvRouter.on_duplicate_rreq
 
@@ -884,14 +885,18 @@ class AodvRouter(Router):
         hop = rrep.hop_count + 1
         fwd = self.routes.get(rrep.dest, now)
         lifetime = now + rrep.lifetime_ms / 1000.0
+        used = True  # the RREP created, updated or confirmed our route to its destination
         if not self.should_update_route(now, fwd, rrep.dest_seq, hop, sender, rrep):
-            if not _confirms(fwd, rrep.dest_seq, hop, sender, now):
+            if _confirms(fwd, rrep.dest_seq, hop, sender, now):
+                assert fwd is not None  # _confirms holds only for an existing entry
+                # §6.7 forwards an RREP only for a route "created or updated"; this one is
+                # the route we hold already (typically a Hello route to the RREP's
+                # destination): refresh it and forward, or a D-flag discovery never ends.
+                fwd.lifetime_s = max(fwd.lifetime_s, lifetime)
+            elif self._forward_every_rrep and fwd is not None:
+                used = False  # ns-3 3.44 forwards it all the same (AodvParams)
+            else:
                 return actions
-            assert fwd is not None  # _confirms holds only for an existing entry
-            # §6.7 forwards an RREP only for a route "created or updated"; this one is the
-            # route we hold already (typically a Hello route to the RREP's destination):
-            # refresh it and forward, or a D-flag discovery never completes.
-            fwd.lifetime_s = max(fwd.lifetime_s, lifetime)
         elif fwd is None:
             fwd = RouteEntry(
                 rrep.dest, rrep.dest_seq, True, RouteState.VALID, hop, sender, lifetime
@@ -900,14 +905,16 @@ class AodvRouter(Router):
         else:
             fwd.dest_seq, fwd.valid_seq, fwd.state = rrep.dest_seq, True, RouteState.VALID
             fwd.next_hop, fwd.hop_count, fwd.lifetime_s = sender, hop, lifetime
-        fwd.active_until_s = now + self._art
+        if used:
+            fwd.active_until_s = now + self._art
         if rrep.orig == self.address or self.waiting_after_reboot(now):  # §6.13: no forwarding
             return actions + self._route_available(now, rrep.dest)
         rev = self.routes.valid(rrep.orig, now)
         if rev is None:  # the reverse route expired: the RREP cannot go on
             return actions + self._route_available(now, rrep.dest)
         # §6.7 precursors: upstream node uses us towards dest, downstream towards orig
-        fwd.precursors.add(rev.next_hop)
+        if used or fwd.is_valid(now):
+            fwd.precursors.add(rev.next_hop)
         rev.precursors.add(sender)
         toward_dest = self.routes.valid(sender, now)
         if toward_dest is not None:
