@@ -10,10 +10,10 @@ For every network size N and seed, this script
    child process): ``Ns2MobilityHelper``; 802.11b ad hoc with ``ConstantRateWifiManager``
    (data DsssRate11Mbps, control DsssRate1Mbps, broadcasts at ns-3's default non-unicast
    rate, the 1 Mb/s basic rate); ``RangePropagationLossModel`` with ugvnet's range;
-   static ARP (every ARP cache pre-filled by ``NeighborCacheHelper``) and, as a second
-   column, ns-3's default ARP; ``AodvHelper`` with every RFC 3561 constant set to ugvnet's
-   :class:`~ugvnet.routing.aodv.params.AodvParams`; UDP CBR with the same packet size,
-   generation instants, source and destination;
+   static ARP (every ARP cache pre-filled with permanent entries) or, as further columns,
+   ns-3's default ARP and ``NeighborCacheHelper``'s entries; ``AodvHelper`` with every
+   RFC 3561 constant set to ugvnet's :class:`~ugvnet.routing.aodv.params.AodvParams`;
+   UDP CBR with the same packet size, generation instants, source and destination;
 3. counts the AODV messages both simulators put on the air: in ns-3 by parsing the AODV
    header of every IPv4 datagram leaving a node (``Ipv4L3Protocol/Tx``); in ugvnet from
    the routers' counters. A Hello is an RREP with hop count 0 whose destination and
@@ -29,13 +29,19 @@ RREP / RERR / Hello transmissions, and the CPU time (``time.process_time``) of u
 ``simulate()`` and of ns-3's ``Simulator::Run()`` with their ratio.
 
 ns-3 results do not depend on ugvnet's link layer; they are cached per trace, flow and
-settings under ``--cache`` so that ``--mac csma`` after ``--mac none`` only reruns ugvnet.
+settings under ``--cache`` so that ``--mac csma`` after ``--mac ideal`` only reruns ugvnet.
+
+``--fates DIR`` replays ns-3 once more with a per-packet event log (IPv4 transmissions and
+drops, Wi-Fi MAC drops) and prints the fate of every data packet on both sides and the
+RREPs by kind (docs/ns3-validation.md, "Packet by packet"). ``--aodv-param NAME=VALUE``
+sets ugvnet's ``AodvParams`` fields, e.g. the ns-3 emulation switches ``seq_on_break`` and
+``rrep_forwarding``.
 
 Usage (docs/ns3-validation.md)::
 
     pip install -e '.[ns3]'
     PYTHONPATH=src python benchmarks/validate_ns3.py --nodes 50,75,100,125 --seeds 1-5 \\
-        --mac none --json none.json
+        --mac dcf --json dcf.json
 
 This is a benchmark, not a test: a 125-node run takes minutes of ns-3 CPU time.
 """
@@ -87,6 +93,7 @@ _NS3_CPP = r"""
 #include "ns3/network-module.h"
 #include "ns3/seq-ts-header.h"
 #include "ns3/wifi-module.h"
+#include "ns3/wifi-mpdu.h"
 #include <fstream>
 #include <map>
 #include <set>
@@ -199,6 +206,178 @@ SamplePositions()
     }
 }
 
+// ---- optional per-packet event log (the "events" spec key; validate_ns3.py --fates) ----
+// One line per event: "T t node WHAT" an IPv4 datagram handed to the Wi-Fi device, "X t node
+// reason D index" an IPv4 drop of a data packet (Ipv4L3Protocol::DropReason), "M t node
+// reason WHAT" a Wi-Fi MPDU dropped by the MAC (WifiMacDropReason). WHAT is "D index src
+// dst" for data, "Q orig dst id hop dst_seq unknown" for an RREQ, "P dst orig hop dst_seq
+// class" for an RREP (class: dest, inter or fwd), "E" RERR, "K" RREP-ACK, "H" Hello.
+// Connecting trace sources draws no random numbers: the run is the same as without them.
+std::ofstream g_events;
+std::vector<std::set<std::tuple<uint32_t, uint32_t, uint32_t, uint32_t>>> g_rrep_heard;
+
+uint32_t
+NodeOfContext(const std::string& context)
+{
+    auto a = context.find("/NodeList/") + 10;
+    return std::stoul(context.substr(a, context.find('/', a) - a));
+}
+
+uint32_t
+NodeOfAddress(Ipv4Address a)
+{
+    return (a.Get() & 0xffff) - 1; // node i = 10.0.0.(i+1)
+}
+
+// What an IPv4 datagram (from its IPv4 header on) is; "" for other traffic. A received
+// RREP is remembered so that the same RREP sent on with one more hop counts as forwarded.
+std::string
+Describe(Ptr<Packet> p, uint32_t node, bool received)
+{
+    Ipv4Header ip;
+    p->RemoveHeader(ip);
+    if (ip.GetProtocol() != 17)
+    {
+        return "";
+    }
+    UdpHeader udp;
+    p->RemoveHeader(udp);
+    std::ostringstream o;
+    if (udp.GetDestinationPort() == g_data_port)
+    {
+        SeqTsHeader head;
+        p->RemoveHeader(head);
+        o << "D " << head.GetSeq() << " " << NodeOfAddress(ip.GetSource()) << " "
+          << NodeOfAddress(ip.GetDestination());
+        return o.str();
+    }
+    if (udp.GetDestinationPort() != g_aodv_port)
+    {
+        return "";
+    }
+    aodv::TypeHeader type;
+    p->RemoveHeader(type);
+    switch (type.Get())
+    {
+    case aodv::AODVTYPE_RREQ: {
+        aodv::RreqHeader q;
+        p->RemoveHeader(q);
+        o << "Q " << NodeOfAddress(q.GetOrigin()) << " " << NodeOfAddress(q.GetDst()) << " "
+          << q.GetId() << " " << int(q.GetHopCount()) << " " << q.GetDstSeqno() << " "
+          << q.GetUnknownSeqno();
+        break;
+    }
+    case aodv::AODVTYPE_RREP: {
+        aodv::RrepHeader r;
+        p->RemoveHeader(r);
+        if (r.GetHopCount() == 0 && r.GetDst() == r.GetOrigin())
+        {
+            return "H";
+        }
+        uint32_t dst = NodeOfAddress(r.GetDst()), orig = NodeOfAddress(r.GetOrigin());
+        uint32_t hop = r.GetHopCount();
+        std::string cls = "rx";
+        if (received)
+        {
+            g_rrep_heard[node].insert({dst, orig, r.GetDstSeqno(), hop});
+        }
+        else if (hop > 0 && g_rrep_heard[node].count({dst, orig, r.GetDstSeqno(), hop - 1}))
+        {
+            cls = "fwd";
+        }
+        else
+        {
+            cls = hop == 0 ? "dest" : "inter";
+        }
+        o << "P " << dst << " " << orig << " " << hop << " " << r.GetDstSeqno() << " " << cls;
+        break;
+    }
+    case aodv::AODVTYPE_RERR:
+        o << "E";
+        break;
+    case aodv::AODVTYPE_RREP_ACK:
+        o << "K";
+        break;
+    default:
+        o << "?";
+    }
+    return o.str();
+}
+
+void
+EventTx(std::string context, Ptr<const Packet> packet, Ptr<Ipv4> ipv4, uint32_t interface)
+{
+    if (interface == 0) // the loopback: AODV defers a packet without a route through it
+    {
+        return;
+    }
+    uint32_t node = NodeOfContext(context);
+    std::string what = Describe(packet->Copy(), node, false);
+    if (!what.empty())
+    {
+        g_events << "T " << Simulator::Now().GetSeconds() << " " << node << " " << what << "\n";
+    }
+}
+
+void
+EventRx(std::string context, Ptr<const Packet> packet, Ptr<Ipv4> ipv4, uint32_t interface)
+{
+    Describe(packet->Copy(), NodeOfContext(context), true); // remembers RREPs only
+}
+
+void
+EventIpDrop(std::string context,
+            const Ipv4Header& ip,
+            Ptr<const Packet> packet,
+            Ipv4L3Protocol::DropReason reason,
+            Ptr<Ipv4> ipv4,
+            uint32_t interface)
+{
+    if (ip.GetProtocol() != 17)
+    {
+        return;
+    }
+    Ptr<Packet> p = packet->Copy();
+    UdpHeader udp;
+    p->RemoveHeader(udp);
+    if (udp.GetDestinationPort() == g_data_port)
+    {
+        SeqTsHeader head;
+        p->RemoveHeader(head);
+        g_events << "X " << Simulator::Now().GetSeconds() << " " << NodeOfContext(context)
+                 << " " << int(reason) << " D " << head.GetSeq() << "\n";
+    }
+}
+
+void
+EventMacDrop(std::string context, WifiMacDropReason reason, Ptr<const WifiMpdu> mpdu)
+{
+    uint32_t node = NodeOfContext(context);
+    std::string what = "C";
+    if (mpdu->GetHeader().IsData())
+    {
+        Ptr<Packet> p = mpdu->GetPacket()->Copy();
+        LlcSnapHeader llc;
+        p->RemoveHeader(llc);
+        what = llc.GetType() == 0x0800 ? Describe(p, node, true) : "O";
+    }
+    g_events << "M " << Simulator::Now().GetSeconds() << " " << node << " " << int(reason) << " "
+             << what << "\n";
+}
+
+void
+InstallEventLog(const std::string& path, uint32_t n)
+{
+    g_events.open(path);
+    g_events.precision(12);
+    g_rrep_heard.resize(n);
+    Config::Connect("/NodeList/*/$ns3::Ipv4L3Protocol/Tx", MakeCallback(&EventTx));
+    Config::Connect("/NodeList/*/$ns3::Ipv4L3Protocol/Rx", MakeCallback(&EventRx));
+    Config::Connect("/NodeList/*/$ns3::Ipv4L3Protocol/Drop", MakeCallback(&EventIpDrop));
+    Config::Connect("/NodeList/*/DeviceList/*/$ns3::WifiNetDevice/Mac/DroppedMpdu",
+                    MakeCallback(&EventMacDrop));
+}
+
 // Build the whole scenario from the spec file (one "key values..." per line, written by
 // validate_ns3.py); the caller times Simulator::Run() and then calls Write().
 int
@@ -207,7 +386,7 @@ Setup(const char* spec_path)
     std::ifstream in(spec_path);
     std::string line, key;
     uint32_t n = 0, run = 1, bytes = 512;
-    std::string trace;
+    std::string trace, events;
     double range_m = 250, duration_s = 100;
     int arp_mode = 1; // 0 ns-3 ARP, 1 permanent entries, 2 NeighborCacheHelper
     std::vector<std::pair<std::string, std::string>> aodv_attrs;
@@ -219,6 +398,7 @@ Setup(const char* spec_path)
         f >> key;
         if (key == "nodes") f >> n;
         else if (key == "trace") f >> trace;
+        else if (key == "events") f >> events;
         else if (key == "range_m") f >> range_m;
         else if (key == "arp_mode") f >> arp_mode;
         else if (key == "run") f >> run;
@@ -302,6 +482,10 @@ Setup(const char* spec_path)
         NeighborCacheHelper().PopulateNeighborCache();
     }
     Config::ConnectWithoutContext("/NodeList/*/$ns3::Ipv4L3Protocol/Tx", MakeCallback(&IpTx));
+    if (!events.empty())
+    {
+        InstallEventLog(events, n);
+    }
 
     std::set<uint32_t> sinks(flow_dst.begin(), flow_dst.end());
     for (uint32_t d : sinks)
@@ -352,6 +536,10 @@ Write(const char* out_path)
         out << "pos " << g_pos[k] << " " << g_pos[k + 1] << "\n";
     }
     Simulator::Destroy();
+    if (g_events.is_open())
+    {
+        g_events.close();
+    }
     return out.good() ? 0 : 1;
 }
 } // namespace ugvval
@@ -454,6 +642,8 @@ def _spec_text(spec: dict[str, Any]) -> str:
     lines += [f"flow {s} {d}" for s, d in spec["flows"]]
     lines += [f"gen {t!r} {f}" for t, f in zip(spec["gen_time_s"], spec["gen_flow"], strict=True)]
     lines += [f"sample {t!r}" for t in spec["sample_time_s"]]
+    if spec.get("events"):
+        lines.append(f"events {spec['events']}")
     return "\n".join(lines) + "\n"
 
 
@@ -530,7 +720,7 @@ def ugvnet_config(args: argparse.Namespace, nodes: int, seed: int, trace: Path) 
             "traffic": {"pairs": args.pairs, "rate_pps": 4.0, "size_bytes": 512, "start_s": 1.0},
             # ns-3's AODV has no "Hellos only on active routes" mode: every node sends them
             "protocol": {"name": "aodv", "params": {"hello_mode": "all", **args.aodv_param}},
-            "outputs": {"trace_out": str(trace), "record_paths": False},
+            "outputs": {"trace_out": str(trace), "record_paths": bool(args.fates)},
         }
     )
 
@@ -558,10 +748,12 @@ def run_ugvnet(args: argparse.Namespace, nodes: int, seed: int, workdir: Path) -
     sample_t = [float(t) for t in sample_t if t < args.duration]
     positions = np.stack([result.topology.positions(t) for t in sample_t])
     params = AodvParams(**config.protocol.params)
+    fates = ugvnet_fates(result) if args.fates else None
     return {
         "metrics": {
             "pdr": m["pdr"],
             "reachable_frac": m["reachable_frac"],
+            "reachable_instant_frac": m["reachable_instant_frac"],
             "delay_ms_mean": m["delay_ms_mean"],
             "rreq": r.get("rreq_sent", 0) + r.get("rreq_forwarded", 0),
             # every RREP put on the air, as ns-3 counts them: gratuitous ones included
@@ -574,6 +766,7 @@ def run_ugvnet(args: argparse.Namespace, nodes: int, seed: int, workdir: Path) -
             "cpu_s": cpu_s,
             "sent": m["sent"],
             "received": m["received"],
+            "fates": fates,
         },
         "spec": {
             "nodes": nodes,
@@ -593,19 +786,130 @@ def run_ugvnet(args: argparse.Namespace, nodes: int, seed: int, workdir: Path) -
     }
 
 
+# ----------------------------------------------------------------------------- fates
+#: Fate of each generated data packet, the same categories on both sides (``--fates``).
+FATES = ("delivered", "dropped_unsent", "dropped_after_tx", "lost_unrecorded")
+#: ns-3 3.44's drop reason numbers in the event log (``Ipv4L3Protocol::DropReason``,
+#: ``WifiMacDropReason``).
+_NS3_IP_DROP = {1: "ip_ttl", 2: "ip_no_route", 5: "aodv_route_error"}
+_NS3_MAC_DROP = {0: "mac_queue_full", 1: "mac_queue_lifetime", 2: "mac_retry_limit"}
+
+
+def ugvnet_fates(result: Any) -> dict[str, Any]:
+    """Per-packet fates of one ugvnet run (``outputs.record_paths`` on): ``dropped_unsent``
+    is dropped before its source ever transmitted it; ``dropped_after_tx`` dropped after at
+    least one transmission; ``lost_unrecorded`` neither delivered nor dropped (in a queue or
+    buffer when the run ended). ``reasons`` counts the drops by place and
+    :class:`~ugvnet.routing.base.DropReason`."""
+    fate: dict[str, int] = dict.fromkeys(FATES, 0)
+    reasons: dict[str, int] = {}
+    dropped = {uid: (node, reason) for _, node, uid, reason in result.drop_events}
+    for uid, _flow, src, _dst, _t in result.generated:
+        if uid in result.delivered_uids:
+            fate["delivered"] += 1
+        elif uid in dropped:
+            node, reason = dropped[uid]
+            sent = bool(result.paths.get(uid))
+            fate["dropped_after_tx" if sent else "dropped_unsent"] += 1
+            key = f"{'source' if node == src else 'relay'}_{reason}"
+            reasons[key] = reasons.get(key, 0) + 1
+        else:
+            fate["lost_unrecorded"] += 1
+    r = result.metrics["router"]
+    return fate | {
+        "reasons": reasons,
+        "rrep_originated": r.get("rrep_sent", 0) + r.get("rrep_gratuitous_sent", 0),
+        "rrep_forwarded": r.get("rrep_forwarded", 0),
+    }
+
+
+def ns3_fates(events: Path, spec: dict[str, Any], received: list[int]) -> dict[str, Any]:
+    """The same fates from ns-3's event log (``events`` spec key): a packet is sent when
+    its source handed it to the device; its drop reason is the last IPv4 or MAC drop
+    recorded for it. Also the RREP transmissions by kind (originated by the destination or
+    an intermediate node, gratuitous ones included, or forwarded), the MAC retry-limit
+    drops by message kind, and the largest destination sequence number the flow sources'
+    RREQs asked for their destination."""
+    flows = spec["flows"]
+    source = [flows[f][0] for f in spec["gen_flow"]]
+    got = set(received)
+    left: set[int] = set()
+    last_drop: dict[int, str] = {}
+    rrep = {"dest": 0, "inter": 0, "fwd": 0}
+    retry_drops: dict[str, int] = {}
+    asked_seq = 0
+    flow_pairs = {tuple(f) for f in flows}
+    for line in events.read_text().splitlines():
+        f = line.split()
+        kind, node = f[0], int(f[2])
+        if kind == "T" and f[3] == "D" and source[int(f[4])] == node:
+            left.add(int(f[4]))
+        elif kind == "T" and f[3] == "P":
+            rrep[f[8]] += 1
+        elif kind == "T" and f[3] == "Q" and f[7] == "0" and (int(f[4]), int(f[5])) in flow_pairs:
+            asked_seq = max(asked_seq, int(f[8]))
+        elif kind == "X" and f[4] == "D":
+            last_drop[int(f[5])] = _NS3_IP_DROP.get(int(f[3]), f"ip_{f[3]}")
+        elif kind == "M":
+            reason = _NS3_MAC_DROP.get(int(f[3]), f"mac_{f[3]}")
+            if f[4] == "D":
+                last_drop[int(f[5])] = reason
+            if reason == "mac_retry_limit":
+                retry_drops[f[4]] = retry_drops.get(f[4], 0) + 1
+    fate: dict[str, int] = dict.fromkeys(FATES, 0)
+    reasons: dict[str, int] = {}
+    for index in range(len(source)):
+        if index in got:
+            fate["delivered"] += 1
+        elif index not in left:  # dropped from AODV's discovery buffer (no trace source)
+            fate["dropped_unsent"] += 1
+        elif index in last_drop:
+            fate["dropped_after_tx"] += 1
+            reasons[last_drop[index]] = reasons.get(last_drop[index], 0) + 1
+        else:
+            fate["lost_unrecorded"] += 1
+    return fate | {
+        "reasons": reasons,
+        "rrep_originated": rrep["dest"] + rrep["inter"],
+        "rrep_by_intermediate": rrep["inter"],
+        "rrep_forwarded": rrep["fwd"],
+        "mac_retry_limit_drops": retry_drops,
+        "max_dest_seq_asked": asked_seq,
+    }
+
+
+def run_ns3_events(
+    spec: dict[str, Any], arp: str, cache: Path, out_dir: Path, library: Path
+) -> dict[str, Any]:
+    """One ns-3 replay with the event log written to ``out_dir`` (reused from there when
+    the same replay was logged before), plus its fates (:func:`ns3_fates`) and, when the
+    plain replay is cached, whether both agree."""
+    key = _cache_key(dict(spec, arp=arp))
+    name = f"n{spec['nodes']}-s{spec['seed']}-{arp}-{key[:8]}"
+    events = (out_dir / f"{name}.events").resolve()
+    cached = cache / f"{key}.json"
+    spec = dict(spec, arp=arp, events=str(events))
+    done = out_dir / f"{name}.json"
+    if done.exists() and events.exists():  # logged before in this folder (same settings)
+        result = json.loads(done.read_text())
+    else:
+        result = _replay(spec, name, done, out_dir, library)
+    result["fates"] = ns3_fates(events, spec, result["received_index"])
+    if cached.exists():  # the log must not change the run: compare with the plain replay
+        plain = json.loads(cached.read_text())
+        result["fates"]["same_as_cached"] = all(
+            plain[k] == result[k] for k in ("received_index", *COUNTS, "rrep_ack", "data_tx")
+        )
+    return result
+
+
 # ----------------------------------------------------------------------------- ns-3 driver
 def run_ns3(
     spec: dict[str, Any], arp: str, cache: Path, workdir: Path, library: Path
 ) -> dict[str, Any]:
     """One ns-3 replay in a child process (cached by trace, flows and settings)."""
     spec = dict(spec, arp=arp)
-    trace_text = Path(spec["trace"]).read_bytes()
-    key_data = json.dumps(
-        {k: v for k, v in spec.items() if k != "trace"}
-        | {"v": NS3_SIDE_VERSION, "arp": _ARP_CACHE_TAG[arp]},
-        sort_keys=True,
-    ).encode()
-    key = hashlib.sha256(trace_text + key_data).hexdigest()[:24]
+    key = _cache_key(spec)
     cached = cache / f"{key}.json"
     cache.mkdir(parents=True, exist_ok=True)
     lock = cache / f"{key}.lock"
@@ -621,6 +925,17 @@ def run_ns3(
         return _replay(spec, key, cached, workdir, library)
     finally:
         lock.unlink()
+
+
+def _cache_key(spec: dict[str, Any]) -> str:
+    """Cache key of a replay: the trace's bytes and every other setting."""
+    trace_text = Path(spec["trace"]).read_bytes()
+    key_data = json.dumps(
+        {k: v for k, v in spec.items() if k != "trace"}
+        | {"v": NS3_SIDE_VERSION, "arp": _ARP_CACHE_TAG[spec["arp"]]},
+        sort_keys=True,
+    ).encode()
+    return hashlib.sha256(trace_text + key_data).hexdigest()[:24]
 
 
 def _replay(
@@ -671,6 +986,7 @@ def compare(ug: dict[str, Any], ns3: dict[str, Any]) -> dict[str, Any]:
         "cpu_s": ns3["cpu_s"],
         "reachable_frac_ns3_positions": float(bound.mean()) if sent else None,
         "max_position_error_m": err,
+        "fates": ns3.get("fates"),
     }
 
 
@@ -689,7 +1005,9 @@ def summarize(runs: list[dict[str, Any]], arps: list[str]) -> list[dict[str, Any
     for n in sorted({r["nodes"] for r in runs}):
         sel = [r for r in runs if r["nodes"] == n]
         row: dict[str, Any] = {"nodes": n, "seeds": [r["seed"] for r in sel]}
-        for key in ("pdr", "reachable_frac", "delay_ms_mean", "cpu_s", *COUNTS):
+        for key in ("pdr", "reachable_frac", "reachable_instant_frac", "delay_ms_mean", "cpu_s"):
+            row[f"ugvnet_{key}"] = _mean([r["ugvnet"][key] for r in sel])
+        for key in COUNTS:
             row[f"ugvnet_{key}"] = _mean([r["ugvnet"][key] for r in sel])
         for arp in arps:
             for key in ("pdr", "delay_ms_mean", "cpu_s", *COUNTS):
@@ -714,7 +1032,7 @@ def format_table(rows: list[dict[str, Any]], arps: list[str], mac: str) -> str:
     """The table as GitHub Markdown."""
     ref = arps[0]
     head = ["N", "seeds", "PDR ugvnet"] + [f"PDR ns-3 {a} ARP" for a in arps]
-    head += ["bound (ugvnet / ns-3 pos.)", "delay ms ugvnet / ns-3"]
+    head += ["instant bound (ugvnet / ns-3 pos.)", "journey bound", "delay ms ugvnet / ns-3"]
     head += [f"{c.upper()} ugvnet / ns-3" for c in COUNTS]
     head += ["CPU s ugvnet / ns-3 Run()", "ratio", "max pos. err m"]
     lines = [
@@ -726,7 +1044,10 @@ def format_table(rows: list[dict[str, Any]], arps: list[str], mac: str) -> str:
     for r in rows:
         cells = [str(r["nodes"]), str(len(r["seeds"])), _f(r["ugvnet_pdr"], ".3f")]
         cells += [_f(r[f"ns3_{a}_pdr"], ".3f") for a in arps]
-        cells.append(f"{_f(r['ugvnet_reachable_frac'], '.3f')} / {_f(r['ns3_bound'], '.3f')}")
+        cells.append(
+            f"{_f(r['ugvnet_reachable_instant_frac'], '.3f')} / {_f(r['ns3_bound'], '.3f')}"
+        )
+        cells.append(_f(r["ugvnet_reachable_frac"], ".3f"))
         cells.append(
             f"{_f(r['ugvnet_delay_ms_mean'], '.1f')} / {_f(r[f'ns3_{ref}_delay_ms_mean'], '.1f')}"
         )
@@ -736,6 +1057,20 @@ def format_table(rows: list[dict[str, Any]], arps: list[str], mac: str) -> str:
         cells.append(f"{_f(r['ugvnet_cpu_s'], '.2f')} / {_f(r[f'ns3_{ref}_cpu_s'], '.1f')}")
         cells.append(_f(r["cpu_ratio"], ".0f") + "x")
         cells.append(_f(r["max_position_error_m"], ".1e"))
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def format_fates(runs: list[dict[str, Any]], arp: str) -> str:
+    """Per run: the data packets' fates and the RREPs by kind, ugvnet / ns-3."""
+    head = ["N", "seed", *(f.replace("_", " ") for f in FATES)]
+    head += ["RREP originated", "RREP forwarded", "ns-3 max dest seq asked", "ns-3 log = cached"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in runs:
+        u, n = r["ugvnet"]["fates"], r[f"ns3_{arp}"]["fates"]
+        cells = [str(r["nodes"]), str(r["seed"])]
+        cells += [f"{u[k]} / {n[k]}" for k in (*FATES, "rrep_originated", "rrep_forwarded")]
+        cells += [str(n["max_dest_seq_asked"]), str(n.get("same_as_cached", "-"))]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -805,6 +1140,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--cache", default=".ns3-cache", help="ns-3 result cache folder")
     parser.add_argument("--json", default=None, help="write runs and table here")
     parser.add_argument(
+        "--fates",
+        default=None,
+        metavar="DIR",
+        help="replay ns-3 with a per-packet event log in DIR (kept there for reuse) and "
+        "print the fate of every data packet on both sides",
+    )
+    parser.add_argument(
         "--aodv-param",
         action="append",
         type=_aodv_param,
@@ -827,6 +1169,9 @@ def main(argv: list[str] | None = None) -> int:
     cache = Path(args.cache)
     library = build_replay_library(cache, progress)
     runs: list[dict[str, Any]] = []
+    fates_dir = Path(args.fates) if args.fates else None
+    if fates_dir is not None:
+        fates_dir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="validate_ns3-") as tmp:
         workdir = Path(tmp)
         ugv = {}
@@ -840,7 +1185,10 @@ def main(argv: list[str] | None = None) -> int:
         def one(job: tuple[int, int, str]) -> None:
             n, s, a = job
             progress.say(f"ns-3 N={n} seed {s} {a} ARP ({len(done)}/{len(jobs)} done)")
-            done[job] = run_ns3(ugv[n, s]["spec"], a, cache, workdir, library)
+            if fates_dir is None:
+                done[job] = run_ns3(ugv[n, s]["spec"], a, cache, workdir, library)
+            else:
+                done[job] = run_ns3_events(ugv[n, s]["spec"], a, cache, fates_dir, library)
 
         with ThreadPoolExecutor(max(1, args.jobs)) as pool:
             list(pool.map(one, jobs))
@@ -856,6 +1204,9 @@ def main(argv: list[str] | None = None) -> int:
     label += "".join(f", {k}={v}" for k, v in args.aodv_param.items())
     table = format_table(rows, arps, label)
     print(table)
+    if fates_dir is not None:
+        print()
+        print(format_fates(runs, arps[0]))
     if args.json:
         Path(args.json).write_text(
             json.dumps({"args": vars(args), "rows": rows, "runs": runs}, indent=1)
