@@ -361,6 +361,10 @@ EventMacDrop(std::string context, WifiMacDropReason reason, Ptr<const WifiMpdu> 
         p->RemoveHeader(llc);
         what = llc.GetType() == 0x0800 ? Describe(p, node, true) : "O";
     }
+    if (what.empty())
+    {
+        what = "O"; // UDP on another port
+    }
     g_events << "M " << Simulator::Now().GetSeconds() << " " << node << " " << int(reason) << " "
              << what << "\n";
 }
@@ -689,7 +693,11 @@ def ns3_aodv_attributes(params: Any) -> dict[str, str]:
         "TtlIncrement": str(params.ttl_increment),
         "TtlThreshold": str(params.ttl_threshold),
         "TimeoutBuffer": str(params.timeout_buffer),
-        "RreqRetries": str(params.rreq_retries),
+        # ns-3 counts the first RREQ at NetDiameter as one of its RreqRetries (it gives up
+        # when RreqCnt == RreqRetries); ugvnet makes RREQ_RETRIES more after that first
+        # one (§6.3, "try again ... up to a maximum of RREQ_RETRIES times"): one more
+        # here makes both send the same RREQs with the same waits (2.8, 5.6, 11.2 s)
+        "RreqRetries": str(params.rreq_retries + 1),
         "RreqRateLimit": str(params.rreq_ratelimit),
         "RerrRateLimit": str(params.rerr_ratelimit),
         "MaxQueueLen": str(params.buffer_packets),
@@ -850,7 +858,7 @@ def ns3_fates(events: Path, spec: dict[str, Any], received: list[int]) -> dict[s
             asked_seq = max(asked_seq, int(f[8]))
         elif kind == "X" and f[4] == "D":
             last_drop[int(f[5])] = _NS3_IP_DROP.get(int(f[3]), f"ip_{f[3]}")
-        elif kind == "M":
+        elif kind == "M" and len(f) > 4:
             reason = _NS3_MAC_DROP.get(int(f[3]), f"mac_{f[3]}")
             if f[4] == "D":
                 last_drop[int(f[5])] = reason
