@@ -186,6 +186,8 @@ class AodvRouter(Router):
         self._delete_period_s = p.delete_period_s
         self._net_traversal_s = p.net_traversal_time_s
         self._ntt = p.node_traversal_time_s
+        self._break_bumps_seq = p.seq_on_break == "rfc"  # §6.11 rule 1 (AodvParams)
+        self._forward_every_rrep = p.rrep_forwarding == "every"  # §6.7 (AodvParams)
         # duplicates may skip decoding only when no subclass wants to see them
         self._fast_duplicates = type(self).on_duplicate_rreq is AodvRouter.on_duplicate_rreq
 
@@ -298,8 +300,8 @@ class AodvRouter(Router):
                 # field is updated to current time plus DELETE_PERIOD."
                 entry.lifetime_s = now + self._delete_period_s
             if self._rerr_allowed(now):
-                if entry is not None and entry.valid_seq:  # §6.11 rule 1, case (ii)
-                    entry.dest_seq = seq_increment(entry.dest_seq)
+                if entry is not None and entry.valid_seq and self._break_bumps_seq:
+                    entry.dest_seq = seq_increment(entry.dest_seq)  # §6.11 rule 1, case (ii)
                 seq = entry.dest_seq if entry is not None and entry.valid_seq else 0
                 actions += self._send_rerr(now, [(packet.dst, seq)], {came_from})
             else:
@@ -883,14 +885,18 @@ class AodvRouter(Router):
         hop = rrep.hop_count + 1
         fwd = self.routes.get(rrep.dest, now)
         lifetime = now + rrep.lifetime_ms / 1000.0
+        used = True  # the RREP created, updated or confirmed our route to its destination
         if not self.should_update_route(now, fwd, rrep.dest_seq, hop, sender, rrep):
-            if not _confirms(fwd, rrep.dest_seq, hop, sender, now):
+            if _confirms(fwd, rrep.dest_seq, hop, sender, now):
+                assert fwd is not None  # _confirms holds only for an existing entry
+                # §6.7 forwards an RREP only for a route "created or updated"; this one is
+                # the route we hold already (typically a Hello route to the RREP's
+                # destination): refresh it and forward, or a D-flag discovery never ends.
+                fwd.lifetime_s = max(fwd.lifetime_s, lifetime)
+            elif self._forward_every_rrep and fwd is not None:
+                used = False  # ns-3 3.44 forwards it all the same (AodvParams)
+            else:
                 return actions
-            assert fwd is not None  # _confirms holds only for an existing entry
-            # §6.7 forwards an RREP only for a route "created or updated"; this one is the
-            # route we hold already (typically a Hello route to the RREP's destination):
-            # refresh it and forward, or a D-flag discovery never completes.
-            fwd.lifetime_s = max(fwd.lifetime_s, lifetime)
         elif fwd is None:
             fwd = RouteEntry(
                 rrep.dest, rrep.dest_seq, True, RouteState.VALID, hop, sender, lifetime
@@ -899,14 +905,16 @@ class AodvRouter(Router):
         else:
             fwd.dest_seq, fwd.valid_seq, fwd.state = rrep.dest_seq, True, RouteState.VALID
             fwd.next_hop, fwd.hop_count, fwd.lifetime_s = sender, hop, lifetime
-        fwd.active_until_s = now + self._art
+        if used:
+            fwd.active_until_s = now + self._art
         if rrep.orig == self.address or self.waiting_after_reboot(now):  # §6.13: no forwarding
             return actions + self._route_available(now, rrep.dest)
         rev = self.routes.valid(rrep.orig, now)
         if rev is None:  # the reverse route expired: the RREP cannot go on
             return actions + self._route_available(now, rrep.dest)
         # §6.7 precursors: upstream node uses us towards dest, downstream towards orig
-        fwd.precursors.add(rev.next_hop)
+        if used or fwd.is_valid(now):
+            fwd.precursors.add(rev.next_hop)
         rev.precursors.add(sender)
         toward_dest = self.routes.valid(sender, now)
         if toward_dest is not None:
@@ -1004,7 +1012,7 @@ class AodvRouter(Router):
         self.routes.remove_precursor(neighbour)
         broken = self.routes.valid_via(neighbour, now)
         for entry in broken:
-            if entry.valid_seq:
+            if entry.valid_seq and self._break_bumps_seq:
                 entry.dest_seq = seq_increment(entry.dest_seq)
             entry.state = RouteState.INVALID
             entry.lifetime_s = now + self._delete_period_s
@@ -1026,8 +1034,9 @@ class AodvRouter(Router):
                 continue
             # §6.11 (iii): the number is copied from the RERR, unless that would make it
             # older (§6.1: stale information MUST be discarded)
-            entry.dest_seq = seq_max(entry.dest_seq, seq) if entry.valid_seq else seq
-            entry.valid_seq = True
+            if self._break_bumps_seq:
+                entry.dest_seq = seq_max(entry.dest_seq, seq) if entry.valid_seq else seq
+                entry.valid_seq = True
             entry.state = RouteState.INVALID
             entry.lifetime_s = now + self._delete_period_s
         report = [e for e in affected if e.precursors - {sender}]
