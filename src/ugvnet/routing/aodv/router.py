@@ -212,14 +212,15 @@ class AodvRouter(Router):
 
     def handle(self, now: float, event: Event) -> list[Action]:
         """Process one event at ``now`` (seconds) and return the actions to carry out."""
+        # most frequent first: receptions, then timers (neighbour expiry, Hellos)
         if isinstance(event, ControlReceived):
             return self._on_control(now, event)
+        if isinstance(event, TimerExpired):
+            return self._on_timer(now, event.key)
         if isinstance(event, DataReceived):
             return self._on_data(now, event.packet, event.sender)
         if isinstance(event, AppSend):
             return self._on_app_send(now, event.packet)
-        if isinstance(event, TimerExpired):
-            return self._on_timer(now, event.key)
         if isinstance(event, LinkFailure):
             return self._on_link_failure(now, event)
         if isinstance(event, LocationEstimate):
@@ -567,9 +568,7 @@ class AodvRouter(Router):
         except MessageError:
             self.stats["control_malformed"] += 1
             return []
-        if msg.extensions and any(
-            not e.skippable and e.type not in self._known_extensions for e in msg.extensions
-        ):  # §9: "Extensions with types between 128 and 255 may NOT be skipped."
+        if msg.extensions and self._unknown_unskippable(msg.extensions):
             self.neighbour_table.refresh(sender, now, self._hello_lifetime_s)
             self.stats["control_unknown_extension"] += 1
             return []
@@ -583,6 +582,15 @@ class AodvRouter(Router):
         if isinstance(msg, Rerr):
             return self._recv_rerr(now, msg, sender)
         return self._recv_rrep_ack(now, msg, sender)
+
+    def _unknown_unskippable(self, extensions: Extensions) -> bool:
+        """Whether an extension must make us discard the message (§9: "Extensions with
+        types between 128 and 255 may NOT be skipped") because we do not know its type."""
+        known = self._known_extensions
+        for e in extensions:  # a loop, not any(<generator>): most messages have one
+            if e.type >= 128 and e.type not in known:  # e.skippable is type < 128
+                return True
+        return False
 
     def _on_data(self, now: float, packet: DataPacket, sender: int) -> list[Action]:
         self.neighbour_table.refresh(sender, now, self._hello_lifetime_s)
@@ -674,10 +682,10 @@ class AodvRouter(Router):
     def _on_timer(self, now: float, key: Hashable) -> list[Action]:
         parts = key if isinstance(key, tuple) else ()
         tag = parts[0] if parts else None
+        if tag == "neighbour":  # the most frequent: one per neighbour and Hello lifetime
+            return self._neighbour_timer(now, parts[1])
         if tag == "hello":
             return self._hello_timer(now)
-        if tag == "neighbour":
-            return self._neighbour_timer(now, parts[1])
         if tag == "discovery":
             return self._discovery_timer(now, parts[1])
         if tag == "buffer":
@@ -951,15 +959,12 @@ class AodvRouter(Router):
 
     def _recv_hello(self, now: float, hello: Rrep, sender: int) -> list[Action]:
         self.stats["hello_received"] += 1
-        lifetime_s = hello.lifetime_ms / 1000.0 if hello.lifetime_ms else self._hello_lifetime_s
+        default_s = self._hello_lifetime_s
+        lifetime_s = hello.lifetime_ms / 1000.0 if hello.lifetime_ms else default_s
         actions: list[Action] = []
-        known = sender in self.neighbour_table
         # any packet refreshes a known neighbour for the default Hello lifetime, the Hello
-        # for its own: one update with the later of the two (max commutes with +now)
-        self.neighbour_table.heard(
-            sender, now, max(self._hello_lifetime_s, lifetime_s) if known else lifetime_s
-        )
-        if not known:
+        # for its own (NeighbourTable.hello makes that one update)
+        if self.neighbour_table.hello(sender, now, lifetime_s, default_s):
             expires_s = self.neighbour_table.expires_at(sender)
             assert expires_s is not None  # heard just now
             actions.append(SetTimer(("neighbour", sender), expires_s))
@@ -976,8 +981,11 @@ class AodvRouter(Router):
             entry.dest_seq, entry.valid_seq = hello.dest_seq, True
             entry.state, entry.next_hop, entry.hop_count = RouteState.VALID, sender, 1
             entry.lifetime_s = max(entry.lifetime_s, until) if usable else until
-        actions += self._route_available(now, sender)
-        actions += self.on_hello(now, sender, hello)
+        if sender in self.discoveries or sender in self._buffer:  # (_route_available's test)
+            actions += self._route_available(now, sender)
+        more = self.on_hello(now, sender, hello)
+        if more:
+            actions += more
         return actions
 
     def _neighbour_timer(self, now: float, neighbour: int) -> list[Action]:
@@ -1001,8 +1009,7 @@ class AodvRouter(Router):
         actions = self.on_neighbour_lost(now, neighbour)
         if known:
             actions.append(CancelTimer(("neighbour", neighbour)))
-        self.routes.remove_precursor(neighbour)
-        broken = self.routes.valid_via(neighbour, now)
+        broken = self.routes.lose_neighbour(neighbour, now)  # precursors dropped too
         for entry in broken:
             if entry.valid_seq:
                 entry.dest_seq = seq_increment(entry.dest_seq)

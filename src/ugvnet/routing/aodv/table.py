@@ -152,7 +152,21 @@ class RoutingTable:
     def remove_precursor(self, neighbour: int) -> None:
         """Take ``neighbour`` out of every precursor list (its link is lost)."""
         for entry in self._entries.values():
-            entry.precursors.discard(neighbour)
+            if neighbour in entry.precursors:  # most lists are empty: test before discarding
+                entry.precursors.discard(neighbour)
+
+    def lose_neighbour(self, neighbour: int, now: float) -> list[RouteEntry]:
+        """:meth:`remove_precursor` then :meth:`valid_via` in one pass over the table (a
+        neighbour is lost about once per contact, and each pass visits every entry)."""
+        valid = RouteState.VALID  # RouteEntry.is_valid, inlined
+        broken = []
+        for entry in self._entries.values():
+            if neighbour in entry.precursors:
+                entry.precursors.discard(neighbour)
+            if entry.next_hop == neighbour and entry.state is valid and entry.lifetime_s >= now:
+                broken.append(entry)
+        broken.sort(key=_by_dest)
+        return broken
 
     def valid_via(self, next_hop: int, now: float) -> list[RouteEntry]:
         """Usable entries whose next hop is ``next_hop``, sorted by destination."""
@@ -212,6 +226,24 @@ class NeighbourTable:
         """Record a Hello (or other packet) from ``neighbour`` valid for ``lifetime_s``."""
         self._last[neighbour] = now
         self._expires[neighbour] = max(self._expires.get(neighbour, now), now + lifetime_s)
+
+    def hello(self, neighbour: int, now: float, lifetime_s: float, refresh_s: float) -> bool:
+        """Record a Hello valid for ``lifetime_s``; True if ``neighbour`` is new.
+
+        A known neighbour is also refreshed for ``refresh_s`` as by any packet
+        (:meth:`refresh`): one update with the later of the two expiries, since
+        ``max(now + a, now + b) == now + max(a, b)``."""
+        last = self._last
+        known = neighbour in last
+        last[neighbour] = now
+        expires = self._expires
+        if known:
+            until = now + (refresh_s if refresh_s >= lifetime_s else lifetime_s)
+            if until > expires[neighbour]:
+                expires[neighbour] = until
+        else:
+            expires[neighbour] = max(now, now + lifetime_s)
+        return not known
 
     def refresh(self, neighbour: int, now: float, lifetime_s: float) -> bool:
         """Like :meth:`heard`, but only for a neighbour already known; True if known."""

@@ -83,6 +83,8 @@ class PathMetric:
         metric a node computes and the same metric coming back in a message compare equal
         (the loop-freedom argument of the route switches relies on it)."""
         life = min(self.lifetime_s, lifetime_s)
+        if life == math.inf:  # exact in float32 (and the only value with protocol locpred)
+            return PathMetric(min(self.contact_samples, contact_samples), life)
         return PathMetric(
             min(self.contact_samples, contact_samples), _FLOAT32.unpack(_FLOAT32.pack(life))[0]
         )

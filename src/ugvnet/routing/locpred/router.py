@@ -235,6 +235,10 @@ class LocPredRouter(AodvRouter):
         self._expired_sample: int | None = None
         self._sample_at = -math.inf  # instant of the cached sample
         self._sample_k = 0
+        # derived constants, computed once (per-reception paths)
+        self._by_lifetime = p.metric == "lifetime"
+        assert p.my_route_timeout_s is not None  # resolved by AodvParams' validator
+        self._option_keep_s: float = p.my_route_timeout_s
 
     # ================================================================== contact time
     def _sample(self, now: float) -> int:
@@ -294,14 +298,12 @@ class LocPredRouter(AodvRouter):
 
     def link_metric(self, neighbour: int, now: float) -> PathMetric:
         """The metric of the one link to ``neighbour``: its contact time and lifetime."""
-        life = (
-            self.link_lifetime_s(neighbour, now) if self.params.metric == "lifetime" else math.inf
-        )
+        life = self.link_lifetime_s(neighbour, now) if self._by_lifetime else math.inf
         return PathMetric(self.contact(neighbour, now), life)
 
     def rank_key(self, metric: PathMetric, hop_count: int) -> tuple:
         """Sort key of an option: larger is better (see the module docstring)."""
-        if self.params.metric == "lifetime":
+        if self._by_lifetime:
             return (metric.lifetime_s, metric.contact_samples, -hop_count)
         return (metric.contact_samples, -hop_count)
 
@@ -315,8 +317,9 @@ class LocPredRouter(AodvRouter):
                 except ExtensionDecodeError:
                     self.stats["control_malformed"] += 1
                 break
-        link = self.link_metric(sender, now)
-        return m.extend(link.contact_samples, link.lifetime_s)
+        # link_metric's two values, without building its PathMetric (every RREQ copy)
+        life = self.link_lifetime_s(sender, now) if self._by_lifetime else math.inf
+        return m.extend(self.contact(sender, now), life)
 
     @staticmethod
     def _with_metric(extensions: Extensions, metric: PathMetric) -> Extensions:
@@ -326,10 +329,8 @@ class LocPredRouter(AodvRouter):
     def _remember_option(
         self, dest: int, neighbour: int, metric: PathMetric, hops: int, now: float
     ) -> None:
-        my_route_timeout_s = self.params.my_route_timeout_s
-        assert my_route_timeout_s is not None  # resolved by AodvParams' validator
         self._options.setdefault(dest, {})[neighbour] = _Option(
-            metric, hops, now + my_route_timeout_s
+            metric, hops, now + self._option_keep_s
         )
 
     # ================================================================== RREQ hooks
@@ -468,8 +469,10 @@ class LocPredRouter(AodvRouter):
 
     # ================================================================== Hellos, estimates
     def on_hello(self, now: float, sender: int, hello: Rrep) -> list[Action]:
-        self._expire(now)
-        self.contacts.heard(sender, self._sample(now))
+        sample = self._sample(now)
+        if sample != self._expired_sample:  # (the test _expire makes first)
+            self._expire(now)
+        self.contacts.heard(sender, sample)
         for ext in hello.extensions:
             if ext.type != KINEMATIC_STATE_TYPE:
                 continue
