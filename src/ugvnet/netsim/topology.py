@@ -96,6 +96,16 @@ class PositionTable:
             search = "grid" if n >= GRID_MIN_NODES else "all"
         self.search = search
         self._all = np.arange(n)
+        # every node's segment, kept while no node changes segment (``_all_segments``)
+        self._keys_next = np.r_[self._keys[1:], np.inf]
+        # 16 ulps of the largest key: far above the rounding of ``node * span + t``
+        self._seg_eps = 16.0 * float(
+            np.spacing(max(float(np.abs(self._keys).max(initial=0.0)), 1.0))
+        )
+        self._seg_lo = math.inf
+        self._seg_hi = -math.inf
+        self._seg_offset = self._offset[:0]
+        self._seg_zvel = self._zvel[:0]
         self._cells: dict[int, list[tuple[np.ndarray, int, np.ndarray]]] = {}
         self._cache_t = math.nan
         self._cache_pos = np.zeros((n, 2))
@@ -106,7 +116,24 @@ class PositionTable:
 
     def _segments_of(self, query_offsets: np.ndarray, t: float) -> np.ndarray:
         """Segment index of each node (given as ``node * span``) at clamped time ``t``."""
-        return np.searchsorted(self._keys, query_offsets + t, side="right") - 1
+        # the method, not np.searchsorted: same result without the Python-level wrapper
+        return self._keys.searchsorted(query_offsets + t, side="right") - 1
+
+    def _all_segments(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """Position offsets and complex velocities of every node's segment at clamped time
+        ``t``, shape ``(N,)`` each: those of :meth:`_segments_of` at ``t``, reused while
+        ``t`` stays inside the interval where no node changes segment (most frames of a
+        run), shrunk by a margin so that rounding cannot move a boundary."""
+        if self._seg_lo <= t < self._seg_hi:
+            return self._seg_offset, self._seg_zvel
+        offsets = self._node_offsets
+        idx = self._segments_of(offsets, t)
+        # node k keeps segment idx[k] while keys[idx[k]] <= k * span + t < keys[idx[k] + 1]
+        self._seg_lo = float((self._keys[idx] - offsets).max()) + self._seg_eps
+        self._seg_hi = float((self._keys_next[idx] - offsets).min()) - self._seg_eps
+        self._seg_offset = self._offset[idx]
+        self._seg_zvel = self._zvel[idx]
+        return self._seg_offset, self._seg_zvel
 
     def positions(self, t_s: float) -> np.ndarray:
         """Positions of all nodes at ``t_s`` in metres, shape ``(N, 2)`` (cached per time;
@@ -183,10 +210,10 @@ class PositionTable:
         t = self._clamp(t_s)
         zs = self._z(sender, t)
         if self.search == "all":
-            idx = self._segments_of(self._node_offsets, t)
-            dist = np.abs(self._offset[idx] + self._zvel[idx] * t - zs)
+            offset, zvel = self._all_segments(t)
+            dist = np.abs(offset + zvel * t - zs)
             dist[sender] = np.inf
-            keep = np.flatnonzero(dist <= reach_m)
+            keep = (dist <= reach_m).nonzero()[0]  # np.flatnonzero without its wrapper
             return keep, dist[keep]
         nodes, me, offsets = self._block(sender, t)
         idx = self._segments_of(offsets, t)

@@ -126,7 +126,7 @@ class IdealMac:
             if n_rx:
                 self.metrics.receptions += n_rx
                 if n_rx > 1:
-                    order = np.argsort(dist, kind="stable")
+                    order = dist.argsort(kind="stable")  # (np.argsort adds a wrapper call)
                     rx, dist = rx[order], dist[order]
                 if frame.kind == CONTROL:
                     # one immutable event serves every receiver of the broadcast
