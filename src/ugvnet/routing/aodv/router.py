@@ -683,7 +683,7 @@ class AodvRouter(Router):
         parts = key if isinstance(key, tuple) else ()
         tag = parts[0] if parts else None
         if tag == "neighbour":  # the most frequent: one per neighbour and Hello lifetime
-            return self._neighbour_timer(now, parts[1])
+            return self._neighbour_timer(now, parts[1], key)
         if tag == "hello":
             return self._hello_timer(now)
         if tag == "discovery":
@@ -988,12 +988,12 @@ class AodvRouter(Router):
             actions += more
         return actions
 
-    def _neighbour_timer(self, now: float, neighbour: int) -> list[Action]:
+    def _neighbour_timer(self, now: float, neighbour: int, key: Hashable) -> list[Action]:
         expires = self.neighbour_table.expires_at(neighbour)
         if expires is None:
             return []
         if expires > now:  # heard again meanwhile: check again at the new expiry
-            return [SetTimer(("neighbour", neighbour), expires)]
+            return [SetTimer(key, expires)]  # (the same key, ("neighbour", neighbour))
         self.stats["neighbours_lost"] += 1
         return self._lose_neighbour(now, neighbour)
 

@@ -157,14 +157,26 @@ class RoutingTable:
 
     def lose_neighbour(self, neighbour: int, now: float) -> list[RouteEntry]:
         """:meth:`remove_precursor` then :meth:`valid_via` in one pass over the table (a
-        neighbour is lost about once per contact, and each pass visits every entry)."""
+        neighbour is lost about once per contact, and each pass visits every entry).
+
+        The pass also deletes the entries that :meth:`get` would delete at ``now`` (past
+        their DELETE_PERIOD): no query can see them any more, and in a run with Hellos
+        from every node they are about 40 % of the table."""
         valid = RouteState.VALID  # RouteEntry.is_valid, inlined
+        delete_period_s = self._delete_period_s
         broken = []
-        for entry in self._entries.values():
+        dead = []
+        for dest, entry in self._entries.items():
+            life = entry.lifetime_s
+            if life < now and (entry.state is not valid or life + delete_period_s < now):
+                dead.append(dest)  # exactly get()'s test for deletion
+                continue
             if neighbour in entry.precursors:
                 entry.precursors.discard(neighbour)
-            if entry.next_hop == neighbour and entry.state is valid and entry.lifetime_s >= now:
+            if entry.next_hop == neighbour and entry.state is valid and life >= now:
                 broken.append(entry)
+        for dest in dead:
+            del self._entries[dest]
         broken.sort(key=_by_dest)
         return broken
 
@@ -247,9 +259,14 @@ class NeighbourTable:
 
     def refresh(self, neighbour: int, now: float, lifetime_s: float) -> bool:
         """Like :meth:`heard`, but only for a neighbour already known; True if known."""
-        if neighbour not in self._last:
+        last = self._last
+        if neighbour not in last:
             return False
-        self.heard(neighbour, now, lifetime_s)
+        last[neighbour] = now  # heard(), inlined: every control packet refreshes its sender
+        until = now + lifetime_s
+        expires = self._expires
+        if until > expires[neighbour]:
+            expires[neighbour] = until
         return True
 
     def expires_at(self, neighbour: int) -> float | None:

@@ -260,7 +260,8 @@ class LocPredRouter(AodvRouter):
 
     def contact(self, neighbour: int, now: float) -> int:
         """c_uv(k) of ``neighbour`` at ``now`` (0 when not a current neighbour)."""
-        self._expire(now)
+        if now != self._sample_at or self._sample_k != self._expired_sample:
+            self._expire(now)  # (else this instant's sample is already expired)
         return self.contacts.contact(neighbour)
 
     def routing_rows(self, now: float) -> list[tuple[int, int, int]]:
