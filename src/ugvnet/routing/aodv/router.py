@@ -843,7 +843,7 @@ class AodvRouter(Router):
     def _rreq_prelude(self, now: float, sender: int) -> bool:
         """Common start of RREQ reception; False if ``sender`` is blacklisted (§6.8)."""
         self.stats["rreq_received"] += 1
-        until = self.blacklist.get(sender)
+        until = self.blacklist.get(sender) if self.blacklist else None  # (usually empty)
         if until is not None:
             if until >= now:  # §6.8: ignore RREQs from blacklisted neighbours
                 self.stats["rreq_blacklisted"] += 1
@@ -977,7 +977,7 @@ class AodvRouter(Router):
         else:
             # §6.9: an active route to the neighbour, which "MUST subsequently contain the
             # latest Destination Sequence Number from the Hello message" (even a lower one).
-            usable = entry.is_valid(now)
+            usable = entry.state is RouteState.VALID and entry.lifetime_s >= now  # is_valid
             entry.dest_seq, entry.valid_seq = hello.dest_seq, True
             entry.state, entry.next_hop, entry.hop_count = RouteState.VALID, sender, 1
             entry.lifetime_s = max(entry.lifetime_s, until) if usable else until
@@ -1104,8 +1104,14 @@ class AodvRouter(Router):
         entry = self.routes.get(neighbour, now)
         if entry is None:
             self.routes.put(RouteEntry(neighbour, 0, False, RouteState.VALID, 1, neighbour, until))
-        elif entry.next_hop == neighbour and entry.hop_count == 1 and entry.is_valid(now):
-            entry.lifetime_s = max(entry.lifetime_s, until)
+        elif (
+            entry.next_hop == neighbour
+            and entry.hop_count == 1
+            and entry.state is RouteState.VALID  # entry.is_valid(now), inlined (every RREQ copy)
+            and entry.lifetime_s >= now
+        ):
+            if until > entry.lifetime_s:  # max(entry.lifetime_s, until)
+                entry.lifetime_s = until
         else:
             # A lost or multi-hop route becomes the direct link, and its sequence number is
             # no longer vouched for (it may be one we incremented ourselves at a break), so

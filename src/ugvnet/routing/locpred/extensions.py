@@ -84,7 +84,9 @@ class PathMetric:
         (the loop-freedom argument of the route switches relies on it)."""
         life = min(self.lifetime_s, lifetime_s)
         if life == math.inf:  # exact in float32 (and the only value with protocol locpred)
-            return PathMetric(min(self.contact_samples, contact_samples), life)
+            if contact_samples >= self.contact_samples:
+                return self  # the link is no bottleneck: the same (frozen) value
+            return PathMetric(contact_samples, life)
         return PathMetric(
             min(self.contact_samples, contact_samples), _FLOAT32.unpack(_FLOAT32.pack(life))[0]
         )

@@ -330,9 +330,13 @@ class LocPredRouter(AodvRouter):
     def _remember_option(
         self, dest: int, neighbour: int, metric: PathMetric, hops: int, now: float
     ) -> None:
-        self._options.setdefault(dest, {})[neighbour] = _Option(
-            metric, hops, now + self._option_keep_s
-        )
+        options = self._options.setdefault(dest, {})
+        option = options.get(neighbour)
+        until_s = now + self._option_keep_s
+        if option is None:
+            options[neighbour] = _Option(metric, hops, until_s)
+        else:  # updated in place: one option per (destination, neighbour) at a time
+            option.metric, option.hop_count, option.until_s = metric, hops, until_s
 
     # ================================================================== RREQ hooks
     def on_first_rreq(self, now: float, rreq: Rreq, sender: int, ttl: int) -> list[Action]:
