@@ -197,7 +197,7 @@ def estimate_events(state: GaussianState) -> list[LocationEstimate]:
     xs = state.x.tolist()
     Ps = state.P.tolist()
     return [
-        LocationEstimate(state=tuple(x), cov=tuple(tuple(row) for row in P))
+        LocationEstimate(state=tuple(x), cov=tuple(map(tuple, P)))
         for x, P in zip(xs, Ps, strict=True)
     ]
 
