@@ -56,3 +56,31 @@ def test_grid_candidates_are_local() -> None:
     nodes, _ = table.in_reach(210, 5.0, 250.0)
     d = np.hypot(*(pos - pos[210]).T)
     np.testing.assert_array_equal(nodes, np.flatnonzero((d <= 250.0) & (d > 0)))
+
+
+def test_all_pairs_reach_reused_between_segment_changes_equals_a_fresh_computation(
+    rwp,
+) -> None:
+    """The all-pairs search keeps every node's segment while none changes segment; at
+    and around the instants where one does (to the last ulp) and in between, its nodes
+    and distances are bit for bit those of a table that has never answered a query."""
+    from ugvnet.mobility.ns2_trace import mobility_segments
+
+    starts = np.unique(np.asarray(mobility_segments(rwp, 50.0, 0.1).start_s, dtype=float))
+    starts = starts[(starts > 0.0) & (starts < 50.0)][:40]
+    around = np.concatenate(
+        [starts, np.nextafter(starts, -np.inf), np.nextafter(starts, np.inf), starts + 0.013]
+    )
+    times = np.sort(np.concatenate([around, np.random.default_rng(5).uniform(0, 50, 40)]))
+    reused = PositionTable(rwp, 50.0, 0.1, 250.0, search="all")
+    senders = np.random.default_rng(6).integers(0, 60, times.size)
+    hits = 0
+    for t, sender in zip(times.tolist(), senders.tolist(), strict=True):
+        hits += reused._seg_lo <= t < reused._seg_hi  # a query the kept segments answer
+        nodes, dist = reused.in_reach(sender, t, 250.0)
+        fresh_nodes, fresh_dist = PositionTable(rwp, 50.0, 0.1, 250.0, search="all").in_reach(
+            sender, t, 250.0
+        )
+        np.testing.assert_array_equal(nodes, fresh_nodes)
+        assert dist.tobytes() == fresh_dist.tobytes()
+    assert hits > times.size // 4  # the reuse was exercised, not only recomputation

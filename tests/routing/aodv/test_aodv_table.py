@@ -88,3 +88,65 @@ def test_rreq_cache_remembers_for_path_discovery_time() -> None:
     for k in range(1000):  # pruning keeps live records
         c.add(3, k, 10.0 + k * 0.001)
     assert c.seen(3, 999, 11.0) and not c.seen(1, 9, 11.0)
+
+
+_STATES = st.sampled_from([RouteState.VALID, RouteState.INVALID, RouteState.REPAIRING])
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    rows=st.lists(
+        st.tuples(
+            _STATES,
+            st.integers(0, 4),  # next hop
+            st.floats(0.0, 40.0),  # lifetime
+            st.sets(st.integers(0, 4), max_size=3),  # precursors
+        ),
+        max_size=12,
+    ),
+    neighbour=st.integers(0, 4),
+    now=st.floats(0.0, 40.0),
+)
+def test_losing_a_neighbour_in_one_pass_matches_the_two_passes_and_lazy_deletion(
+    rows, neighbour: int, now: float
+) -> None:
+    """lose_neighbour = remove_precursor, then valid_via (§6.11 case i), and the entries it
+    deletes on the way are those get() deletes: every later query answers the same."""
+
+    def build() -> RoutingTable:
+        table = RoutingTable(delete_period_s=5.0)
+        for dest, (state, hop, life, pre) in enumerate(rows):
+            table.put(RouteEntry(dest, 1, True, state, 2, hop, life, set(pre)))
+        return table
+
+    one, two = build(), build()
+    broken = one.lose_neighbour(neighbour, now)
+    two.remove_precursor(neighbour)
+    expected = two.valid_via(neighbour, now)
+    assert [e.dest for e in broken] == [e.dest for e in expected]
+    later = now + 1.0
+    for t in (now, later):  # get() also turns expired valid entries invalid: compare all
+        seen_one = [(e.dest, e.state, e.lifetime_s, e.precursors) for e in one.entries(t)]
+        seen_two = [(e.dest, e.state, e.lifetime_s, e.precursors) for e in two.entries(t)]
+        assert seen_one == seen_two
+    assert all(neighbour not in e.precursors for e in one.entries(later))
+
+
+@given(
+    heard_at=st.floats(0.0, 10.0),
+    gap=st.floats(0.0, 3.0),
+    first_life=st.floats(0.1, 5.0),
+    life=st.floats(0.1, 5.0),
+    default=st.floats(0.1, 5.0),
+)
+def test_a_hello_from_a_known_neighbour_expires_at_the_later_of_its_two_lifetimes(
+    heard_at: float, gap: float, first_life: float, life: float, default: float
+) -> None:
+    """§6.9: a Hello keeps the neighbour for the Hello's lifetime, and any packet from a
+    known neighbour keeps it for the default one: the later of the two counts."""
+    table = NeighbourTable()
+    assert table.hello(3, heard_at, first_life, default) is True  # new neighbour
+    assert table.expires_at(3) == heard_at + first_life
+    now = heard_at + gap
+    assert table.hello(3, now, life, default) is False  # known
+    assert table.expires_at(3) == max(heard_at + first_life, now + life, now + default)

@@ -67,3 +67,13 @@ def test_extend_rounds_lifetime_to_wire_precision():
     m = EMPTY_PATH.extend(5, 12.345678901234)
     assert PathMetric.decode(m.encode()) == m  # what comes back equals what was computed
     assert m.lifetime_s != 12.345678901234
+
+
+@pytest.mark.parametrize("link", [3, 7, 8, 2**32 - 1])
+def test_extend_without_lifetimes_keeps_the_bottleneck_contact(link):
+    """Protocol ``locpred`` (no lifetimes): the contact is the smaller of the path's and the
+    link's, the lifetime stays unknown (inf), and the result is what the wire carries."""
+    path = PathMetric.decode(PathMetric(7).encode())
+    m = path.extend(link)
+    assert m == PathMetric(min(7, link), math.inf)
+    assert PathMetric.decode(m.encode()) == m
