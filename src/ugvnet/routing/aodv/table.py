@@ -152,7 +152,33 @@ class RoutingTable:
     def remove_precursor(self, neighbour: int) -> None:
         """Take ``neighbour`` out of every precursor list (its link is lost)."""
         for entry in self._entries.values():
-            entry.precursors.discard(neighbour)
+            if neighbour in entry.precursors:  # most lists are empty: test before discarding
+                entry.precursors.discard(neighbour)
+
+    def lose_neighbour(self, neighbour: int, now: float) -> list[RouteEntry]:
+        """:meth:`remove_precursor` then :meth:`valid_via` in one pass over the table (a
+        neighbour is lost about once per contact, and each pass visits every entry).
+
+        The pass also deletes the entries that :meth:`get` would delete at ``now`` (past
+        their DELETE_PERIOD): no query can see them any more, and in a run with Hellos
+        from every node they are about 40 % of the table."""
+        valid = RouteState.VALID  # RouteEntry.is_valid, inlined
+        delete_period_s = self._delete_period_s
+        broken = []
+        dead = []
+        for dest, entry in self._entries.items():
+            life = entry.lifetime_s
+            if life < now and (entry.state is not valid or life + delete_period_s < now):
+                dead.append(dest)  # exactly get()'s test for deletion
+                continue
+            if neighbour in entry.precursors:
+                entry.precursors.discard(neighbour)
+            if entry.next_hop == neighbour and entry.state is valid and life >= now:
+                broken.append(entry)
+        for dest in dead:
+            del self._entries[dest]
+        broken.sort(key=_by_dest)
+        return broken
 
     def valid_via(self, next_hop: int, now: float) -> list[RouteEntry]:
         """Usable entries whose next hop is ``next_hop``, sorted by destination."""
@@ -213,11 +239,34 @@ class NeighbourTable:
         self._last[neighbour] = now
         self._expires[neighbour] = max(self._expires.get(neighbour, now), now + lifetime_s)
 
+    def hello(self, neighbour: int, now: float, lifetime_s: float, refresh_s: float) -> bool:
+        """Record a Hello valid for ``lifetime_s``; True if ``neighbour`` is new.
+
+        A known neighbour is also refreshed for ``refresh_s`` as by any packet
+        (:meth:`refresh`): one update with the later of the two expiries, since
+        ``max(now + a, now + b) == now + max(a, b)``."""
+        last = self._last
+        known = neighbour in last
+        last[neighbour] = now
+        expires = self._expires
+        if known:
+            until = now + (refresh_s if refresh_s >= lifetime_s else lifetime_s)
+            if until > expires[neighbour]:
+                expires[neighbour] = until
+        else:
+            expires[neighbour] = max(now, now + lifetime_s)
+        return not known
+
     def refresh(self, neighbour: int, now: float, lifetime_s: float) -> bool:
         """Like :meth:`heard`, but only for a neighbour already known; True if known."""
-        if neighbour not in self._last:
+        last = self._last
+        if neighbour not in last:
             return False
-        self.heard(neighbour, now, lifetime_s)
+        last[neighbour] = now  # heard(), inlined: every control packet refreshes its sender
+        until = now + lifetime_s
+        expires = self._expires
+        if until > expires[neighbour]:
+            expires[neighbour] = until
         return True
 
     def expires_at(self, neighbour: int) -> float | None:
