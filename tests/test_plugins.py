@@ -88,7 +88,7 @@ def test_an_error_inside_a_plugin_module_propagates(monkeypatch, tmp_path) -> No
 def test_campaign_names_come_from_the_registry_before_any_simulator_import() -> None:
     with pytest.raises(InputError) as info:
         build_campaign({"protocols": ["aodv", "dsr"]})
-    assert info.value.field == "protocols.1" and "locpred-let" in info.value.allowed
+    assert info.value.field == "protocols" and "locpred-let" in info.value.allowed
     with pytest.raises(InputError) as info:
         build_campaign({"mobility": {"model": "levy"}})
     assert info.value.field == "mobility.model" and "gauss-markov" in info.value.allowed
@@ -105,7 +105,7 @@ def test_a_protocol_registered_only_here_is_refused_for_worker_processes(
     campaign = build_campaign({"protocols": ["local-aodv"], "sweep": {"n_nodes": [3]}})
     with pytest.raises(InputError) as info:
         check_worker_visible(campaign)
-    assert info.value.field == "protocols" and "entry point" in info.value.allowed
+    assert info.value.field == "protocol.name" and "entry point" in info.value.allowed
     with pytest.raises(InputError):
         run_campaign(campaign, tmp_path, backend=ProcessPoolBackend(2))
     assert not (tmp_path / "results.sqlite").exists()

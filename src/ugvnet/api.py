@@ -68,6 +68,19 @@ def _base_dict(config: Any, model: type[BaseModel], load: Any) -> dict[str, Any]
     raise InputError("config", type(config).__name__, "a config object, a dict or a TOML path")
 
 
+def _merged(data: dict[str, Any], fields: Mapping[str, Any]) -> dict[str, Any]:
+    """``data`` with ``fields`` laid over it: tables merged key by key, other values
+    replaced."""
+    out = dict(data)
+    for key, value in fields.items():
+        old = out.get(key)
+        if isinstance(value, Mapping) and isinstance(old, Mapping):
+            out[key] = _merged(dict(old), value)
+        else:
+            out[key] = value
+    return out
+
+
 def _read_toml(path: str | Path) -> dict[str, Any]:
     from ugvnet.config_io import read_toml
 
@@ -263,10 +276,10 @@ class CampaignRun:
         c = self.config
         table = build_table(
             self.records,
-            list(c.sweep.n_nodes),
+            c.sizes,
             c.sweep.distributions,
             c.sweep.pairs,
-            list(c.protocols),
+            c.series,
             c.mode,
             {run.run_id for run in self.outcome.runs},
         )
@@ -283,8 +296,11 @@ def campaign(
 ) -> CampaignRun:
     """Run (or resume) a campaign and return a :class:`CampaignRun`.
 
-    ``config`` is a :class:`~ugvnet.experiments.config.CampaignConfig`, a dict, a TOML path
-    or a preset name (``"quick"``); ``fields`` override its top-level keys. Results go to
+    ``config`` is a :class:`~ugvnet.experiments.config.CampaignConfig`, a dict in the file
+    layout, a TOML path or a preset name (``"quick"``); ``fields`` override its top-level
+    keys, a table merged key by key into the one it replaces, e.g.
+    ``ugvnet.campaign("quick", duration_s=20, channel={"range_m": 200},
+    sweep={"protocol.params.k_sigma": [1, 2, 3]})`` (docs/experiments.md). Results go to
     ``out_dir`` (default ``./<name>``); finished runs are not run again. ``jobs`` worker
     processes (1: in this process) or a Dask scheduler ``dask`` as on the command line.
     """
@@ -305,7 +321,9 @@ def campaign(
             return tomllib.loads(preset_text(str(source)))
         return _read_toml(source)
 
-    cfg = build_campaign({**_base_dict(config, CampaignConfig, load), **fields})
+    data = config.file_dict() if isinstance(config, CampaignConfig) else None
+    data = _base_dict(config, CampaignConfig, load) if data is None else data
+    cfg = build_campaign(_merged(data, fields))
     target = Path(out_dir) if out_dir is not None else Path(cfg.name)
     backend = make_backend(jobs, dask)
     try:

@@ -216,38 +216,8 @@ def tracking_estimate(config, save_data: bool = False) -> WorkEstimate:  # noqa:
 
 
 def campaign_estimate(campaign) -> WorkEstimate:  # noqa: ANN001 - CampaignConfig
-    """Run count and the events and memory of the campaign's largest run."""
-    from ugvnet.netsim.config import config_from_dict
-
-    sweep = campaign.sweep
-    runs = len(sweep.n_nodes) * sweep.distributions * sweep.pairs * len(campaign.protocols)
-    width, height = campaign.network.area_m
-    largest = config_from_dict(
-        {
-            "nodes": max(sweep.n_nodes),
-            "duration_s": campaign.duration_s,
-            "area": {"width_m": width, "height_m": height},
-            "mobility": {
-                "model": campaign.mobility.model,
-                "params": _campaign_mobility_params(campaign),
-            },
-            "channel": {"model": campaign.network.channel, "range_m": campaign.network.range_m},
-            "traffic": {
-                "rate_pps": campaign.traffic.rate_pps,
-                "start_s": campaign.traffic.start_s,
-                "stop_s": campaign.traffic.stop_s,
-                "size_bytes": campaign.traffic.packet_bytes,
-            },
-        }
-    )
-    one = simulation_estimate(largest)
-    return WorkEstimate(one.events, one.memory_bytes, 0.0, runs)
-
-
-def _campaign_mobility_params(campaign) -> dict:  # noqa: ANN001
-    mob = campaign.mobility
-    if mob.model == "rwp":
-        return {"speed_mps": mob.speed_mps, "pause_s": mob.pause_s}
-    if mob.model == "gauss-markov":
-        return {"initial_speed_mps": mob.speed_mps}
-    return {}
+    """Run count and the events and memory of the campaign's largest run (the heaviest
+    combination of axis values)."""
+    ones = [simulation_estimate(cell.config) for cell in campaign.cells]
+    one = max(ones, key=lambda e: (e.events, e.memory_bytes))
+    return WorkEstimate(one.events, one.memory_bytes, 0.0, campaign.run_count)

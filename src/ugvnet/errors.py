@@ -58,3 +58,8 @@ def require(condition: bool, field: str, value: Any, allowed: str) -> None:
     """Raise :class:`InputError` unless ``condition`` holds."""
     if not condition:
         raise InputError(field, value, allowed)
+
+
+class DeprecatedKeyWarning(FutureWarning):
+    """A configuration file uses an old key name; the message names the new key. Shown to
+    users (a :class:`FutureWarning`), once per message; the CLI prints it as one line."""

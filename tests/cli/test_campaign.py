@@ -13,7 +13,8 @@ seed = 5
 duration_s = 20.0
 simulator = "ugvnet.experiments.synthetic:run"
 [sweep]
-n_nodes = [10, 20]
+nodes = [10, 20]
+"protocol.name" = ["aodv", "locpred", "locpred-let"]
 distributions = 2
 pairs = 2
 """
@@ -30,7 +31,7 @@ def test_config_show_prints_the_preset_as_valid_toml(tmp_path) -> None:
     assert proc.returncode == 0, proc.stderr
     path = tmp_path / "paper.toml"
     path.write_text(proc.stdout)
-    assert tomllib.loads(proc.stdout)["sweep"]["n_nodes"] == [50, 75, 100, 125]
+    assert tomllib.loads(proc.stdout)["sweep"]["nodes"] == [50, 75, 100, 125]
     assert load_campaign(path) == load_campaign("paper")
 
 
@@ -39,7 +40,9 @@ def test_config_show_prints_the_preset_as_valid_toml(tmp_path) -> None:
     [
         ("\n[traffic]\nburst = 3\n", "traffic.burst"),
         ('duration_s = "long"\n', "duration_s"),
-        ("[sweep]\nn_nodes = [0]\n", "sweep.n_nodes.0"),
+        ("[sweep]\nnodes = [0]\n", "sweep.nodes"),
+        ("[sweep]\nn_nodes = [0]\n", "sweep.n_nodes"),  # an old key: named as written
+        ('[sweep]\n"channel.range_m" = [250, -1]\n', "sweep.channel.range_m"),
         ("duration_s = -5.0\n", "duration_s"),
         ('protocols = ["aodv", "olsr"]\n', "protocols"),
     ],
@@ -77,3 +80,21 @@ def test_campaign_run_then_export_csv(tmp_path) -> None:
     assert all(0.0 <= float(r["pdr"]) <= 1.0 for r in rows)
     bad = ugvnet("results", "export", str(out), "--format", "xlsx")
     assert bad.returncode == 2 and "csv or parquet" in bad.stderr
+
+
+def test_an_old_style_file_runs_with_one_deprecation_line_per_old_key(tmp_path) -> None:
+    old = tmp_path / "old.toml"
+    old.write_text(
+        TINY.replace("nodes = [10, 20]", "n_nodes = [10, 20]") + "[traffic]\npacket_bytes = 512\n"
+    )
+    proc = ugvnet("campaign", "run", str(old), "--out", str(tmp_path / "o"), "--no-report")
+    assert proc.returncode == 0, proc.stderr
+    warnings = [line for line in proc.stderr.splitlines() if line.startswith("ugvnet: warning:")]
+    assert warnings == [
+        "ugvnet: warning: campaign key traffic.packet_bytes is deprecated; it is now "
+        "traffic.size_bytes",
+        "ugvnet: warning: campaign key sweep.n_nodes is deprecated; it is now sweep.nodes",
+        "ugvnet: warning: an old-style campaign file keeps the old campaign defaults: "
+        "mobility.params = {'speed_mps': 45.0, 'pause_s': 0.0}, channel.model = 'rician' "
+        "(write them into the file to read it with the new schema)",
+    ]

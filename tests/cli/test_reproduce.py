@@ -91,7 +91,7 @@ def test_reproduce_writes_a_report_with_every_figure_and_table(tmp_path) -> None
     assert "&amp;#" not in page and "&amp;amp;" not in page  # escaped exactly once
     # The whiteness rows show the compared statistic and the limit it is compared with.
     assert "% of lags outside ±" in page and "&lt; 5 % of lags" in page
-    assert "[network]" in page and "preset paper (TOML)" in page  # configurations as TOML
+    assert "[area]" in page and "preset paper (TOML)" in page  # configurations as TOML
     # One campaign cell, animated: the paired snapshot links to its view page at that time.
     assert "One run, animated" in page
     link = re.search(r'<a href="(view/[^"#]+\.html)#t=([0-9.]+)">Watch the run</a>', page)

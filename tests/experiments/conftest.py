@@ -15,7 +15,12 @@ def _tiny_campaign(**overrides) -> CampaignConfig:
         "seed": 7,
         "duration_s": 20.0,
         "simulator": SYNTHETIC,
-        "sweep": {"n_nodes": [10, 20], "distributions": 2, "pairs": 3},
+        "sweep": {
+            "nodes": [10, 20],
+            "protocol.name": ["aodv", "locpred", "locpred-let"],
+            "distributions": 2,
+            "pairs": 3,
+        },
     }
     data.update(overrides)
     return build_campaign(data)

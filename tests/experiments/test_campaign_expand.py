@@ -34,7 +34,8 @@ def test_seeds_follow_seedsequence_on_the_coordinates(campaign) -> None:
 
 def test_seeds_depend_on_coordinates_not_on_list_position(tiny_campaign) -> None:
     small = {r.coordinates: r for r in expand(tiny_campaign())}
-    bigger = tiny_campaign(sweep={"n_nodes": [5, 10, 20, 30], "distributions": 3, "pairs": 4})
+    axes = {"nodes": [5, 10, 20, 30], "protocol.name": ["aodv", "locpred", "locpred-let"]}
+    bigger = tiny_campaign(sweep={**axes, "distributions": 3, "pairs": 4})
     big = {r.coordinates: r for r in expand(bigger)}
     for coord, run in small.items():
         assert big[coord].seeds == run.seeds
@@ -43,7 +44,7 @@ def test_seeds_depend_on_coordinates_not_on_list_position(tiny_campaign) -> None
 
 def test_changed_parameter_changes_every_hash(campaign, tiny_campaign) -> None:
     before = {r.coordinates: r.run_id for r in expand(campaign)}
-    after = {r.coordinates: r.run_id for r in expand(tiny_campaign(network={"range_m": 200.0}))}
+    after = {r.coordinates: r.run_id for r in expand(tiny_campaign(channel={"range_m": 200.0}))}
     assert before.keys() == after.keys()
     assert all(before[c] != after[c] for c in before)
     other_seed = {r.coordinates: r.seeds for r in expand(tiny_campaign(seed=8))}
@@ -69,7 +70,8 @@ def test_paired_mode_shares_mobility_pair_and_seeds_across_protocols(campaign) -
 def test_paper_mode_pins_locpred_source_at_the_ekf_estimate_and_a_uniform_destination(
     tiny_campaign,
 ) -> None:
-    campaign = tiny_campaign(mode="paper", sweep={"n_nodes": [10], "distributions": 2, "pairs": 40})
+    axes = {"nodes": [10], "protocol.name": ["aodv", "locpred", "locpred-let"]}
+    campaign = tiny_campaign(mode="paper", sweep={**axes, "distributions": 2, "pairs": 40})
     runs = expand(campaign, source_position=lambda c: (123.0, 456.0))
     for run in runs:
         if run.protocol in LOCPRED_PROTOCOLS:

@@ -43,12 +43,18 @@ def test_runs_are_pure_functions_of_their_configuration(campaign) -> None:
     assert a.metrics == {k: v for k, v in synthetic.run(run).items() if k != "wall_s"}
 
 
-def test_resume_skips_finished_runs(campaign, tmp_path) -> None:
+def test_resume_skips_finished_runs(campaign, tiny_campaign, tmp_path) -> None:
     first = run_campaign(campaign, tmp_path)
     assert (first.total, first.executed, first.skipped) == (36, 36, 0)
     again = run_campaign(campaign, tmp_path)
     assert (again.executed, again.skipped) == (0, 36)
-    bigger = campaign.model_copy(update={"protocols": ["aodv", "locpred"], "duration_s": 30.0})
+    sweep = {
+        "nodes": [10, 20],
+        "protocol.name": ["aodv", "locpred"],
+        "distributions": 2,
+        "pairs": 3,
+    }
+    bigger = tiny_campaign(sweep=sweep, duration_s=30.0)
     changed = run_campaign(bigger, tmp_path)
     assert changed.executed == 24  # new duration: new hashes, nothing reused
 

@@ -14,6 +14,11 @@ def paper_shaped_campaign():
             "seed": 3,
             "duration_s": 20.0,
             "simulator": SYNTHETIC,
-            "sweep": {"n_nodes": [50, 75, 100, 125], "distributions": 2, "pairs": 3},
+            "sweep": {
+                "nodes": [50, 75, 100, 125],
+                "protocol.name": ["aodv", "locpred", "locpred-let"],
+                "distributions": 2,
+                "pairs": 3,
+            },
         }
     )

@@ -18,11 +18,17 @@ EXPECTED_FIGURES = [f"Fig. {n}:" for n in range(7, 15)] + [
 ]
 
 
+def _as_aodv(spec):
+    """The same run with protocol aodv (same seeds, same everything else)."""
+    protocol = spec.config.protocol.model_copy(update={"name": "aodv"})
+    return spec.model_copy(update={"config": spec.config.model_copy(update={"protocol": protocol})})
+
+
 def _table(campaign, folder):
     with ResultStore.open_existing(folder) as store:
         recs = store.records()
     s = campaign.sweep
-    return build_table(recs, s.n_nodes, s.distributions, s.pairs, campaign.protocols)
+    return build_table(recs, campaign.sizes, s.distributions, s.pairs, campaign.protocols)
 
 
 def test_report_embeds_every_figure_and_table(paper_shaped_campaign, tmp_path) -> None:
@@ -56,7 +62,7 @@ def test_verdicts_follow_the_measured_numbers(paper_shaped_campaign, tmp_path, m
     def worse(spec):
         m = real(spec)
         if spec.protocol != "aodv":
-            m["pdr"] = 0.7 * real(spec.model_copy(update={"protocol": "aodv"}))["pdr"]
+            m["pdr"] = 0.7 * real(_as_aodv(spec))["pdr"]
         return m
 
     monkeypatch.setattr(synthetic, "run", worse)
@@ -74,7 +80,7 @@ def test_an_estimate_outside_the_band_is_the_same_direction_at_a_different_size(
     def doubled_delay(spec):
         m = real(spec)
         if spec.protocol != "aodv":
-            base = real(spec.model_copy(update={"protocol": "aodv"}))
+            base = real(_as_aodv(spec))
             m["delay_ms_mean_excl_discovery"] = 2.0 * base["delay_ms_mean_excl_discovery"]
             m["pdr"] = base["pdr"] * (1 + PAPER_PDR_GAIN)  # exactly the claimed gain
         return m

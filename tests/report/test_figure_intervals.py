@@ -44,7 +44,12 @@ def test_every_figure_keeps_its_intervals_in_range(paper_shaped_campaign, tmp_pa
         records = store.records()
     s = paper_shaped_campaign.sweep
     table = build_table(
-        records, s.n_nodes, s.distributions, s.pairs, paper_shaped_campaign.protocols, seed=3
+        records,
+        paper_shaped_campaign.sizes,
+        s.distributions,
+        s.pairs,
+        paper_shaped_campaign.protocols,
+        seed=3,
     )
     # The data are at the edge: a t-interval would leave [0, 1] and go below 0 ms.
     pdr = table.metric("pdr", "aodv", 50)[0]

@@ -7,10 +7,10 @@ from ugvnet.report.toml_text import to_toml
 
 def test_campaign_configuration_round_trips_through_toml() -> None:
     campaign = load_campaign("quick")
-    data = campaign.model_dump(mode="json")
+    data = campaign.file_dict()
     text = to_toml(data)
-    assert "[network]" in text and "{" not in text  # tables, not a dict repr
-    assert "\n[sweep]\nn_nodes = [50, 75, 100, 125]\n" in text
+    assert "[channel]" in text and "{" not in text  # tables, not a dict repr
+    assert "\n[sweep]\nnodes = [50, 75, 100, 125]\n" in text
     parsed = tomllib.loads(text)
     # None values are comments (TOML has no null): the model's default applies again.
     assert build_campaign(parsed) == campaign

@@ -10,12 +10,13 @@ from __future__ import annotations
 
 import importlib
 import sys
+import warnings
 from typing import Any
 
 import typer
 
 from ugvnet import __version__
-from ugvnet.errors import InputError, printable
+from ugvnet.errors import DeprecatedKeyWarning, InputError, printable
 
 # Typer vendors its own copy of click; take the exception classes from the public ones.
 _UsageError: Any = typer.BadParameter.__mro__[1]
@@ -95,10 +96,25 @@ def _bad_parameter(exc: Exception, argv: list[str]) -> str | None:
     return str(InputError(option, value, words))
 
 
+def _one_line_warnings(default: Any) -> Any:
+    """A ``warnings.showwarning`` that prints a :class:`DeprecatedKeyWarning` as one line
+    (``ugvnet: warning: ...``) and leaves every other warning to ``default``."""
+
+    def show(message: Any, category: type[Warning], *args: Any, **kwargs: Any) -> None:
+        if issubclass(category, DeprecatedKeyWarning):
+            sys.stderr.write(f"ugvnet: warning: {printable(str(message))}\n")
+        else:
+            default(message, category, *args, **kwargs)
+
+    return show
+
+
 def main(argv: list[str] | None = None) -> None:
     """Run the CLI; map user errors to a one-line message and exit status 2."""
     try:
-        result = app(args=argv, prog_name="ugvnet", standalone_mode=False)
+        with warnings.catch_warnings():
+            warnings.showwarning = _one_line_warnings(warnings.showwarning)
+            result = app(args=argv, prog_name="ugvnet", standalone_mode=False)
     except InputError as exc:
         fail(str(exc))
     except _UsageError as exc:

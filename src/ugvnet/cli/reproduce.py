@@ -153,7 +153,7 @@ def _campaign_view_section(campaign, runs, campaign_dir: Path, out: Path):
     from ugvnet.report import html as H
     from ugvnet.view.embed import report_view
 
-    n_nodes = max(campaign.sweep.n_nodes)
+    n_nodes = max(campaign.sizes)
     saved = save_cell_view(cell_runs(runs, n_nodes, 0, 0), campaign_dir / f"view-n{n_nodes}.run.gz")
     view = report_view(saved, out)
     figure = H.Figure(view.png, view.caption, link=view.link, link_text="Watch the run")

@@ -50,7 +50,7 @@ def ekf_source_fix(
     from ugvnet.sensing.rssi import RssiSensor
 
     rng = np.random.default_rng(derive_seed(campaign.seed, STREAM_TRACKING))
-    width_m, height_m = campaign.network.area_m
+    width_m, height_m = campaign.base.area.width_m, campaign.base.area.height_m
     model = GaussMarkovModel(
         T=0.5, alpha=0.6, sigma_w=0.5, vmax=45.0, area=(0.0, width_m, 0.0, height_m)
     )

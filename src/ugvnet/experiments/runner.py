@@ -93,8 +93,9 @@ def check_worker_visible(campaign: CampaignConfig) -> None:
 
     simulator_module = campaign.simulator.partition(":")[0]
     wanted: list[tuple[str, Registry[Any], str]]
-    wanted = [("protocols", PROTOCOL_REGISTRY, name) for name in campaign.protocols]
-    wanted.append(("mobility.model", MOBILITY_REGISTRY, campaign.mobility.model))
+    wanted = [("protocol.name", PROTOCOL_REGISTRY, name) for name in campaign.protocols]
+    models = {cell.config.mobility.model for cell in campaign.cells}
+    wanted += [("mobility.model", MOBILITY_REGISTRY, name) for name in sorted(models)]
     for field_name, registry, name in wanted:
         if not registry.is_runtime(name):
             continue

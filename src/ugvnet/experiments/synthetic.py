@@ -30,7 +30,8 @@ def run(spec: Any) -> dict[str, Any]:
     reach = float(np.clip(0.6 + 0.003 * spec.n_nodes + 0.1 * rng.standard_normal(), 0.05, 1.0))
     base = float(np.clip(reach * rng.uniform(0.3, 0.7), 0.0, 1.0))
     pdr = float(np.clip(base * (1.0 + _PROTOCOL_GAIN.get(spec.protocol, 0.0)), 0.0, reach))
-    sent = int(spec.traffic.rate_pps * (spec.duration_s - spec.traffic.start_s))
+    traffic = spec.config.traffic
+    sent = int(traffic.rate_pps * (spec.duration_s - traffic.start_s))
     received = round(pdr * sent)
     hops = 1.0 + spec.n_nodes / 40.0 + rng.uniform(0, 2)
     delay_ms = hops * 2.0 * (1.05 if spec.protocol != "aodv" else 1.0)

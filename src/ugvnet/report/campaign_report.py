@@ -291,10 +291,10 @@ def campaign_report(
         }
     table = build_table(
         list(records.values()),
-        list(campaign.sweep.n_nodes),
+        campaign.sizes,
         campaign.sweep.distributions,
         campaign.sweep.pairs,
-        list(campaign.protocols),
+        campaign.series,
         campaign.mode,
         seed=campaign.seed,
     )
@@ -348,7 +348,7 @@ def campaign_report(
         ),
         H.Section(
             "Campaign configuration",
-            [H.Pre(to_toml(campaign.model_dump(mode="json")), title="campaign (TOML)")],
+            [H.Pre(to_toml(campaign.file_dict()), title="campaign (TOML)")],
             "config",
         ),
         H.Section(
