@@ -267,12 +267,14 @@ def flatten_metrics(metrics: dict[str, Any] | None, prefix: str = "") -> dict[st
 
 
 def export_rows(records: list[RunRecord]) -> tuple[list[str], list[dict[str, Any]]]:
-    """Column names and rows (base columns + flattened metrics) for CSV/Parquet export.
+    """Column names and rows (base columns, one ``sweep.<path>`` column per swept setting
+    other than N and the protocol, flattened metrics) for CSV/Parquet export.
 
     A metric whose name collides with a base column is exported as ``metric.<name>``.
     """
     rows = []
     metric_cols: set[str] = set()
+    axis_cols: list[str] = []
     for rec in records:
         flat = {
             (f"metric.{k}" if k in BASE_COLUMNS else k): v
@@ -280,9 +282,17 @@ def export_rows(records: list[RunRecord]) -> tuple[list[str], list[dict[str, Any
         }
         metric_cols.update(flat)
         row = {col: getattr(rec, attr) for col, attr in BASE_COLUMNS.items()}
+        # the run's swept values (other than N and the protocol, which have columns)
+        for path, value in (rec.config.get("axes") or {}).items():
+            if path in ("nodes", "protocol.name"):
+                continue
+            col = f"sweep.{path}"
+            if col not in axis_cols:
+                axis_cols.append(col)
+            row[col] = json.dumps(value) if isinstance(value, list | dict) else value
         row.update(flat)
         rows.append(row)
-    return [*BASE_COLUMNS, *sorted(metric_cols)], rows
+    return [*BASE_COLUMNS, *axis_cols, *sorted(metric_cols)], rows
 
 
 def export_csv(records: list[RunRecord], path: str | Path) -> None:
