@@ -690,7 +690,8 @@ class Emulation:
                 path = paths.get(uid, [])
                 for a, b in zip(path, path[1:], strict=False):
                     metrics.hop(packet, a, b, t_rx - t0)
-                packet.first_tx_s = first_tx.get(uid)
+                if uid in first_tx:
+                    metrics.first_transmission(uid, first_tx[uid])
                 metrics.deliver(packet, dst, t_rx - t0)
                 self.deliveries.append((uid, created, t_rx - t0, path))
             elif uid in dropped:

@@ -6,8 +6,8 @@ Definitions (docs/netsim.md has the full list):
   by the CBR sources (the paper's §5.2 PDR).
 - ``delay_ms_*``: end-to-end delay of delivered packets from generation (includes the wait
   for route discovery); ``delay_ms_*_excl_discovery``: from the source's first transmission
-  of the packet (``DataPacket.first_tx_s``) — the paper's E2E delay, which excludes route
-  discovery.
+  of the packet (:meth:`MetricsCollector.first_transmission`) — the paper's E2E delay,
+  which excludes route discovery.
 - ``hops_*``: link traversals of each delivered packet.
 - ``control_packets`` / ``control_bytes``: routing messages put on the air (each hop counts;
   MAC retries do not) and their IP bytes; ``overhead_per_delivered`` their ratio to
@@ -54,6 +54,9 @@ class MetricsCollector:
         # (t_s, node, uid, reason) of every data-packet drop, when paths are recorded
         self.drop_events: list[tuple[float, int, int, str]] = []
         self.hop_counts: dict[int, int] = {}
+        # uid -> when its source first put it on the air (s): a measurement, so it is kept
+        # here and not in the packet header (which only routers change)
+        self.first_tx_s: dict[int, float] = {}
         self.data_tx = 0
         self.control_tx = 0
         self.control_bytes = 0
@@ -81,6 +84,12 @@ class MetricsCollector:
         if self.record_paths:
             self.paths.setdefault(uid, []).append((t_s, sender, receiver))
 
+    def first_transmission(self, uid: int, t_s: float) -> None:
+        """The source of packet ``uid`` put it on the air at ``t_s``; only the first time
+        counts (a source sends a packet again after a failed transmission)."""
+        if uid not in self.first_tx_s:
+            self.first_tx_s[uid] = t_s
+
     def deliver(self, packet: DataPacket, node: int, t_s: float) -> None:
         """A router delivered ``packet`` to the application of ``node`` at ``t_s``."""
         if node != packet.dst:
@@ -92,7 +101,7 @@ class MetricsCollector:
         self.delivered[packet.uid] = (
             t_s,
             packet.created_s,
-            packet.first_tx_s,
+            self.first_tx_s.get(packet.uid),
             self.hop_counts.get(packet.uid, 0),
         )
 

@@ -316,8 +316,8 @@ class DcfMac:
         if frame.kind == DATA:
             packet = frame.packet
             assert packet is not None  # a data frame carries its datagram
-            if packet.first_tx_s is None and packet.src == frame.sender:
-                packet.first_tx_s = now
+            if packet.src == frame.sender:
+                metrics.first_transmission(packet.uid, now)
             metrics.data_tx += 1
         elif frame.kind == CONTROL:  # ARP packets are counted by the ARP layer
             metrics.control_tx += 1

@@ -95,8 +95,8 @@ class IdealMac:
             if frame.kind == DATA:
                 packet = frame.packet
                 assert packet is not None  # a data frame carries its datagram
-                if packet.first_tx_s is None and packet.src == sender:
-                    packet.first_tx_s = t
+                if packet.src == sender:
+                    metrics.first_transmission(packet.uid, t)
                 metrics.data_tx += 1
             elif frame.kind == CONTROL:  # ARP packets are counted by the ARP layer
                 metrics.control_tx += 1
