@@ -30,6 +30,7 @@ _OPTIONS = {
               "--out", "--save-data", "--config"],
     "campaign run": ["--jobs", "--out", "--dask"],
     "reproduce": ["--jobs", "--tracking-runs", "--out", "--campaign"],
+    "view": ["--html", "--snapshot", "--out"],
 }  # fmt: skip
 _TEXT = st.one_of(
     st.sampled_from(["aodv", "rwp", "pf", "ekf,nope", "/proc/x", "/nonexistent/dir/f",
@@ -44,6 +45,8 @@ def cli_args(draw) -> list[str]:
     argv = command.split()
     if command == "campaign run":
         argv.append(draw(st.sampled_from(["quick", "/nonexistent.toml", "/dev/null", ""])))
+    if command == "view":
+        argv.append(draw(st.sampled_from(["run.json.gz", "/dev/null", "/etc/passwd", ".", ""])))
     for _ in range(draw(st.integers(1, 3))):
         argv += [draw(st.sampled_from(_OPTIONS[command])), draw(st.one_of(_NUMBERS, _TEXT))]
     return argv
@@ -58,19 +61,67 @@ class _WouldRun(Exception):
 #: ``simulate`` or ``track`` finishes in about a second.
 _SMALL = {
     "simulate": ["--duration", "2", "--nodes", "5"],
-    "track": ["--runs", "2", "--duration", "60"],
+    "track": ["--runs", "2", "--duration", "60", "--particles", "50"],
 }
 
+#: The work budget while fuzzing (docs/budget.md has the real one): an accepted case must
+#: finish in well under the soak script's 10 s per case on a loaded machine, so runs
+#: beyond these limits are refused by the same :func:`ugvnet.budget.check` that refuses
+#: absurd runs for a user. 2e5 estimated events is about 1.5 s of ``simulate``.
+FUZZ_MAX_EVENTS = 2e5
+FUZZ_MAX_OUTPUT_BYTES = 20e6
+FUZZ_MAX_MEMORY_BYTES = 1e9
 
-def run_cli(argv: list[str]) -> int:
+
+def _no_render(figure: Any, fname: Any, *args: Any, **kwargs: Any) -> None:
+    """Stands in for matplotlib's ``savefig``: the figures are still built from the
+    study, but not rasterised (0.3-0.8 s each, matplotlib's own work, not ours)."""
+    with open(fname, "wb"):
+        pass
+
+
+#: Commands whose accepted cases run here; campaigns are replaced by :class:`_WouldRun`.
+_RUN_HERE = ("simulate", "track")
+
+
+@contextlib.contextmanager
+def small_work() -> Any:
+    """The fuzzing work budget (see :data:`FUZZ_MAX_EVENTS`) for the commands that run,
+    and no figure rendering."""
+    from unittest import mock
+
+    from ugvnet import budget
+
+    real_check = budget.check
+    memory = min(budget.available_memory_bytes(), FUZZ_MAX_MEMORY_BYTES)
+
+    def check(estimate: Any, what: str, force: bool = False) -> Any:
+        if what not in _RUN_HERE:
+            return real_check(estimate, what, force)
+        with (
+            mock.patch.object(budget, "MAX_EVENTS", FUZZ_MAX_EVENTS),
+            mock.patch.object(budget, "MAX_OUTPUT_BYTES", FUZZ_MAX_OUTPUT_BYTES),
+            mock.patch.object(budget, "available_memory_bytes", lambda: memory),
+        ):
+            return real_check(estimate, what, force)
+
+    with (
+        mock.patch.object(budget, "check", check),
+        mock.patch("matplotlib.figure.Figure.savefig", _no_render),
+    ):
+        yield
+
+
+def run_cli(argv: list[str], small: bool = True) -> int:
     """Run the CLI in-process on ``argv``; return the exit status. Status 2 must come with
-    exactly one ``ugvnet: error:`` line and no traceback."""
+    exactly one ``ugvnet: error:`` line and no traceback. ``small`` puts :data:`_SMALL`
+    before the options (a configuration file's own sizes are kept with ``small=False``)."""
     from unittest import mock
 
     from ugvnet.cli.app import main
 
     command = argv[0]
-    if command in _SMALL:
+    if small and command in _SMALL:
         argv = [command, *_SMALL[command], *argv[1:]]
 
     def would_run(*args: Any, **kwargs: Any) -> Any:
@@ -78,6 +129,7 @@ def run_cli(argv: list[str]) -> int:
 
     err = io.StringIO()
     with (
+        small_work(),
         mock.patch("ugvnet.cli.campaign.run_with_progress", would_run),
         mock.patch("ugvnet.experiments.tracking_run.run_stored_tracking", would_run),
         contextlib.redirect_stderr(err),
@@ -100,6 +152,9 @@ def run_cli(argv: list[str]) -> int:
 
 
 # --------------------------------------------------------------------------- TOML configs
+
+#: The characters of generated TOML text: TOML's structure and a few of its values.
+TOML_CHARS = "[]{}=.\"'ab1 \n#"
 
 _LEAF = st.one_of(
     st.booleans(),
@@ -152,7 +207,13 @@ VALID_SIMULATION = {
     "protocol": {"name": "aodv", "params": {"hello_interval_s": 1.0}},
     "area": {"width_m": 500.0, "height_m": 500.0},
 }
-VALID_TRACKING = {"runs": 2, "duration_s": 60.0, "seed": 1, "estimators": ["ekf"]}
+VALID_TRACKING = {"runs": 2, "duration_s": 60.0, "seed": 1, "estimators": ["ekf"], "particles": 50}
+VALID_NODE = {
+    "protocol": {"name": "aodv", "params": {"hello_interval_s": 1.0}},
+    "jitter_max_s": 0.01,
+    "seed": 1,
+    "cbr_port": 9,
+}
 VALID_CAMPAIGN = {
     "name": "fuzz",
     "duration_s": 10.0,
@@ -175,7 +236,8 @@ def check_simulation_config(data: dict[str, Any], run: bool = True) -> None:
         estimate = budget.check(budget.simulation_estimate(cfg), "simulate")
     except InputError:
         return
-    if run and estimate.events < 2e5 and cfg.outputs.pcap is None and cfg.outputs.trace_out is None:
+    small = estimate.events < FUZZ_MAX_EVENTS and estimate.memory_bytes < FUZZ_MAX_MEMORY_BYTES
+    if run and small and cfg.outputs.pcap is None and cfg.outputs.trace_out is None:
         try:
             simulate(cfg)
         except InputError:
@@ -203,6 +265,81 @@ def check_campaign_config(data: dict[str, Any]) -> None:
     except InputError:
         return
     expand(campaign)
+
+
+def check_node_config(data: dict[str, Any]) -> None:
+    """Validate a mutated ``ugvnet node --config`` (the daemon itself needs an interface)."""
+    from ugvnet.config_io import build_model
+    from ugvnet.live.daemon import NodeConfig
+    from ugvnet.routing import registry
+
+    try:
+        cfg = build_model(NodeConfig, data)
+        # what run_node does before it opens the interface
+        registry.get(cfg.protocol.name)(1, cfg.protocol.params or None)
+    except InputError:
+        return
+
+
+def _toml_string(text: str) -> str:
+    escaped = []
+    for ch in text:
+        if ch in '"\\' or ord(ch) < 0x20 or ord(ch) == 0x7F:
+            escaped.append(f"\\u{ord(ch):04X}")
+        else:
+            escaped.append(ch)
+    return '"' + "".join(escaped) + '"'
+
+
+def toml_value(value: Any) -> str:
+    """``value`` (bool, int, float, str, list, dict) as a TOML value, tables inline."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int | float):
+        return repr(value)  # nan, inf, -inf, 1e+20 and 1.5 are all TOML
+    if isinstance(value, str):
+        return _toml_string(value)
+    if isinstance(value, list):
+        return "[" + ", ".join(toml_value(v) for v in value) + "]"
+    return "{" + ", ".join(f"{_toml_string(k)} = {toml_value(v)}" for k, v in value.items()) + "}"
+
+
+def toml_text(data: dict[str, Any]) -> str:
+    """A TOML document whose parse is ``data`` (one quoted key per top-level line)."""
+    return "".join(f"{_toml_string(k)} = {toml_value(v)}\n" for k, v in data.items())
+
+
+#: Command line of each command that reads a TOML file, ``{config}`` standing for it.
+_CONFIG_COMMANDS = {
+    "simulate": ["simulate", "--config", "{config}"],
+    "track": ["track", "--config", "{config}", "--out", "track-out"],
+    "campaign": ["campaign", "run", "{config}", "--out", "campaign-out"],
+    "reproduce": ["reproduce", "--campaign", "{config}", "--out", "reproduce-out"],
+}
+VALID_FILES = {
+    "simulate": lambda: VALID_SIMULATION,
+    "track": lambda: VALID_TRACKING,
+    "campaign": lambda: VALID_CAMPAIGN,
+    "reproduce": lambda: VALID_CAMPAIGN,
+}
+
+
+def config_files() -> st.SearchStrategy[tuple[str, dict[str, Any]]]:
+    """(command, mutated configuration) for every command with a TOML file."""
+    return st.one_of(
+        [st.tuples(st.just(name), mutated(make())) for name, make in VALID_FILES.items()]
+    )
+
+
+def check_config_file(case: tuple[str, dict[str, Any]]) -> int:
+    """Write the case's configuration as ``fuzz-config.toml`` in the current directory
+    and run its command on it (:func:`run_cli`, the file's own sizes kept)."""
+    from pathlib import Path
+
+    command, data = case
+    path = Path("fuzz-config.toml").resolve()
+    path.write_text(toml_text(data), encoding="utf-8")
+    return run_cli([a.replace("{config}", str(path)) for a in _CONFIG_COMMANDS[command]], False)
 
 
 def check_toml_text(text: str) -> None:

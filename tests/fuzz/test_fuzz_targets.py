@@ -14,8 +14,6 @@ from . import targets
 
 pytestmark = pytest.mark.filterwarnings("ignore")
 
-TOML_CHARS = "[]{}=.\"'ab1 \n#"
-
 
 @given(argv=targets.cli_args())
 def test_cli_arguments(argv, tmp_path_factory) -> None:
@@ -40,7 +38,18 @@ def test_campaign_configs(data) -> None:
     targets.check_campaign_config(data)
 
 
-@given(text=st.text(alphabet=TOML_CHARS, max_size=200))
+@given(data=targets.mutated(targets.VALID_NODE))
+def test_node_configs(data) -> None:
+    targets.check_node_config(data)
+
+
+@given(case=targets.config_files())
+def test_config_files_of_every_command(case, tmp_path_factory) -> None:
+    with contextlib.chdir(tmp_path_factory.mktemp("config")):
+        targets.check_config_file(case)
+
+
+@given(text=st.text(alphabet=targets.TOML_CHARS, max_size=200))
 def test_toml_text(text) -> None:
     targets.check_toml_text(text)
 

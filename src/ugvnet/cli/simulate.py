@@ -96,10 +96,12 @@ def build_config_dict(
     """Overlay the command-line options that were given on a configuration dict."""
     data = {key: (dict(val) if isinstance(val, dict) else val) for key, val in base.items()}
 
-    def section(name: str) -> dict[str, Any]:
-        sec = data.setdefault(name, {})
+    def section(name: str, parent: str | None = None) -> dict[str, Any]:
+        """Table ``name`` (of table ``parent``), created if missing."""
+        table = data if parent is None else section(parent)
+        sec = table.setdefault(name, {})
         if not isinstance(sec, dict):
-            raise InputError(name, sec, "a table")
+            raise InputError(name if parent is None else f"{parent}.{name}", sec, "a table")
         return sec
 
     if nodes is not None:
@@ -115,8 +117,10 @@ def build_config_dict(
         mob["model"] = mobility
         mob["params"] = {}
     model = mob.get("model", "rwp")
-    params = dict(mob.get("params", {}))
+    params = dict(section("params", "mobility"))
     if speed is not None or pause is not None or trace is not None:
+        if not isinstance(model, str):
+            raise InputError("mobility.model", model, "a mobility model name")
         params.update(_mobility_options(model, speed, pause, trace))
     if params:
         mob["params"] = params
@@ -148,12 +152,12 @@ def build_config_dict(
     }
     if any(v is not None for v in dcf_options.values()):
         link = section("link")
-        dcf = dict(link.get("dcf", {}))
+        dcf = dict(section("dcf", "link"))
         dcf.update({k: v for k, v in dcf_options.items() if v is not None})
         link["dcf"] = dcf
     if capture_margin_db is not None:
         link = section("link")
-        link["phy"] = dict(link.get("phy", {})) | {"capture_margin_db": capture_margin_db}
+        link["phy"] = dict(section("phy", "link")) | {"capture_margin_db": capture_margin_db}
     out = section("outputs")
     if pcap is not None:
         out["pcap"] = str(pcap)
