@@ -21,7 +21,7 @@ from pydantic import Field
 
 from ugvnet.config_io import StrictModel
 from ugvnet.live.dataplane import TunDataPlane, interface_address
-from ugvnet.live.driver import LiveDriver
+from ugvnet.live.driver import LiveDriver, frozen_heap
 from ugvnet.routing import registry
 from ugvnet.routing.aodv.messages import node_to_ipv4
 
@@ -81,7 +81,8 @@ def run_node(
         os.sched_setscheduler(0, os.SCHED_RR, os.sched_param(config.realtime_priority))
     plane.open()
     try:
-        asyncio.run(_serve(driver, iface, config.protocol.name))
+        with frozen_heap():  # no full collection holds up the timers (driver.frozen_heap)
+            asyncio.run(_serve(driver, iface, config.protocol.name))
     finally:
         plane.close()
         summary = driver.summary()

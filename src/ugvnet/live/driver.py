@@ -35,12 +35,14 @@ keeps counters that ``summary`` returns as a JSON-able dict.
 from __future__ import annotations
 
 import asyncio
+import contextlib
+import gc
 import logging
 import socket
 import struct
 import time
 from collections import Counter
-from collections.abc import Callable, Hashable
+from collections.abc import Callable, Hashable, Iterator
 from typing import Any
 
 import numpy as np
@@ -88,6 +90,23 @@ _ADHOC_NET = 0x0A000000
 _ADHOC_MASK = 0xFFFF0000
 
 log = logging.getLogger("ugvnet.live")
+
+
+@contextlib.contextmanager
+def frozen_heap() -> Iterator[None]:
+    """Collect once, then leave every object alive now out of the garbage collector's later
+    passes while the block runs (``gc.freeze``).
+
+    A full collection walks every tracked object: about 83 000 in a 20-node emulation
+    (interpreter, numpy, pydantic, the configuration), 257 ms once on the loaded 2-core
+    machine, during which no timer fires. Frozen, the same collection took 0.006 ms.
+    """
+    gc.collect()
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
 
 
 class RouterFailure(RuntimeError):

@@ -65,7 +65,7 @@ import numpy as np
 from ugvnet.errors import InputError
 from ugvnet.live.dataplane import NETNS_DIR as _NETNS_DIR
 from ugvnet.live.dataplane import TunDataPlane, in_netns
-from ugvnet.live.driver import IP_RECVTTL, LiveDriver
+from ugvnet.live.driver import IP_RECVTTL, LiveDriver, frozen_heap
 from ugvnet.live.wire import cbr_header, cbr_payload
 from ugvnet.mobility import registry as mobility_registry
 from ugvnet.mobility.base import NodeMobility
@@ -543,14 +543,15 @@ class Emulation:
         node's router (:class:`EmulationError`)."""
         seconds = self.config.duration_s if duration_s is None else duration_s
         try:
-            if not self.realtime_priority:
-                return asyncio.run(self._run(seconds))
-            policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
-            os.sched_setscheduler(0, os.SCHED_RR, os.sched_param(self.realtime_priority))
-            try:
-                return asyncio.run(self._run(seconds))
-            finally:
-                os.sched_setscheduler(0, policy, param)
+            with frozen_heap():
+                if not self.realtime_priority:
+                    return asyncio.run(self._run(seconds))
+                policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
+                os.sched_setscheduler(0, os.SCHED_RR, os.sched_param(self.realtime_priority))
+                try:
+                    return asyncio.run(self._run(seconds))
+                finally:
+                    os.sched_setscheduler(0, policy, param)
         except _Stopped as stopped:
             # teardown after the loop: pyroute2's netlink calls run a loop of their own
             self.close()
