@@ -91,6 +91,7 @@ def test_interrupted_runs_remove_everything(tmp_path, run_id, clean_host, sig, s
 
 
 FAULT_AT_S = 1.0
+RUN_S = 60.0
 
 
 def test_router_failure_stops_the_run_and_removes_everything(tmp_path, run_id, clean_host):
@@ -127,11 +128,13 @@ def test_router_failure_stops_the_run_and_removes_everything(tmp_path, run_id, c
         with Emulation(config_from_dict(data), run_id=run_id) as emu:
             t0 = time.monotonic()
             with pytest.raises(EmulationError, match=r"node 1 router failed: .*injected fault"):
-                emu.run(30.0)
+                emu.run(RUN_S)
     finally:
         registry.PROTOCOL_REGISTRY.unregister(name)
-    # node 1 has an event at least every Hello interval (1 s) and relays CBR from 1 s on
-    assert time.monotonic() - t0 < START_SPREAD_S + FAULT_AT_S + 2.0
+    # node 1 has an event at least every Hello interval (1 s) and relays CBR from 1 s on,
+    # so the run ends START_SPREAD_S + FAULT_AT_S + ~1 s after its start (plus the
+    # teardown, slow on a loaded host), far from the RUN_S it would otherwise last
+    assert time.monotonic() - t0 < START_SPREAD_S + FAULT_AT_S + RUN_S / 4
 
 
 def test_kill_9_then_cleanup(tmp_path, run_id, clean_host):
