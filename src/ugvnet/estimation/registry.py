@@ -14,6 +14,10 @@ A factory is called as ``factory(transition, measurement, *, rng, options)`` and
   estimator's own settings, whose names the factory declares in its ``settings`` attribute,
   see :func:`settings`).
 
+A factory may set ``batch_invariant = True`` (:func:`batch_invariant`): each realization's
+result does not depend on which others share the batch, which the chunked summary study
+needs.
+
 A module is imported when one of its estimators is first looked up; an import error inside it
 propagates.
 """
