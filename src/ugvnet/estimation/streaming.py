@@ -179,9 +179,10 @@ class IndexAccumulator:
 
         nees = ix.nees_values(err_post[:, k0:], result.P_post[:, k0:])
         self._nees_sum += nees.sum(axis=0)
-        self._nees_dof += 6.0 * C
+        n = err_post.shape[-1]  # NEES of the whole state: chi^2(n)
+        self._nees_dof += float(n * C)
         self._parts["nees_passed"].append(
-            ix.band_realization_passed(nees, 6, self._conf, self._tol)
+            ix.band_realization_passed(nees, n, self._conf, self._tol)
         )
         self._nis_sum += q.sum(axis=0)
         self._nis_dof += dof.sum(axis=0)

@@ -39,7 +39,7 @@ import numpy as np
 from ugvnet.errors import require
 from ugvnet.estimation import indices as ix
 from ugvnet.estimation import registry
-from ugvnet.estimation.base import FilterResult
+from ugvnet.estimation.base import Estimator, FilterResult, LinearTransition
 from ugvnet.estimation.config import TrackingConfig
 from ugvnet.estimation.models import gauss_markov_transition
 from ugvnet.estimation.pcrlb import Pcrlb, information_sum, pcrlb, pcrlb_recursion
@@ -624,7 +624,9 @@ def run_tracking_study(
     return _run_full(config, phase, times_s, k0)
 
 
-def _estimators(config: TrackingConfig, filter_model: GaussMarkovModel, sensor: RssiSensor):
+def _estimators(
+    config: TrackingConfig, filter_model: GaussMarkovModel, sensor: RssiSensor
+) -> dict[str, Estimator]:
     """{name: estimator} of the configuration, each with its own seeded generator."""
     transition = gauss_markov_transition(filter_model, config.command)
     known = gauss_markov_transition(filter_model, "known")
@@ -637,7 +639,7 @@ def _estimators(config: TrackingConfig, filter_model: GaussMarkovModel, sensor: 
         command_transition=chain.transition,
         command_initial=chain.initial,
     )
-    out = {}
+    out: dict[str, Estimator] = {}
     for name in config.estimators:
         own = dataclasses.replace(
             options, extra=MappingProxyType(dict(config.estimator_params.get(name, {})))
@@ -650,7 +652,7 @@ def _estimators(config: TrackingConfig, filter_model: GaussMarkovModel, sensor: 
 
 def _bound_models(
     truth_model: GaussMarkovModel, filter_model: GaussMarkovModel
-) -> tuple[Any, Any, bool]:
+) -> tuple[LinearTransition, LinearTransition, bool]:
     """(estimator-model transition, true-model transition, whether the two bounds agree).
 
     Both bounds use the known command: a valid lower bound for an estimator that knows the
@@ -805,11 +807,11 @@ def _run_summary(
     elapsed = dict.fromkeys(estimators, 0.0)
     kept: dict[str, FilterResult] = {}
     first: tuple[np.ndarray, ...] = ()
+    phase(f"simulating realizations 1-{min(chunk, R)} of {R} and their RSSI")
     for part in simulate_chunks(config, truth_model, sensor, chunk):
         assert part.measurements is not None  # measured chunks
         if not first:
             first = tuple(a[:1].copy() for a in (part.truth, part.commands, part.measurements))
-        phase(f"simulating realizations {part.done_text} and their RSSI")
         lo = part.truth.min(axis=0) if lo is None else np.minimum(lo, part.truth.min(axis=0))
         hi = part.truth.max(axis=0) if hi is None else np.maximum(hi, part.truth.max(axis=0))
         phase(f"PCRLB information of realizations {part.done_text}")
@@ -832,6 +834,9 @@ def _run_summary(
             if part.rows.start == 0:
                 kept[name] = _first_realization(result)
             del result  # only the sums outlive the chunk
+        if part.rows.stop < R:
+            following = f"{part.rows.stop + 1}-{min(part.rows.stop + chunk, R)} of {R}"
+            phase(f"simulating realizations {following} and their RSSI")
         del part, u
     assert first and lo is not None and hi is not None  # R >= 1
     phase("computing the PCRLB and the indices")
