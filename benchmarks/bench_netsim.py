@@ -14,6 +14,7 @@ machine is shared: wall times are noisy, CPU times less so.
     python benchmarks/bench_netsim.py --search-scaling  # neighbour search alone, N up to 3200
     python benchmarks/bench_netsim.py --macs [--nodes 50 125]  # every MAC, cost vs ideal
     python benchmarks/bench_netsim.py --protocols [--nodes 100] [--mac dcf]  # cost vs aodv
+    python benchmarks/bench_netsim.py --digests     # result digests, to compare two trees
 
 ``--protocols`` runs aodv, locpred and locpred-let on the same scenario (same seed and
 link layer, so the same trace and flow) in one process and prints each one's CPU time,
@@ -21,6 +22,11 @@ frames on the air, CPU per frame and its CPU ratio to ``aodv`` measured in the s
 LocPred sends a Hello from every node every second (AODV only from nodes on active
 routes), so it puts about twice as many frames on the air; the row ``aodv+hellos`` is
 AODV with the same Hello traffic (``hello_mode = "all"``, not suppressed by broadcasts).
+
+``--digests`` prints a digest (sha256 of the metrics without machine timings, then the pcap
+bytes; first 16 hex digits) of 12 runs at 100 nodes: aodv, locpred and locpred-let under
+``ideal`` (100 s) and ``dcf`` (60 s), seed 1 with one flow and seed 2 with three. Run it on
+two trees (``PYTHONPATH`` set to each): a speed change must leave every line the same.
 
 ``--macs`` runs the same scenario (same seed, so the same trace and flow) under every MAC
 of :mod:`ugvnet.netsim.mac_registry` in one process and prints each one's CPU time, kernel
@@ -44,9 +50,13 @@ from __future__ import annotations
 
 import argparse
 import cProfile
+import hashlib
+import json
 import math
 import pstats
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -230,6 +240,23 @@ def protocol_costs(sizes: list[int], duration_s: float, seeds: int, repeat: int,
                 )
 
 
+def digests() -> None:
+    """Metric and pcap digests of the runs listed in the module docstring."""
+    with tempfile.TemporaryDirectory() as tmp:
+        pcap = Path(tmp) / "run.pcap"
+        for protocol in ("aodv", "locpred", "locpred-let"):
+            for mac, duration_s in (("ideal", 100.0), ("dcf", 60.0)):
+                for seed, pairs in ((1, 1), (2, 3)):
+                    raw = scenario(100, duration_s, seed, mac, protocol).model_dump()
+                    raw["traffic"]["pairs"] = pairs
+                    raw["outputs"]["pcap"] = str(pcap)
+                    metrics = simulate(config_from_dict(raw)).metrics
+                    kept = {k: v for k, v in metrics.items() if k not in VOLATILE}
+                    h = hashlib.sha256(json.dumps(kept, sort_keys=True).encode())
+                    h.update(pcap.read_bytes())
+                    print(f"{protocol:>11} {mac:>5} seed {seed}: {h.hexdigest()[:16]}", flush=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--nodes", type=int, nargs="+", default=[50, 100, 125])
@@ -245,7 +272,12 @@ def main() -> None:
     parser.add_argument("--protocols", action="store_true", help="cost of each protocol vs aodv")
     parser.add_argument("--mac", default="ideal", help="MAC of --protocols and --profile")
     parser.add_argument("--protocol", default="aodv", help="protocol of --profile")
+    parser.add_argument("--digests", action="store_true", help="result digests of 12 runs")
     args = parser.parse_args()
+
+    if args.digests:
+        digests()
+        return
 
     if args.protocols:
         protocol_costs(args.nodes, args.duration, args.seeds, args.repeat, args.mac)
