@@ -65,6 +65,21 @@ class CampaignTable:
             for d in range(self.distributions)
         ]
 
+    @property
+    def reach_reference(self) -> str:
+        """The series whose reachability bound the figures draw: AODV, else the first."""
+        return BASELINE if BASELINE in self.protocols else self.protocols[0]
+
+    def shared_reachability(self) -> bool:
+        """Whether every series has the same reachability bound in every run (paired runs
+        on the same motion and range; not so when the range or the mobility is swept, or
+        in paper mode)."""
+        reach = self.values["reachable"]
+        return all(
+            np.array_equal(reach[..., i], reach[..., 0], equal_nan=True)
+            for i in range(1, len(self.protocols))
+        )
+
     def relative(self, name: str, protocol: str, size: int | None = None) -> Estimate:
         """``mean(protocol) / mean(aodv) - 1`` with its paired (or, in paper mode,
         independent-sample) 95 % interval, over ``size`` or every size."""

@@ -155,16 +155,18 @@ def _size_tables(table: CampaignTable) -> list[H.Table]:
             for n in table.sizes
         ]
         out.append(H.Table(header, rows, title=title, note=note))
-    # The reachability bound depends on the motion only: in paired mode every protocol of a
-    # cell shares it, so one column says it; paper mode pins LocPred's nodes, so it differs.
-    reach_protocols = [BASELINE] if table.mode == "paired" else table.protocols
+    # The reachability bound depends on the motion and the range only: in paired mode every
+    # protocol of a cell shares it, so one column says it; paper mode pins LocPred's nodes
+    # and a swept range or mobility changes it, so then each series has its own column.
+    shared = table.shared_reachability()
+    reach_protocols = [table.reach_reference] if shared else table.protocols
     rows = [
         [n, *[fmt_ci(table.mean_ci("reachable", p, n), 3) for p in reach_protocols]]
         for n in table.sizes
     ]
     head = (
         ["N", "all protocols (same motion)"]
-        if table.mode == "paired"
+        if shared
         else ["N", *[label(p) for p in reach_protocols]]
     )
     out.append(

@@ -113,8 +113,11 @@ def versus_n_figure(table: CampaignTable, metric: str, ylabel: str, title: str) 
         offset = (i - (len(table.protocols) - 1) / 2) * step
         ax.errorbar(sizes + offset, mean, yerr=err, marker="o", capsize=3, label=label(protocol))
     if metric == "pdr":
-        reach = [table.mean_ci("reachable", BASELINE, n).value for n in table.sizes]
-        ax.plot(table.sizes, reach, "k--", label="reachability bound")
+        ref = table.reach_reference
+        reach = [table.mean_ci("reachable", ref, n).value for n in table.sizes]
+        shared = table.shared_reachability()
+        name = "reachability bound" if shared else f"reachability bound ({label(ref)})"
+        ax.plot(table.sizes, reach, "k--", label=name)
     ax.set_xticks(table.sizes)
     ax.set_xlabel("number of nodes N")
     ax.set_ylabel(ylabel)
