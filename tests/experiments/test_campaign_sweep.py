@@ -198,3 +198,23 @@ def test_the_python_api_takes_the_new_form_and_merges_tables(tmp_path) -> None:
     frame = c.to_pandas()
     assert sorted(set(frame["protocol"])) == c.config.series
     assert sorted(set(frame["sweep.protocol.params.k_sigma"])) == [1.0, 2.0, 3.0]
+
+
+def test_a_report_of_swept_series_without_aodv_is_written(tmp_path) -> None:
+    from ugvnet.experiments.config import build_campaign
+    from ugvnet.report.campaign_report import write_campaign_report
+
+    campaign = build_campaign(
+        {
+            "name": "no-aodv",
+            "duration_s": 10.0,
+            "simulator": "ugvnet.experiments.synthetic:run",
+            "protocol": {"name": "locpred-let"},
+            "sweep": {"nodes": [10, 20], "channel.range_m": [200.0, 300.0], "distributions": 1},
+        }
+    )
+    run_campaign(campaign, tmp_path)
+    page = write_campaign_report(campaign, tmp_path).read_text()
+    for series in campaign.series:
+        assert series in page
+    assert "the campaign does not run AODV and a LocPred protocol" in page
