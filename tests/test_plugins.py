@@ -102,7 +102,7 @@ def test_a_protocol_registered_only_here_is_refused_for_worker_processes(
 
     monkeypatch.setattr(registry.PROTOCOL_REGISTRY, "_runtime", {})
     registry.register("local-aodv", make_router)
-    campaign = build_campaign({"protocols": ["local-aodv"], "sweep": {"n_nodes": [3]}})
+    campaign = build_campaign({"nodes": 3, "protocol": {"name": "local-aodv"}})
     with pytest.raises(InputError) as info:
         check_worker_visible(campaign)
     assert info.value.field == "protocol.name" and "entry point" in info.value.allowed
@@ -128,7 +128,7 @@ def test_a_protocol_registered_by_the_simulator_module_is_visible_to_workers(
     monkeypatch.setattr(registry.PROTOCOL_REGISTRY, "_runtime", {})
     sys.modules.pop("ugvnet_sim_with_protocol", None)
     campaign = build_campaign(
-        {"protocols": ["sim-aodv"], "simulator": "ugvnet_sim_with_protocol:run"}
+        {"protocol": {"name": "sim-aodv"}, "simulator": "ugvnet_sim_with_protocol:run"}
     )
     check_worker_visible(campaign)  # no error: workers import the simulator module too
     sys.modules.pop("ugvnet_sim_with_protocol")

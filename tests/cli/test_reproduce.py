@@ -16,11 +16,16 @@ TINY = """
 name = "tiny-reproduce"
 seed = 3
 duration_s = 4.0
-protocols = {protocols}
-[network]
-area_m = [1000.0, 800.0]
+[area]
+width_m = 1000.0
+height_m = 800.0
+[channel]
+model = "rician"
+[mobility]
+params = {{ speed_mps = 45.0, pause_s = 0.0 }}
 [sweep]
-n_nodes = [50]
+nodes = [50]
+"protocol.name" = {protocols}
 distributions = 1
 pairs = 2
 """

@@ -75,6 +75,11 @@ def test_an_old_style_file_keeps_the_old_campaign_defaults() -> None:
         ({"sweep": {"channel.range_m": 200}}, "sweep.channel.range_m", "a non-empty list"),
         ({"sweep": {"channel.range_m": [200, 200.0]}}, "sweep.channel.range_m", "distinct"),
         ({"sweep": {"seed": [1, 2]}}, "sweep.seed", "campaign seed"),
+        (
+            {"sweep": {"duration_s": [5.0, 10.0], "traffic.start_s": [1.0, 7.0]}},
+            "sweep",
+            "go together",
+        ),
         ({"traffic": {"flows": [{"src": 0, "dst": 1}]}}, "traffic.flows", "one flow per"),
         ({"sweep": {"channel": [{}], "channel.range_m": [1]}}, "sweep.channel", "contain"),
         (

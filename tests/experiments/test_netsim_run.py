@@ -10,13 +10,16 @@ from ugvnet.experiments.config import build_campaign
 from ugvnet.experiments.expand import expand
 from ugvnet.routing import registry
 
+PAPER_PROTOCOLS = ["aodv", "locpred", "locpred-let"]
 
-def small(**overrides):
+
+def small(protocols=PAPER_PROTOCOLS, **overrides):
     data = {
         "seed": 4,
         "duration_s": 12.0,
-        "network": {"range_m": 400.0, "area_m": [800.0, 600.0]},
-        "sweep": {"n_nodes": [8], "distributions": 2, "pairs": 2},
+        "area": {"width_m": 800.0, "height_m": 600.0},
+        "channel": {"model": "rician", "range_m": 400.0},
+        "sweep": {"nodes": [8], "protocol.name": protocols, "distributions": 2, "pairs": 2},
     }
     data.update(overrides)
     return build_campaign(data)
@@ -35,21 +38,18 @@ def test_run_spec_maps_onto_the_simulator_configuration() -> None:
 
 
 def test_campaign_can_ask_for_carrier_sense() -> None:
-    net = {"range_m": 400.0, "area_m": [800.0, 600.0], "collisions": True, "mac": "csma"}
-    run = expand(small(network=net))[0]
+    run = expand(small(link={"collisions": True, "mac": "csma"}))[0]
     cfg = netsim_run.simulation_config(run)
     assert cfg.link.mac == "csma" and cfg.link.collisions
     assert run.run_id != expand(small())[0].run_id
 
 
 def test_campaign_can_ask_for_dcf_and_still_accepts_none() -> None:
-    net = {"range_m": 400.0, "area_m": [800.0, 600.0], "mac": "dcf"}
-    cfg = netsim_run.simulation_config(expand(small(network=net))[0])
+    cfg = netsim_run.simulation_config(expand(small(link={"mac": "dcf"}))[0])
     assert cfg.link.mac == "dcf"
-    legacy = {"range_m": 400.0, "area_m": [800.0, 600.0], "mac": "none"}
-    assert netsim_run.simulation_config(expand(small(network=legacy))[0]).link.mac == "ideal"
+    assert netsim_run.simulation_config(expand(small(link={"mac": "none"}))[0]).link.mac == "ideal"
     with pytest.raises(InputError):
-        expand(small(network={"mac": "aloha"}))
+        expand(small(link={"mac": "aloha"}))
 
 
 def test_protocols_and_pairs_of_a_distribution_share_the_mobility_trace() -> None:

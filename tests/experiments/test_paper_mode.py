@@ -20,7 +20,16 @@ def test_source_is_the_converged_ekf_estimate_of_one_trajectory() -> None:
 
 def test_expansion_uses_the_same_source_for_every_locpred_run() -> None:
     campaign = build_campaign(
-        {"mode": "paper", "seed": 9, "sweep": {"n_nodes": [10, 20], "distributions": 2, "pairs": 2}}
+        {
+            "mode": "paper",
+            "seed": 9,
+            "sweep": {
+                "nodes": [10, 20],
+                "protocol.name": ["aodv", "locpred", "locpred-let"],
+                "distributions": 2,
+                "pairs": 2,
+            },
+        }
     )
     estimate = ekf_source_position(campaign)
     pinned = {r.pinned[0] for r in expand(campaign) if r.protocol != "aodv"}

@@ -14,9 +14,14 @@ def _cell():
         {
             "seed": 4,
             "duration_s": 5.0,
-            "network": {"range_m": 400.0, "area_m": [800.0, 600.0]},
-            "sweep": {"n_nodes": [8], "distributions": 1, "pairs": 1},
-            "protocols": ["aodv", "locpred"],
+            "area": {"width_m": 800.0, "height_m": 600.0},
+            "channel": {"model": "rician", "range_m": 400.0},
+            "sweep": {
+                "nodes": [8],
+                "protocol.name": ["aodv", "locpred"],
+                "distributions": 1,
+                "pairs": 1,
+            },
         }
     )
     return cell_runs(expand(campaign), 8, 0, 0)

@@ -27,8 +27,10 @@ Two modes (see docs/experiments.md):
 
 from __future__ import annotations
 
+import itertools
 import json
-from functools import cached_property
+from dataclasses import dataclass
+from functools import lru_cache
 from importlib import resources
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -103,16 +105,14 @@ class PaperModeConfig(StrictModel):
     trajectory_s: Annotated[float, Field(gt=0, le=1e7)] = 150.0
 
 
+@dataclass(frozen=True)
 class Cell:
     """One combination of axis values: ``axes`` (path -> value, the file's axis order) and
     the simulate configuration it gives (``config``, validated; seed and flows are still
     the base's: the expansion sets them per run)."""
 
-    __slots__ = ("axes", "config")
-
-    def __init__(self, axes: dict[str, Any], config: SimulationConfig) -> None:
-        self.axes = axes
-        self.config = config
+    axes: dict[str, Any]
+    config: SimulationConfig
 
     @property
     def series(self) -> str:
@@ -198,6 +198,7 @@ class CampaignConfig(StrictModel):
                 f"at least paper.converged_time_s ({self.paper.converged_time_s:g} s)",
             )
         _check_axes(self)
+        self.cells  # every combination validated now, at the edge (and cached)  # noqa: B018
         return self
 
     # ----------------------------------------------------------------- derived views
@@ -211,10 +212,10 @@ class CampaignConfig(StrictModel):
         """The base run length, seconds (an axis may change it per cell)."""
         return self.base.duration_s
 
-    @cached_property
-    def cells(self) -> list[Cell]:
+    @property
+    def cells(self) -> tuple[Cell, ...]:
         """Every combination of axis values (the first axis varies slowest)."""
-        return _cells(self)
+        return _cells(self.model_dump_json(include={"base", "sweep"}))
 
     @property
     def sizes(self) -> list[int]:
@@ -319,11 +320,13 @@ def _check_axes(campaign: CampaignConfig) -> None:
             )
 
 
-def _cells(campaign: CampaignConfig) -> list[Cell]:
-    import itertools
-
-    axes = campaign.sweep.axes
-    base = campaign.base.model_dump(mode="json")
+@lru_cache(maxsize=16)
+def _cells(base_and_sweep_json: str) -> tuple[Cell, ...]:
+    """The cells of a campaign, from its base and sweep as JSON (a pure function of its
+    text, so the cache never hands out the cells of an edited campaign)."""
+    data = json.loads(base_and_sweep_json)
+    axes = data["sweep"]["axes"]
+    base = data["base"]
     out = []
     for values in itertools.product(*axes.values()):
         chosen = dict(zip(axes, values, strict=True))
@@ -335,7 +338,7 @@ def _cells(campaign: CampaignConfig) -> list[Cell]:
         except InputError as exc:  # valid alone, not together (e.g. two time axes)
             raise InputError("sweep", chosen, f"axis values that go together: {exc}") from None
         out.append(Cell(chosen, config))
-    return out
+    return tuple(out)
 
 
 def _campaign_error(exc: InputError) -> InputError:
