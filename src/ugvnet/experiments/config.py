@@ -254,11 +254,8 @@ class CampaignConfig(StrictModel):
 
 
 def _unique(values: Any) -> list[Any]:
-    out: list[Any] = []
-    for v in values:
-        if v not in out:
-            out.append(v)
-    return out
+    """The distinct ``values`` in order of first appearance."""
+    return list(dict.fromkeys(values))
 
 
 def _axis_error(path: str, value: Any, exc: InputError) -> InputError:
