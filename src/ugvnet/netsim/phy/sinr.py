@@ -118,8 +118,11 @@ class SinrPhy:
             # any other channel is taken as a unit disk: a fixed power within range
             self.tx_power_mw = dbm_to_mw(cast(UnitDiskChannel, channel).tx_power_dbm)
         self.reach_m = self.search_radius_m(channel, config)
-        # per node: summed incoming power (mW) and how many frames make it up
+        # per node: summed incoming power (mW), kept with Neumaier compensation because a
+        # frame leaving the air is subtracted: a strong near frame would otherwise leave a
+        # rounding residue larger than the noise floor (a few 1e-4 dB of error) behind it
         self.power_mw = np.zeros(n)
+        self.power_comp_mw = np.zeros(n)
         self.n_signals = np.zeros(n, dtype=np.int64)
         # per node: the frame it decodes (serial, -1 none), its power, threshold, still ok
         self.lock = np.full(n, -1, dtype=np.int64)
@@ -141,6 +144,19 @@ class SinrPhy:
         floor_db = config.power_at_range_dbm - noise_dbm(config) + config.interference_floor_db
         reach = channel.range_m * 10.0 ** (max(floor_db, 0.0) / (10.0 * channel.path_loss_exponent))
         return max(reach, channel.candidate_radius_m)
+
+    def _add_power(self, rx: np.ndarray, delta_mw: np.ndarray) -> np.ndarray:
+        """Add ``delta_mw`` to the power sums of nodes ``rx`` (Neumaier's compensated
+        summation); return their new totals (mW)."""
+        old = self.power_mw[rx]
+        new = old + delta_mw
+        lost = np.where(
+            np.abs(old) >= np.abs(delta_mw), (old - new) + delta_mw, (delta_mw - new) + old
+        )
+        comp = self.power_comp_mw[rx] + lost
+        self.power_mw[rx] = new
+        self.power_comp_mw[rx] = comp
+        return new + comp
 
     def sinr_ok(self, signal_mw: float, total_mw: float, rate_bps: float) -> bool:
         """The decoding rule at one instant: ``S / (N + I - S) >= threshold(rate)``."""
@@ -168,8 +184,7 @@ class SinrPhy:
         self.tx_until[sender] = t_end
         if rx.size == 0:
             return sig, np.array([sender])
-        total = self.power_mw[rx] + p
-        self.power_mw[rx] = total
+        total = self._add_power(rx, p)
         self.n_signals[rx] += 1
         noise = self.noise_mw
         locked = self.lock[rx] >= 0
@@ -211,8 +226,11 @@ class SinrPhy:
             return rx, rx
         left = self.n_signals[rx] - 1
         self.n_signals[rx] = left
-        # subtracting leaves rounding residue; a node with no frame left hears nothing
-        self.power_mw[rx] = np.where(left > 0, self.power_mw[rx] - sig.power_mw, 0.0)
+        self._add_power(rx, -sig.power_mw)
+        # a node with no frame left hears nothing: clear what rounding left
+        silent = rx[left == 0]
+        self.power_mw[silent] = 0.0
+        self.power_comp_mw[silent] = 0.0
         mine = self.lock[rx] == sig.serial
         if not mine.any():
             return rx[:0], rx[:0]
