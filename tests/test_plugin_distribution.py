@@ -104,14 +104,14 @@ def test_cli_help_and_errors_list_the_plugin(plugin_env, tmp_path):
 
 CAMPAIGN = """
 name = "plugin"
+nodes = 4
 duration_s = 5.0
-protocols = ["myproto", "aodv"]
-[network]
-channel = "unit-disk"
+[channel]
+model = "unit-disk"
 [mobility]
 model = "mymodel"
 [sweep]
-n_nodes = [4]
+"protocol.name" = ["myproto", "aodv"]
 distributions = 1
 pairs = 2
 """
@@ -134,6 +134,7 @@ def test_campaign_workers_load_the_plugin(plugin_env, tmp_path, backend):
         cwd=tmp_path,
     )
     assert res.returncode == 0, res.stdout + res.stderr
+    assert "deprecated" not in res.stderr  # README shows the current schema
     with ResultStore.open_existing(tmp_path / "out") as store:
         records = store.records()
     assert len(records) == 4 and all(r.status == "ok" for r in records)
