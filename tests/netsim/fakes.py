@@ -48,8 +48,10 @@ class StaticRouteRouter(Router):
             return [Deliver(packet)]
         if packet.ttl <= 1 and packet.src != self.address:
             return [Drop(packet, DropReason.TTL_EXPIRED)]
-        if packet.src != self.address:
-            packet.ttl -= 1
+        if packet.src != self.address:  # headers are immutable: forward an updated copy
+            packet = packet.with_routing(
+                packet.ttl - 1, packet.hops + 1, packet.visited, packet.local_hops
+            )
         hop = self.next_hop.get((self.address, packet.dst))
         if hop is None:
             return [Drop(packet, DropReason.NO_ROUTE)]

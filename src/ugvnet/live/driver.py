@@ -40,7 +40,6 @@ import numpy as np
 from ugvnet.live.dataplane import RADIO_MARK, TunDataPlane
 from ugvnet.live.wire import (
     ENCAP_PORT,
-    LOCAL_HOPS_KEY,
     WireError,
     cbr_uid_of,
     decode_data,
@@ -75,7 +74,6 @@ from ugvnet.routing.base import (
 #: ``IP_RECVTTL`` from <linux/in.h> (the socket module does not export it).
 IP_RECVTTL = 12
 _INT = struct.Struct("i")
-_IP_KEY = "live.ip"  # DataPacket.extra: the application's IPv4 packet
 _ADHOC_NET = 0x0A000000
 _ADHOC_MASK = 0xFFFF0000
 
@@ -254,7 +252,7 @@ class LiveDriver:
             except WireError:
                 self.counters["data_malformed"] += 1
                 continue
-            packet = self._packet(ip_packet, visited, local_hops)
+            packet = self._packet(ip_packet, tuple(visited), local_hops)
             if packet is None:
                 self.counters["data_malformed"] += 1
                 continue
@@ -267,14 +265,18 @@ class LiveDriver:
             ip_packet = self.dataplane.read()
             if ip_packet is None:
                 return
-            packet = self._packet(ip_packet, [], 0)
+            packet = self._packet(ip_packet, (), 0)
             if packet is None or packet.src != self.address:
                 self.counters["tun_not_routable"] += 1  # IPv6, broadcast, foreign source
                 continue
             self.counters["app_packets"] += 1
             self._handle(AppSend(packet))
 
-    def _packet(self, ip_packet: bytes, visited: list[int], local_hops: int) -> DataPacket | None:
+    def _packet(
+        self, ip_packet: bytes, visited: tuple[int, ...], local_hops: int
+    ) -> DataPacket | None:
+        """The header of ``ip_packet``: from the TUN (nothing visited yet) or as the
+        neighbour sent it (``visited`` ends with that neighbour)."""
         fields = ipv4_fields(ip_packet)
         if fields is None:
             return None
@@ -282,9 +284,6 @@ class LiveDriver:
         if src is None or dst is None:
             return None
         self._uid += 1
-        extra: dict[str, Any] = {_IP_KEY: ip_packet}
-        if local_hops:
-            extra[LOCAL_HOPS_KEY] = local_hops
         return DataPacket(
             uid=self._uid,
             src=src,
@@ -292,9 +291,10 @@ class LiveDriver:
             size_bytes=len(ip_packet),
             created_s=self.now(),
             ttl=fields[2],
-            hops=len(visited),
+            hops=max(len(visited) - 1, 0),
             visited=visited,
-            extra=extra,
+            local_hops=local_hops,
+            datagram=ip_packet,
         )
 
     def _fire(self, key: Hashable) -> None:
@@ -324,7 +324,7 @@ class LiveDriver:
                 self._deliver(action.packet)
             elif isinstance(action, Drop):
                 self.drops[str(action.reason)] += 1
-                uid = cbr_uid_of(action.packet.extra[_IP_KEY], self.cbr_port)
+                uid = cbr_uid_of(action.packet.datagram, self.cbr_port)
                 if uid is not None:
                     self.dropped[uid] = str(action.reason)
             else:
@@ -358,13 +358,12 @@ class LiveDriver:
     def _send_data(self, action: SendData, now: float) -> None:
         assert self._data is not None
         packet = action.packet
-        ip_packet = with_ttl(packet.extra[_IP_KEY], packet.ttl)
-        if packet.src == self.address and packet.first_tx_s is None:
-            packet.first_tx_s = now
+        ip_packet = with_ttl(packet.datagram, packet.ttl)
+        if packet.src == self.address:
             uid = cbr_uid_of(ip_packet, self.cbr_port)
-            if uid is not None:
+            if uid is not None and uid not in self.first_tx:
                 self.first_tx[uid] = time.monotonic()
-        datagram = encode_data(packet.visited, packet.extra.get(LOCAL_HOPS_KEY, 0), ip_packet)
+        datagram = encode_data(packet.visited, packet.local_hops, ip_packet)
         self._data.setsockopt(socket.IPPROTO_IP, socket.IP_TTL, 1)
         try:
             self._data.sendto(datagram, (node_to_ipv4(action.next_hop), ENCAP_PORT))
@@ -375,10 +374,10 @@ class LiveDriver:
         self.counters["data_tx"] += 1
 
     def _deliver(self, packet: DataPacket) -> None:
-        ip_packet = with_ttl(packet.extra[_IP_KEY], packet.ttl)
+        ip_packet = with_ttl(packet.datagram, packet.ttl)
         uid = cbr_uid_of(ip_packet, self.cbr_port)
         if uid is not None:
-            self.delivered_paths[uid] = [*packet.visited, self.address]
+            self.delivered_paths[uid] = list(packet.visited)  # the router appended us
         self.counters["data_delivered"] += 1
         if self.dataplane is not None:
             self.dataplane.write(ip_packet)

@@ -6,13 +6,13 @@ datagram unchanged. Data packets travel hop by hop inside a UDP datagram to port
 :class:`~ugvnet.routing.base.DataPacket` that are not in an IPv4 header must travel with
 the packet (LocPred's loop guard ``visited`` and its local-hop count). Layout, big-endian::
 
-    0  magic 0x55 0x47 ("UG")   2  version (1)   3  local hops (``extra`` key below)
+    0  magic 0x55 0x47 ("UG")   2  version (1)   3  local hops (``local_hops``)
     4  n = number of visited nodes (0-255)       5  n x u16 node indices, source first
     5 + 2n  the application's IPv4 packet, its TTL as the router last set it
 
-``hops`` is ``len(visited)`` (AODV appends to both together). The application's payload is
-not touched; the inner IPv4 TTL is the packet's ``ttl`` (rewritten with a fresh header
-checksum at each hop), so the destination application sees ``sent TTL - (hops - 1)``.
+``hops`` is ``len(visited) - 1`` (the sender is the last visited node). The application's
+payload is not touched; the inner IPv4 TTL is the packet's ``ttl`` (rewritten with a fresh
+header checksum at each hop), so the destination application sees ``sent TTL - (hops - 1)``.
 
 The CBR payload of the emulator is the simulator's: ``(flow u32, seq u32, uid u64)``
 big-endian, then zeros (``netsim/pcap.py``).
@@ -21,6 +21,7 @@ big-endian, then zeros (``netsim/pcap.py``).
 from __future__ import annotations
 
 import struct
+from collections.abc import Sequence
 
 from ugvnet.routing.aodv.messages import MAX_NODE_INDEX
 
@@ -28,9 +29,6 @@ from ugvnet.routing.aodv.messages import MAX_NODE_INDEX
 ENCAP_PORT = 6540
 ENCAP_MAGIC = b"UG"
 ENCAP_VERSION = 1
-#: ``DataPacket.extra`` integer fields that travel in the header, by position (LocPred's
-#: local-forwarding count; the only one a registered router uses).
-LOCAL_HOPS_KEY = "locpred_local_hops"
 _HEAD = struct.Struct(">2sBBB")
 CBR_HEAD = struct.Struct(">IIQ")
 IPV4_MIN_HEADER = 20
@@ -40,7 +38,7 @@ class WireError(ValueError):
     """A datagram that is not a well-formed encapsulated packet."""
 
 
-def encode_data(visited: list[int], local_hops: int, ip_packet: bytes) -> bytes:
+def encode_data(visited: Sequence[int], local_hops: int, ip_packet: bytes) -> bytes:
     """The encapsulation of ``ip_packet`` with its routing fields (see module docstring)."""
     if len(visited) > 255:
         raise WireError(f"{len(visited)} visited nodes (at most 255 fit)")

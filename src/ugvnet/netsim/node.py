@@ -10,8 +10,9 @@ order:
   1 is not sent (counted as ``control_ttl_drops``). The receiver sees the TTL the sender
   put in the header; decrementing it before a re-broadcast is the router's job (as AODV
   implementations read the IP TTL of a received RREQ).
-- ``SendData``: the datagram goes to the FIFO transmit queue; the source's first
-  transmission sets ``DataPacket.first_tx_s``.
+- ``SendData``: the datagram goes to the FIFO transmit queue, with the header the router
+  returned (headers are immutable: the driver never changes one); the MAC reports the
+  source's first transmission to the metrics (``MetricsCollector.first_transmission``).
 - ``Deliver`` / ``Drop``: counted in the metrics.
 - ``SetTimer`` / ``CancelTimer``: kernel entries by key, replaced or cancelled lazily.
 

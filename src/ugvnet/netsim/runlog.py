@@ -122,8 +122,7 @@ class RunRecorder(NodeService):
             self.control.append((t_s, frame.sender, frame.next_hop, frame.ttl, frame.payload))
         elif kind == DATA:  # ARP frames (optional ARP) are not routing traffic: not shown
             packet = frame.packet
-            local = packet.extra.get("locpred_local_hops", 0)
-            self.data.append((t_s, frame.sender, frame.next_hop, packet.uid, local))
+            self.data.append((t_s, frame.sender, frame.next_hop, packet.uid, packet.local_hops))
 
     # ------------------------------------------------------------------ sampling
     def step(

@@ -13,9 +13,8 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Hashable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from enum import StrEnum
-from typing import Any
 
 BROADCAST = -1
 AODV_PORT = 654
@@ -34,14 +33,32 @@ class DropReason(StrEnum):
     LOOP = "loop"  # would revisit a node (local forwarding guard)
 
 
-@dataclass(slots=True, eq=False)
+@dataclass(frozen=True, slots=True)
 class DataPacket:
-    """An application datagram (CBR over UDP) as routers see it.
+    """An application datagram (CBR over UDP) as routers see it: an immutable header.
 
-    ``created_s`` is when the application generated it; ``first_tx_s`` is set by the driver
-    when the source first puts it on the air (the paper's delay excludes route discovery,
-    so it is measured from there). ``visited`` lists the nodes that have forwarded it
-    (source first); routers that forward locally use it to avoid loops.
+    Nobody edits a header. A router that changes one of its fields makes a new header
+    (:meth:`with_routing`) and returns it in its actions (``SendData``, ``Deliver``,
+    ``Drop``); a header once handed to a driver never changes, so the copy in a frame, in a
+    router's buffer and in a neighbour's reception cannot disagree. Each field has one
+    owner:
+
+    - the creator of the packet (the application, i.e. the simulator's traffic source or
+      the live driver's TUN reader) sets ``uid``, ``src``, ``dst``, ``size_bytes``,
+      ``created_s`` (s), ``flow``, ``seq``, the initial ``ttl`` and ``datagram``;
+    - routers set ``ttl``, ``hops``, ``visited`` and ``local_hops``.
+
+    What drivers measure about a packet (the source's first transmission, for the delay
+    without route discovery) they keep in their own tables, keyed by ``uid``.
+
+    ``visited`` lists the nodes that have held the packet, source first: a router appends
+    itself when it takes the packet (from the application or from a neighbour), so the
+    header a node sends ends with that node. ``hops`` counts the links it crossed
+    (``len(visited) - 1`` once a router has taken it). Each forwarding node decrements
+    ``ttl`` (the IP TTL). ``local_hops`` counts AODV-LocPred's local-forwarding decisions
+    (§4.2.1); AODV carries it unchanged. ``datagram`` holds the application's bytes where a
+    driver needs them back (the live driver's IPv4 packet); routers carry it unchanged and
+    the simulator leaves it empty.
     """
 
     uid: int
@@ -52,10 +69,33 @@ class DataPacket:
     flow: int = 0
     seq: int = 0
     ttl: int = 64
-    first_tx_s: float | None = None
     hops: int = 0
-    visited: list[int] = field(default_factory=list)
-    extra: dict[str, Any] = field(default_factory=dict)
+    visited: tuple[int, ...] = ()
+    local_hops: int = 0
+    datagram: bytes = b""
+
+    def with_routing(
+        self, ttl: int, hops: int, visited: tuple[int, ...], local_hops: int
+    ) -> DataPacket:
+        """A copy with the router-owned fields replaced (the application's fields kept).
+
+        Written out rather than :func:`dataclasses.replace`, which costs several times
+        more: routers call this at every hop.
+        """
+        return DataPacket(
+            self.uid,
+            self.src,
+            self.dst,
+            self.size_bytes,
+            self.created_s,
+            self.flow,
+            self.seq,
+            ttl,
+            hops,
+            visited,
+            local_hops,
+            self.datagram,
+        )
 
 
 # ----------------------------------------------------------------------------- events
@@ -95,6 +135,7 @@ class LinkFailure:
     """Link-layer feedback: a unicast to ``next_hop`` could not be delivered.
 
     Exactly one of ``packet`` (a data packet) or ``payload`` (a control message) is set.
+    ``packet`` is the header exactly as the router put it in the failed ``SendData``.
     """
 
     next_hop: int

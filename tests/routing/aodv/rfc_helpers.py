@@ -5,7 +5,7 @@ from __future__ import annotations
 from ugvnet.routing.aodv.messages import Rerr, Rrep, Rreq, decode, encode
 from ugvnet.routing.aodv.params import AodvParams
 from ugvnet.routing.aodv.router import AodvRouter
-from ugvnet.routing.base import ControlReceived, DataPacket, SendControl, SetTimer
+from ugvnet.routing.base import ControlReceived, DataPacket, SendControl, SendData, SetTimer
 
 
 def sent(actions: list, kind: type | None = None) -> list[tuple[object, SendControl]]:
@@ -19,6 +19,11 @@ def sent(actions: list, kind: type | None = None) -> list[tuple[object, SendCont
     return out
 
 
+def data_sent(actions: list) -> list[DataPacket]:
+    """The headers of the ``SendData`` actions among ``actions``, in order."""
+    return [a.packet for a in actions if isinstance(a, SendData)]
+
+
 def timers(actions: list, tag: str) -> list[SetTimer]:
     """The SetTimer actions whose key starts with ``tag``."""
     return [a for a in actions if isinstance(a, SetTimer) and a.key[0] == tag]
@@ -30,11 +35,9 @@ def pkt(uid: int = 0, src: int = 0, dst: int = 5, t: float = 0.0, ttl: int = 64)
 
 
 def fwd_pkt(uid: int = 0, src: int = 0, dst: int = 5, t: float = 0.0) -> DataPacket:
-    """A packet as it arrives from its source ``src`` (which transmitted it once)."""
-    p = pkt(uid, src, dst, t)
-    p.visited.append(src)
-    p.hops = 1
-    return p
+    """A packet as it arrives from its source ``src``: the header the source sent, which
+    records the source's visit and no link crossed yet."""
+    return DataPacket(uid=uid, src=src, dst=dst, size_bytes=512, created_s=t, visited=(src,))
 
 
 def rx(router: AodvRouter, now: float, msg: object, sender: int, ttl: int = 1) -> list:

@@ -75,7 +75,7 @@ def test_a_subclass_can_collect_rreq_copies_and_answer_the_best() -> None:
     rreps = [(n, a.next_hop) for _, n, a, m in net.control(kind=Rrep) if m.orig == 0]
     assert rreps[0] == (3, 2)  # the destination answered through 2, not the first copy (1)
     ((_, _, p),) = net.delivered
-    assert p.visited == [0, 2]
+    assert p.visited == (0, 2, 3)
 
 
 def test_forwarded_rreqs_carry_the_extensions_the_hook_builds() -> None:
@@ -133,10 +133,10 @@ class LocalForwarder(AodvRouter):
 def test_forward_without_route_can_forward_locally_and_fall_back() -> None:
     r = LocalForwarder(3)
     r.handle(0.0, ControlReceived(encode(make_hello(7, 1, 2000)), 7, 1))
-    p = DataPacket(uid=1, src=0, dst=9, size_bytes=10, created_s=0.0, visited=[0])
-    assert r.handle(0.5, DataReceived(p, sender=0)) == [SendData(p, 7)]
-    assert p.visited == [0, 3]
-    q = DataPacket(uid=2, src=0, dst=9, size_bytes=10, created_s=0.0, visited=[0, 7])
+    p = DataPacket(uid=1, src=0, dst=9, size_bytes=10, created_s=0.0, visited=(0,))
+    (send,) = r.handle(0.5, DataReceived(p, sender=0))
+    assert isinstance(send, SendData) and (send.next_hop, send.packet.visited) == (7, (0, 3))
+    q = DataPacket(uid=2, src=0, dst=9, size_bytes=10, created_s=0.0, visited=(0, 7))
     out = r.handle(0.6, DataReceived(q, sender=7))  # no unvisited neighbour: RFC default
     assert [type(a).__name__ for a in out] == ["SendControl", "Drop"]
 

@@ -77,9 +77,10 @@ def test_no_packet_visits_a_node_twice_while_links_break(g, data) -> None:
     net.run(30.0)
     for _, node, p in net.delivered:
         assert node == p.dst
-        path = p.visited + [p.dst]
+        path = p.visited  # the destination records itself too
+        assert path[0] == p.src and path[-1] == p.dst
         assert len(set(path)) == len(path), f"loop: {path}"
-        assert p.hops == len(p.visited)
+        assert p.hops == len(path) - 1
     for _, _, p, _ in net.dropped:
         assert len(set(p.visited)) == len(p.visited), f"loop before drop: {p.visited}"
     generated = 12 * len(flows)

@@ -112,7 +112,8 @@ def test_buffered_data_is_sent_once_the_route_arrives() -> None:
     e = r.routes.valid(9, 0.2)
     assert (e.next_hop, e.hop_count, e.dest_seq) == (5, 3, 4)
     assert e.lifetime_s == pytest.approx(max(6.2, 0.2 + 3.0))
-    assert data[0].packet.visited == [0] and data[0].packet.hops == 1
+    # the source's header: its own visit recorded, no link crossed yet
+    assert data[0].packet.visited == (0,) and data[0].packet.hops == 0
 
 
 def test_buffered_data_times_out_with_buffer_timeout() -> None:
@@ -343,12 +344,14 @@ def test_data_forwarding_refreshes_lifetimes_and_header() -> None:
     r = AodvRouter(3)
     rx(r, 0.0, Rreq(1, 9, 0, orig=0, orig_seq=1, hop_count=1, unknown_seq=True), sender=1, ttl=5)
     rx(r, 0.05, Rrep(dest=9, dest_seq=2, orig=0, lifetime_ms=1000, hop_count=1), sender=5)
-    p = pkt(src=0, dst=9, ttl=10)
-    p.visited.extend([0, 1])
-    p.hops = 2
+    p = DataPacket(
+        uid=0, src=0, dst=9, size_bytes=512, created_s=0.0, ttl=10, hops=1, visited=(0, 1)
+    )
     out = r.handle(0.9, DataReceived(p, sender=1))
-    assert out == [SendData(p, 5)]
-    assert p.ttl == 9 and p.visited == [0, 1, 3] and p.hops == 3
+    ((send,),) = [out]
+    assert isinstance(send, SendData) and send.next_hop == 5
+    assert (send.packet.ttl, send.packet.visited, send.packet.hops) == (9, (0, 1, 3), 2)
+    assert (p.ttl, p.visited, p.hops) == (10, (0, 1), 1)  # the received header is untouched
     for dest in (9, 5, 0, 1):  # destination, next hop, source, previous hop (§6.2)
         assert r.routes.valid(dest, 0.9).lifetime_s >= 0.9 + 3.0
 
@@ -466,10 +469,12 @@ def test_link_failure_at_source_rebuffers_and_rediscovers() -> None:
     rx(r, 0.0, Rrep(dest=9, dest_seq=1, orig=0, lifetime_ms=6000, hop_count=1), sender=1)
     p = pkt(uid=4)
     (send,) = r.handle(0.1, AppSend(p))
-    assert send == SendData(p, 1)
-    out = r.handle(0.11, LinkFailure(1, packet=p))
-    assert p.visited == [] and p.hops == 0  # failed transmission undone
+    assert send == SendData(DataPacket(4, 0, 9, 512, 0.0, visited=(0,)), 1)
+    out = r.handle(0.11, LinkFailure(1, packet=send.packet))
     assert r.buffered(9) == 1 and len(sent(out, Rreq)) == 1
+    # a new route: the packet leaves with the header of the failed send, not visited twice
+    again = rx(r, 0.2, Rrep(dest=9, dest_seq=2, orig=0, lifetime_ms=6000, hop_count=1), sender=2)
+    assert [a for a in again if isinstance(a, SendData)] == [SendData(send.packet, 2)]
 
 
 def test_malformed_control_is_counted_not_raised() -> None:

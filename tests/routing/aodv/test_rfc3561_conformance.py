@@ -11,7 +11,7 @@ from __future__ import annotations
 import struct
 
 import pytest
-from rfc_helpers import fwd_pkt, pkt, relay_with_route, rerr, rx, sent, timers
+from rfc_helpers import data_sent, fwd_pkt, pkt, relay_with_route, rerr, rx, sent, timers
 
 from ugvnet.config_io import build_model
 from ugvnet.errors import InputError
@@ -454,7 +454,7 @@ def test_6_10_link_layer_feedback_is_corrective_action() -> None:
     action by following the methods specified in Section 6.11" (link-layer feedback)."""
     r, _ = relay_with_route()
     p = fwd_pkt(uid=4)
-    r.handle(0.5, DataReceived(p, 0))
+    (p,) = data_sent(r.handle(0.5, DataReceived(p, 0)))  # the header 1 sent
     out = r.handle(0.6, LinkFailure(2, packet=p))
     ((m, _),) = sent(out, Rerr)
     assert dict(m.unreachable)[5] == 9  # incremented (§6.11 rule 1)
@@ -536,7 +536,7 @@ def repair_params(**kw: object) -> AodvParams:
 def repairing_relay(hops_beyond: int = 2) -> tuple[AodvRouter, list]:
     r, _ = relay_with_route(params=repair_params(), hops_beyond=hops_beyond)
     p = fwd_pkt(uid=4)
-    r.handle(0.5, DataReceived(p, 0))
+    (p,) = data_sent(r.handle(0.5, DataReceived(p, 0)))  # the header 1 sent
     return r, r.handle(0.6, LinkFailure(2, packet=p))
 
 
@@ -599,7 +599,7 @@ def test_6_12_other_routes_over_the_link_are_invalidated() -> None:
     rx(r, 0.1, Rreq(3, dest=6, dest_seq=0, orig=0, orig_seq=2, unknown_seq=True), 0, ttl=5)
     rx(r, 0.1, Rrep(dest=6, dest_seq=2, orig=0, lifetime_ms=6000, hop_count=1), 2, ttl=3)
     p = fwd_pkt(uid=4)
-    r.handle(0.5, DataReceived(p, 0))
+    (p,) = data_sent(r.handle(0.5, DataReceived(p, 0)))  # the header 1 sent
     out = r.handle(0.6, LinkFailure(2, packet=p))
     assert r.routes.valid(6, 0.6) is None
     ((m, _),) = sent(out, Rerr)
@@ -610,7 +610,7 @@ def test_6_12_local_repair_off_by_default() -> None:
     """§6.12 "MAY choose to repair": off by default (as ns-3): a break sends the RERR at once."""
     r, _ = relay_with_route()
     p = fwd_pkt(uid=4)
-    r.handle(0.5, DataReceived(p, 0))
+    (p,) = data_sent(r.handle(0.5, DataReceived(p, 0)))  # the header 1 sent
     out = r.handle(0.6, LinkFailure(2, packet=p))
     assert sent(out, Rerr) and not sent(out, Rreq)
 
@@ -709,7 +709,7 @@ def test_6_12_repair_ttl_follows_min_repair_and_local_add_ttl(
         params=repair_params(local_add_ttl=local_add_ttl), hops_beyond=hops_beyond
     )
     p = fwd_pkt(uid=4)
-    r.handle(0.5, DataReceived(p, 0))
+    (p,) = data_sent(r.handle(0.5, DataReceived(p, 0)))  # the header 1 sent
     ((_, act),) = sent(r.handle(0.6, LinkFailure(2, packet=p)), Rreq)
     assert act.ttl == ttl  # (hops_beyond + 1) + local_add_ttl, 1 hop back to the source
 
@@ -719,7 +719,7 @@ def test_6_12_no_repair_beyond_max_repair_ttl() -> None:
     (0.3 * NET_DIAMETER = 10 hops)."""
     r, _ = relay_with_route(params=repair_params(), hops_beyond=10)  # 11 hops
     p = fwd_pkt(uid=4)
-    r.handle(0.5, DataReceived(p, 0))
+    (p,) = data_sent(r.handle(0.5, DataReceived(p, 0)))  # the header 1 sent
     out = r.handle(0.6, LinkFailure(2, packet=p))
     assert not sent(out, Rreq) and 5 in dict(sent(out, Rerr)[0][0].unreachable)
 

@@ -83,7 +83,7 @@ def test_fig3_link_break_forwards_to_x_without_rreq(harness_class):
     assert i.stats["rreq_sent"] == rreq_sent_before
     assert i.stats["local_forwards"] > 0 and i.stats["discoveries_avoided"] == 1
     late = [p for p in h.delivered if p.created_s > t_break]
-    assert late and all(p.visited[:2] == [I, X] for p in late)
+    assert late and all(p.visited[:2] == (I, X) for p in late)
     assert all([b for _, _, b in h.data_hops[p.uid]] == [X, U, V, J] for p in late)
     assert not h.dropped
 
@@ -196,7 +196,7 @@ def test_intermediate_break_salvages_and_rerr_mode_decides_rediscovery(
         assert a.stats["rerr_sent"] >= 1 and source_rreqs  # the source learnt and rediscovered
     else:
         assert a.stats["rerr_sent"] == 0 and not source_rreqs  # silent; bridged through c
-        assert all(p.visited[:3] == [0, 1, 4] for p in h.delivered if p.created_s > 8.1)
+        assert all(p.visited[:3] == (0, 1, 4) for p in h.delivered if p.created_s > 8.1)
 
 
 def test_source_rediscovery_starts_a_discovery_while_bridging(harness_class):
@@ -257,9 +257,13 @@ def test_no_packet_visits_a_node_twice_and_hops_use_existing_links(harness_class
                 cur = s
         return cur
 
-    for p in packets:
+    assert len(packets) == 75
+    for hops in h.data_hops.values():  # every packet, delivered or not
+        path = [hops[0][1]] + [b for _, _, b in hops]
+        assert len(path) == len(set(path)), path
+    for p in [*h.delivered, *(q for q, _ in h.dropped)]:  # the headers routers returned
         assert len(p.visited) == len(set(p.visited)), p.visited
-        assert p.dst not in p.visited
+        assert p.dst not in p.visited[:-1]
     for p in h.delivered:
         hops = h.data_hops[p.uid]
         assert hops[0][1] == p.src and hops[-1][2] == p.dst
@@ -267,4 +271,4 @@ def test_no_packet_visits_a_node_twice_and_hops_use_existing_links(harness_class
             assert frozenset((a, b)) in links_at(t)
             if nxt is not None:
                 assert nxt[1] == b  # consecutive: the receiver sends next
-        assert [a for _, a, _ in hops] == p.visited
+        assert [a for _, a, _ in hops] + [p.dst] == list(p.visited)

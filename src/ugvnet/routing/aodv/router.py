@@ -19,10 +19,12 @@ Timer keys are tuples whose first element names the timer (``"hello"``, ``"disco
 ...); keys this class does not know go to :meth:`AodvRouter.on_timer`, so a subclass
 should use tags of its own (e.g. ``("locpred.window", ...)``).
 
-Data packets: the router updates the routing fields of the :class:`DataPacket` it sends
-(``ttl`` is decremented at each forwarding node, ``hops`` counts transmissions,
-``visited`` gets each transmitting node appended, source first); drivers should leave
-these fields alone.
+Data packets: headers are immutable (:class:`DataPacket`). The router takes a packet
+once, when it arrives (from the application or a neighbour): it returns a new header with
+itself appended to ``visited`` and, at a receiver, ``hops`` incremented and, at a forwarding
+node, ``ttl`` decremented. That header is what it buffers, sends and delivers; after a
+failed transmission the link-layer feedback brings the same header back, and the router
+routes it again as it is.
 """
 
 from __future__ import annotations
@@ -487,11 +489,9 @@ class AodvRouter(Router):
     def send_data(
         self, now: float, packet: DataPacket, next_hop: int, came_from: int | None
     ) -> list[Action]:
-        """Transmit ``packet`` to neighbour ``next_hop``: update its header fields and
+        """Transmit ``packet`` (the header this node holds) to neighbour ``next_hop`` and
         refresh the lifetimes of the routes it uses (§6.2: destination, next hop, source
         and previous hop get at least ACTIVE_ROUTE_TIMEOUT)."""
-        packet.visited.append(self.address)
-        packet.hops += 1
         until = now + self._art
         for dest in (packet.dst, next_hop, packet.src, came_from):
             if dest is None or dest == self.address:
@@ -594,13 +594,17 @@ class AodvRouter(Router):
                     entry.lifetime_s = max(entry.lifetime_s, until)
                     entry.active_until_s = until
             self.stats["data_delivered"] += 1
-            return [Deliver(packet)]
+            visited = packet.visited + (self.address,)
+            arrived = packet.with_routing(packet.ttl, packet.hops + 1, visited, packet.local_hops)
+            return [Deliver(arrived)]
         if self.waiting_after_reboot(now):
             return self._reboot_data(now, packet)
         if packet.ttl <= 1:
             return [Drop(packet, DropReason.TTL_EXPIRED)]
-        packet.ttl -= 1
-        return self._route_data(now, packet, sender)
+        held = packet.with_routing(
+            packet.ttl - 1, packet.hops + 1, packet.visited + (self.address,), packet.local_hops
+        )
+        return self._route_data(now, held, sender)
 
     def _reboot_data(self, now: float, packet: DataPacket) -> list[Action]:
         """§6.13: data for another node during the wait: broadcast a RERR for its
@@ -621,6 +625,9 @@ class AodvRouter(Router):
             return [Deliver(packet)]
         if packet.dst == BROADCAST:
             raise ValueError(f"node {self.address}: AODV routes unicast data only (dst BROADCAST)")
+        packet = packet.with_routing(
+            packet.ttl, packet.hops, packet.visited + (self.address,), packet.local_hops
+        )
         entry = self.routes.valid(packet.dst, now)
         if entry is not None:  # (a route may have appeared without ending a discovery yet)
             return self._route_available(now, packet.dst) + self.send_data(
@@ -649,16 +656,9 @@ class AodvRouter(Router):
                 actions += self._blacklist(now, neighbour)  # §6.8: the RREP did not get through
         packet = event.packet
         came_from: int | None = None
-        if packet is not None:
-            # undo the header update of the failed transmission before re-routing
-            if packet.visited and packet.visited[-1] == self.address:
-                packet.visited.pop()
-                packet.hops -= 1
-            came_from = (
-                None
-                if packet.src == self.address
-                else (packet.visited[-1] if packet.visited else None)
-            )
+        if packet is not None and packet.src != self.address and len(packet.visited) > 1:
+            # the header comes back as this node sent it: it is the last visited node
+            came_from = packet.visited[-2]
         repair = self._repairable(now, packet, came_from, neighbour)
         actions += self._lose_neighbour(now, neighbour, repair)
         if packet is not None and repair is not None:

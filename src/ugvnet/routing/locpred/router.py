@@ -44,10 +44,11 @@ destination itself if it is a neighbour; neighbours known to have a route to the
 advertised metric extended by our link to them; then every other neighbour, ranked by contact
 time (``locpred``) or predicted lifetime then contact time (``locpred-let``); ties by
 ascending address. Never a node in ``packet.visited`` (the source and every node that
-transmitted it, so also the previous hop), never the failed next hop. A packet is forwarded
-locally at most ``max_local_hops`` times; after that, or when no neighbour is left, the node
-falls back to AODV (source: buffer and discover; intermediate node: drop and RERR to the
-previous hop). The same guard applies to a route whose next hop is already in
+has held it, so also the previous hop and this node), never the failed next hop. A packet
+is forwarded locally at most ``max_local_hops`` times (the header's ``local_hops`` counts
+the decisions, failed transmissions included); after that, or when no neighbour is left,
+the node falls back to AODV (source: buffer and discover; intermediate node: drop and RERR
+to the previous hop). The same guard applies to a route whose next hop is already in
 ``packet.visited``, so no packet ever visits a node twice.
 
 Failure feedback. A node remembers, per destination, who handed it locally forwarded packets
@@ -566,7 +567,7 @@ class LocPredRouter(AodvRouter):
         exclude = set() if broken_next_hop is None else {broken_next_hop}
         if came_from is not None:
             exclude.add(came_from)
-        used = packet.extra.get("locpred_local_hops", 0)
+        used = packet.local_hops
         if used == 0 and not self._route_lost(now, packet.dst, came_from, broken_next_hop):
             return super().forward_without_route(now, packet, came_from, broken_next_hop)
         cands = (
@@ -576,7 +577,7 @@ class LocPredRouter(AodvRouter):
             self.stats["local_forward_fallbacks"] += 1
             return self._fallback(now, packet, came_from, broken_next_hop)
         nxt, known = cands[0]
-        packet.extra["locpred_local_hops"] = used + 1
+        packet = packet.with_routing(packet.ttl, packet.hops, packet.visited, used + 1)
         self._walk_up.setdefault(packet.dst, set()).add(came_from)
         self._walk_down.setdefault(packet.dst, set()).add(nxt)
         self.stats["local_forwards"] += 1
@@ -664,13 +665,15 @@ class LocPredRouter(AodvRouter):
             self.stats["loop_guard_diversions"] += 1
             cands = (
                 self.local_candidates(now, packet, {next_hop})
-                if packet.extra.get("locpred_local_hops", 0) < self.params.max_local_hops
+                if packet.local_hops < self.params.max_local_hops
                 else []
             )
             if not cands:
                 self.stats["loop_drops"] += 1
                 return [Drop(packet, DropReason.LOOP)]
-            packet.extra["locpred_local_hops"] = packet.extra.get("locpred_local_hops", 0) + 1
+            packet = packet.with_routing(
+                packet.ttl, packet.hops, packet.visited, packet.local_hops + 1
+            )
             self.stats["local_forwards"] += 1
             next_hop = cands[0][0]
         elif not self._local_send:
