@@ -37,14 +37,13 @@ class DataFrameLog(RunRecorder):
             self.frames.append((frame.sender, frame.ttl, frame.packet))
 
 
-def test_headers_cannot_be_edited() -> None:
-    p = DataPacket(uid=1, src=0, dst=2, size_bytes=10, created_s=0.0)
+def test_headers_cannot_be_edited_and_with_routing_copies_every_other_field() -> None:
+    p = DataPacket(7, 0, 2, 10, 0.5, flow=3, seq=4, ttl=9, hops=1, visited=(0, 1), datagram=b"x")
     with pytest.raises(dataclasses.FrozenInstanceError):
         p.ttl = 3  # type: ignore[misc]
-    q = p.with_routing(63, 1, (0, 1), 2)
-    assert (q.ttl, q.hops, q.visited, q.local_hops) == (63, 1, (0, 1), 2)
-    assert (q.uid, q.src, q.dst, q.size_bytes, q.created_s) == (1, 0, 2, 10, 0.0)
-    assert (p.ttl, p.hops, p.visited, p.local_hops) == (TTL, 0, (), 0)
+    q = p.with_routing(8, 2, (0, 1, 5), 1)
+    assert q == dataclasses.replace(p, ttl=8, hops=2, visited=(0, 1, 5), local_hops=1)
+    assert (p.ttl, p.hops, p.visited, p.local_hops) == (9, 1, (0, 1), 0)
 
 
 def test_dcf_ack_losses_leave_every_header_on_the_air_consistent(monkeypatch) -> None:

@@ -79,23 +79,40 @@ class DataPacket:
     ) -> DataPacket:
         """A copy with the router-owned fields replaced (the application's fields kept).
 
-        Written out rather than :func:`dataclasses.replace`, which costs several times
-        more: routers call this at every hop.
+        Routers call this at every hop, so it fills the new header's slots directly: a
+        frozen dataclass's ``__init__`` assigns each field through ``object.__setattr__``,
+        and :func:`dataclasses.replace` costs several times more again; the slot
+        descriptors do the same assignments in about two thirds of ``__init__``'s time.
         """
-        return DataPacket(
-            self.uid,
-            self.src,
-            self.dst,
-            self.size_bytes,
-            self.created_s,
-            self.flow,
-            self.seq,
-            ttl,
-            hops,
-            visited,
-            local_hops,
-            self.datagram,
-        )
+        new = _new_object(DataPacket)
+        _set_uid(new, self.uid)
+        _set_src(new, self.src)
+        _set_dst(new, self.dst)
+        _set_size_bytes(new, self.size_bytes)
+        _set_created_s(new, self.created_s)
+        _set_flow(new, self.flow)
+        _set_seq(new, self.seq)
+        _set_ttl(new, ttl)
+        _set_hops(new, hops)
+        _set_visited(new, visited)
+        _set_local_hops(new, local_hops)
+        _set_datagram(new, self.datagram)
+        return new
+
+
+_new_object = object.__new__
+_set_uid = DataPacket.__dict__["uid"].__set__
+_set_src = DataPacket.__dict__["src"].__set__
+_set_dst = DataPacket.__dict__["dst"].__set__
+_set_size_bytes = DataPacket.__dict__["size_bytes"].__set__
+_set_created_s = DataPacket.__dict__["created_s"].__set__
+_set_flow = DataPacket.__dict__["flow"].__set__
+_set_seq = DataPacket.__dict__["seq"].__set__
+_set_ttl = DataPacket.__dict__["ttl"].__set__
+_set_hops = DataPacket.__dict__["hops"].__set__
+_set_visited = DataPacket.__dict__["visited"].__set__
+_set_local_hops = DataPacket.__dict__["local_hops"].__set__
+_set_datagram = DataPacket.__dict__["datagram"].__set__
 
 
 # ----------------------------------------------------------------------------- events
