@@ -13,9 +13,8 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Hashable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from enum import StrEnum
-from typing import Any
 
 BROADCAST = -1
 AODV_PORT = 654
@@ -34,14 +33,32 @@ class DropReason(StrEnum):
     LOOP = "loop"  # would revisit a node (local forwarding guard)
 
 
-@dataclass(slots=True, eq=False)
+@dataclass(frozen=True, slots=True)
 class DataPacket:
-    """An application datagram (CBR over UDP) as routers see it.
+    """An application datagram (CBR over UDP) as routers see it: an immutable header.
 
-    ``created_s`` is when the application generated it; ``first_tx_s`` is set by the driver
-    when the source first puts it on the air (the paper's delay excludes route discovery,
-    so it is measured from there). ``visited`` lists the nodes that have forwarded it
-    (source first); routers that forward locally use it to avoid loops.
+    Nobody edits a header. A router that changes one of its fields makes a new header
+    (:meth:`with_routing`) and returns it in its actions (``SendData``, ``Deliver``,
+    ``Drop``); a header once handed to a driver never changes, so the copy in a frame, in a
+    router's buffer and in a neighbour's reception cannot disagree. Each field has one
+    owner:
+
+    - the creator of the packet (the application, i.e. the simulator's traffic source or
+      the live driver's TUN reader) sets ``uid``, ``src``, ``dst``, ``size_bytes``,
+      ``created_s`` (s), ``flow``, ``seq``, the initial ``ttl`` and ``datagram``;
+    - routers set ``ttl``, ``hops``, ``visited`` and ``local_hops``.
+
+    What drivers measure about a packet (the source's first transmission, for the delay
+    without route discovery) they keep in their own tables, keyed by ``uid``.
+
+    ``visited`` lists the nodes that have held the packet, source first: a router appends
+    itself when it takes the packet (from the application or from a neighbour), so the
+    header a node sends ends with that node. ``hops`` counts the links it crossed
+    (``len(visited) - 1`` once a router has taken it). Each forwarding node decrements
+    ``ttl`` (the IP TTL). ``local_hops`` counts AODV-LocPred's local-forwarding decisions
+    (§4.2.1); AODV carries it unchanged. ``datagram`` holds the application's bytes where a
+    driver needs them back (the live driver's IPv4 packet); routers carry it unchanged and
+    the simulator leaves it empty.
     """
 
     uid: int
@@ -52,10 +69,50 @@ class DataPacket:
     flow: int = 0
     seq: int = 0
     ttl: int = 64
-    first_tx_s: float | None = None
     hops: int = 0
-    visited: list[int] = field(default_factory=list)
-    extra: dict[str, Any] = field(default_factory=dict)
+    visited: tuple[int, ...] = ()
+    local_hops: int = 0
+    datagram: bytes = b""
+
+    def with_routing(
+        self, ttl: int, hops: int, visited: tuple[int, ...], local_hops: int
+    ) -> DataPacket:
+        """A copy with the router-owned fields replaced (the application's fields kept).
+
+        Routers call this at every hop, so it fills the new header's slots directly: a
+        frozen dataclass's ``__init__`` assigns each field through ``object.__setattr__``,
+        and :func:`dataclasses.replace` costs several times more again; the slot
+        descriptors do the same assignments in about two thirds of ``__init__``'s time.
+        """
+        new = _new_object(DataPacket)
+        _set_uid(new, self.uid)
+        _set_src(new, self.src)
+        _set_dst(new, self.dst)
+        _set_size_bytes(new, self.size_bytes)
+        _set_created_s(new, self.created_s)
+        _set_flow(new, self.flow)
+        _set_seq(new, self.seq)
+        _set_ttl(new, ttl)
+        _set_hops(new, hops)
+        _set_visited(new, visited)
+        _set_local_hops(new, local_hops)
+        _set_datagram(new, self.datagram)
+        return new
+
+
+_new_object = object.__new__
+_set_uid = DataPacket.__dict__["uid"].__set__
+_set_src = DataPacket.__dict__["src"].__set__
+_set_dst = DataPacket.__dict__["dst"].__set__
+_set_size_bytes = DataPacket.__dict__["size_bytes"].__set__
+_set_created_s = DataPacket.__dict__["created_s"].__set__
+_set_flow = DataPacket.__dict__["flow"].__set__
+_set_seq = DataPacket.__dict__["seq"].__set__
+_set_ttl = DataPacket.__dict__["ttl"].__set__
+_set_hops = DataPacket.__dict__["hops"].__set__
+_set_visited = DataPacket.__dict__["visited"].__set__
+_set_local_hops = DataPacket.__dict__["local_hops"].__set__
+_set_datagram = DataPacket.__dict__["datagram"].__set__
 
 
 # ----------------------------------------------------------------------------- events
@@ -95,6 +152,7 @@ class LinkFailure:
     """Link-layer feedback: a unicast to ``next_hop`` could not be delivered.
 
     Exactly one of ``packet`` (a data packet) or ``payload`` (a control message) is set.
+    ``packet`` is the header exactly as the router put it in the failed ``SendData``.
     """
 
     next_hop: int
