@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import functools
 import logging
 import os
 import re
@@ -77,6 +78,11 @@ from ugvnet.routing.aodv.messages import node_to_ipv4, node_to_ipv4_int
 from ugvnet.routing.base import DataPacket
 
 _log = logging.getLogger("ugvnet.live")
+
+
+def _log_route_change(node: int, line: str) -> None:
+    _log.debug("node %d %s", node, line)
+
 
 NS_MARK = "ugvemu-"
 RUN_DIR = Path("/run/ugvnet")
@@ -528,7 +534,7 @@ class Emulation:
                 np.random.default_rng(seeds[i]),
                 cfg.link.jitter_max_s,
                 cfg.traffic.port,
-                on_route_change=lambda line, i=i: _log.debug("node %d %s", i, line),
+                on_route_change=functools.partial(_log_route_change, i),
                 netns=self.node_ns(i),
             )
             driver.open()
@@ -803,8 +809,12 @@ class _Stopped(Exception):
 
 def _pooled_lateness_ms(per_node: list[list[float]]) -> dict[str, float | None]:
     """Median and 99th percentile (ms) of every timer firing of every node together."""
-    late = np.concatenate([np.asarray(x, dtype=float) for x in per_node]) * 1e3 if per_node else []
-    if not len(late):
+    late: np.ndarray = (
+        np.concatenate([np.asarray(x, dtype=float) for x in per_node]) * 1e3
+        if per_node
+        else np.zeros(0)
+    )
+    if not late.size:
         return {"timer_late_ms_p50": None, "timer_late_ms_p99": None}
     p50, p99 = np.percentile(late, [50, 99])
     return {"timer_late_ms_p50": float(p50), "timer_late_ms_p99": float(p99)}
