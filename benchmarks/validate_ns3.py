@@ -209,11 +209,13 @@ SamplePositions()
 // ---- optional per-packet event log (the "events" spec key; validate_ns3.py --fates) ----
 // One line per event: "T t node WHAT" an IPv4 datagram handed to the Wi-Fi device, "X t node
 // reason D index" an IPv4 drop of a data packet (Ipv4L3Protocol::DropReason), "M t node
-// reason WHAT" a Wi-Fi MPDU dropped by the MAC (WifiMacDropReason). WHAT is "D index src
+// reason WHAT to RECEIVER" a Wi-Fi MPDU dropped by the MAC (WifiMacDropReason, the
+// receiver's node or -1 for a broadcast). WHAT is "D index src
 // dst" for data, "Q orig dst id hop dst_seq unknown" for an RREQ, "P dst orig hop dst_seq
 // class" for an RREP (class: dest, inter or fwd), "E" RERR, "K" RREP-ACK, "H" Hello.
 // Connecting trace sources draws no random numbers: the run is the same as without them.
 std::ofstream g_events;
+std::map<Mac48Address, uint32_t> g_mac_node; // a device's MAC address -> its node
 std::vector<std::set<std::tuple<uint32_t, uint32_t, uint32_t, uint32_t>>> g_rrep_heard;
 
 uint32_t
@@ -365,13 +367,19 @@ EventMacDrop(std::string context, WifiMacDropReason reason, Ptr<const WifiMpdu> 
     {
         what = "O"; // UDP on another port
     }
+    Mac48Address to = mpdu->GetHeader().GetAddr1();
     g_events << "M " << Simulator::Now().GetSeconds() << " " << node << " " << int(reason) << " "
-             << what << "\n";
+             << what << " to " << (g_mac_node.count(to) ? int(g_mac_node[to]) : -1) << "\n";
 }
 
 void
-InstallEventLog(const std::string& path, uint32_t n)
+InstallEventLog(const std::string& path, const NetDeviceContainer& devices)
 {
+    uint32_t n = devices.GetN();
+    for (uint32_t i = 0; i < n; ++i)
+    {
+        g_mac_node[Mac48Address::ConvertFrom(devices.Get(i)->GetAddress())] = i;
+    }
     g_events.open(path);
     g_events.precision(12);
     g_rrep_heard.resize(n);
@@ -488,7 +496,7 @@ Setup(const char* spec_path)
     Config::ConnectWithoutContext("/NodeList/*/$ns3::Ipv4L3Protocol/Tx", MakeCallback(&IpTx));
     if (!events.empty())
     {
-        InstallEventLog(events, n);
+        InstallEventLog(events, devices);
     }
 
     std::set<uint32_t> sinks(flow_dst.begin(), flow_dst.end());
