@@ -60,8 +60,8 @@ def test_track_with_all_estimators_reports_each_phase(tmp_path) -> None:
 @pytest.mark.slow
 def test_track_in_summary_mode_reports_the_chunks(tmp_path) -> None:
     lines = progress_lines(
-        "track", "--runs", "400", "--duration", "100", "--store", "summary", "--chunk", "50",
+        "track", "--runs", "2000", "--duration", "100", "--store", "summary", "--chunk", "50",
         "--out", str(tmp_path / "t"),
     )  # fmt: skip
     assert_regular(lines, "track")
-    assert any(re.search(r"realizations \d+-\d+ of 400", text) for _, _, text in lines), lines
+    assert any(re.search(r"realizations \d+-\d+ of 2000", text) for _, _, text in lines), lines
