@@ -178,6 +178,7 @@ def _run_target(name: str, cases: int, queue) -> None:
                     f"{type(exc).__name__}: {exc!s:.300} <- {case!r:.400}\n"
                     + "".join(traceback.format_exception(exc)[-4:])
                 )
+                print(f"fuzz {name} failure: {stats['examples'][-1]}", file=sys.stderr, flush=True)
         finally:
             signal.alarm(0)
             signal.setitimer(signal.ITIMER_PROF, 0)

@@ -49,7 +49,6 @@ import os
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -750,30 +749,24 @@ def _int_list(text: str) -> list[int]:
 
 
 class Progress:
-    """Progress lines on stderr: one per step, plus a heartbeat at least every 10 s when
-    stderr is not a terminal (a log file shows the script is alive)."""
+    """Progress on stderr: one line per step, and :class:`ugvnet.progress.Heartbeat` on the
+    current step (rich in a terminal; otherwise a plain line at least every 10 s, so a log
+    file shows the script is alive)."""
 
     def __init__(self) -> None:
+        from ugvnet.progress import Heartbeat
+
         self.t0 = time.monotonic()
         self.state = "starting"
-        self._stop = threading.Event()
-        if not sys.stderr.isatty():
-            threading.Thread(target=self._beat, daemon=True).start()
+        self._heartbeat = Heartbeat("validate_ns3", lambda: self.state)
+        self._heartbeat.__enter__()
 
     def say(self, text: str) -> None:
         self.state = text
         print(f"[{time.monotonic() - self.t0:7.1f} s] {text}", file=sys.stderr, flush=True)
 
-    def _beat(self) -> None:
-        while not self._stop.wait(10.0):
-            print(
-                f"[{time.monotonic() - self.t0:7.1f} s] ... {self.state}",
-                file=sys.stderr,
-                flush=True,
-            )
-
     def close(self) -> None:
-        self._stop.set()
+        self._heartbeat.__exit__(None, None, None)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -5,11 +5,16 @@ with a function that describes where it is (``"simulated 42.0 of 200 s"``). A da
 reads that description: in a terminal it drives a rich status line on stderr; when stderr is
 a file or a pipe it writes one plain line ``HH:MM:SS ugvnet <what>: <status>`` every
 :data:`DEFAULT_INTERVAL_S` seconds (set ``UGVNET_PROGRESS_INTERVAL_S`` to change it), so a
-log shows the command is alive. The thread only reads; the work is never slowed or changed.
+log shows the command is alive. The first line comes after :data:`FIRST_LINE_S` (work
+shorter than that prints nothing), the next ones at fixed times after it (a late line does
+not delay the next), and the interval is below the 10 s we promise so that a busy machine
+that wakes the thread late still gets a line at least every 10 s. The thread only reads;
+the work is never slowed or changed.
 """
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 import threading
@@ -17,9 +22,13 @@ import time
 from collections.abc import Callable
 from types import TracebackType
 
-#: Seconds between plain progress lines when stderr is not a terminal.
-DEFAULT_INTERVAL_S = 10.0
+#: Seconds between plain progress lines when stderr is not a terminal (the promise is a line
+#: at least every 10 s; 2 s are left for a thread woken late on a loaded machine).
+DEFAULT_INTERVAL_S = 8.0
 INTERVAL_ENV = "UGVNET_PROGRESS_INTERVAL_S"
+#: Seconds before the first plain line (or the interval, if shorter): the process start
+#: and imports have already passed before the work begins.
+FIRST_LINE_S = 2.0
 
 
 def interval_s() -> float:
@@ -50,8 +59,11 @@ class Heartbeat:
     def _plain(self) -> None:
         period = interval_s()
         started = time.monotonic()
-        while not self._stop.wait(period):
-            elapsed = time.monotonic() - started
+        due = started + min(period, FIRST_LINE_S)
+        while not self._stop.wait(max(0.0, due - time.monotonic())):
+            now = time.monotonic()
+            due += period * max(1, math.ceil((now - due) / period))  # skip beats missed
+            elapsed = now - started
             sys.stderr.write(
                 f"{time.strftime('%H:%M:%S')} ugvnet {self.what}: {self._describe()} "
                 f"({elapsed:.0f} s elapsed)\n"

@@ -104,6 +104,16 @@ CASES = [
     (["track", "--out", "{tmp}/empty.toml"], "--out"),
     (["track", "--save-data", "{tmp}/empty.toml/a.npz"], "--save-data"),
     (["track", "--save-data", "{tmp}"], "--save-data"),
+    # two outputs that each pass alone: the folder --out creates, or one path written twice
+    (["track", "--save-data", "{tmp}/new", "--out", "{tmp}/new"], "--save-data"),
+    (["track", "--save-data", "{tmp}/new", "--out", "{tmp}/new/sub"], "--save-data"),
+    (["simulate", "--pcap", "{tmp}/same", "--html", "{tmp}/same"], "--html"),
+    (["simulate", "--pcap", "{tmp}/same", "--trace-out", "{tmp}/same"], "--trace-out"),
+    (["simulate", "--save-run", "{tmp}/s", "--snapshot", "1", "--out", "{tmp}/s"], "--save-run"),
+    (
+        ["simulate", "-p", "aodv,locpred", "--html", "{tmp}/r", "--save-run", "{tmp}/r"],
+        "--save-run",
+    ),
     (["track", "--config", "{tmp}/x0_nan.toml"], "x0_hat"),
     (["track", "--config", "{tmp}/p_miss.toml"], "p_miss"),
     (["track", "--config", "{tmp}/eta.toml"], "eta"),

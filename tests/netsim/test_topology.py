@@ -56,3 +56,30 @@ def test_grid_candidates_are_local() -> None:
     nodes, _ = table.in_reach(210, 5.0, 250.0)
     d = np.hypot(*(pos - pos[210]).T)
     np.testing.assert_array_equal(nodes, np.flatnonzero((d <= 250.0) & (d > 0)))
+
+
+@pytest.mark.parametrize(
+    ("node", "n_nodes", "jump_s", "after_s", "duration_s"),
+    [
+        (1, 2, 0.0, 2.220446049250313e-16, 100.0),  # one ulp of 1.0 after the start
+        (999, 1000, 1000.0, 1e-5, 1e9),  # 1e-5 s is below one ulp of 999 x 1e9
+    ],
+)
+def test_segments_closer_than_a_float_key_ulp_stay_apart(
+    node, n_nodes, jump_s, after_s, duration_s
+) -> None:
+    from tests.fuzz.ns2_reference import Command, position, to_text
+
+    from ugvnet.mobility.ns2_trace import TraceMobility
+
+    commands = [Command(0.0, i, "X", (0.0,), True, i) for i in range(n_nodes)]
+    commands += [
+        Command(jump_s, node, "X", (7.0,), jump_s == 0.0, n_nodes),
+        Command(jump_s + after_s, node, "X", (9.0,), False, n_nodes + 1),
+    ]
+    table = PositionTable(TraceMobility.from_text(to_text(commands)), duration_s, 0.1, 250.0)
+    for t in (jump_s, jump_s + after_s / 2, jump_s + after_s):
+        want = position(commands, node, t)
+        assert tuple(table.positions(t)[node]) == want, t
+        assert table.distance(0, node, t) == want[0]
+        assert table.distance(node, 0, t) == abs(want[0])

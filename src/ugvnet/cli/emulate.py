@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -54,6 +55,17 @@ def _print_summary(m: dict[str, Any]) -> None:
     console.print(table)
 
 
+def _emulation_status(running: list[Any], duration_s: float) -> str:
+    """What the progress line says: setting up, the wall-clock seconds emulated, stopping."""
+    t0 = running[0].t0_wall if running else None
+    if t0 is None:
+        return "starting the namespaces and node daemons"
+    done = time.time() - t0
+    if done < duration_s:
+        return f"emulated {done:.0f} of {duration_s:g} s"
+    return "stopping the daemons, collecting the metrics"
+
+
 def register(app: typer.Typer) -> None:
     """Add ``emulate`` to the application."""
 
@@ -89,6 +101,7 @@ def register(app: typer.Typer) -> None:
         from ugvnet.live.emulate import Emulation, EmulationError, default_run_id, validate_run_id
         from ugvnet.live.emulate import cleanup as do_cleanup
         from ugvnet.netsim.config import config_from_dict
+        from ugvnet.progress import Heartbeat
 
         missing = missing_privileges()
         if missing is not None:
@@ -122,10 +135,15 @@ def register(app: typer.Typer) -> None:
             if not as_json:  # with --json nothing is logged
                 sys.stderr.write(line + "\n")
 
+        running: list[Emulation] = []
         try:
-            with Emulation(
-                cfg, run_id=run_id, pcap=pcap, log=log, realtime_priority=rt_priority
-            ) as emu:
+            with (
+                Heartbeat("emulate", lambda: _emulation_status(running, cfg.duration_s)),
+                Emulation(
+                    cfg, run_id=run_id, pcap=pcap, log=log, realtime_priority=rt_priority
+                ) as emu,
+            ):
+                running.append(emu)
                 result = emu.run()
         except EmulationError as exc:
             sys.stderr.write(f"ugvnet: error: {exc} (everything removed)\n")

@@ -58,6 +58,29 @@ def check_output_file(path: Path, option: str) -> Path:
     return path
 
 
+def check_outputs_apart(
+    folders: Mapping[str, Path | None], files: Mapping[str, Path | None]
+) -> None:
+    """Refuse two file outputs at one path, and a file output at or above a folder output
+    (option -> path; None for an option not given). Each path alone passes its check while
+    none exists yet; the second write would overwrite the first, or find a folder where it
+    writes a file."""
+    folder_paths = {o: Path(os.path.abspath(p)) for o, p in folders.items() if p is not None}
+    seen: dict[Path, str] = {}
+    for option, given in files.items():
+        if given is None:
+            continue
+        path = Path(os.path.abspath(given))
+        if path in seen:
+            raise InputError(option, str(given), f"a path other than {seen[path]}'s")
+        seen[path] = option
+        for folder_option, folder in folder_paths.items():
+            if path == folder or path in folder.parents:
+                raise InputError(
+                    option, str(given), f"a file path outside the {folder_option} folder's path"
+                )
+
+
 def check_output_dir(path: Path, option: str) -> Path:
     """Refuse ``path`` as an output folder unless it is (or can be created as) a writable
     folder. Returns ``path``."""

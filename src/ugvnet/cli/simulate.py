@@ -393,6 +393,14 @@ def register(app: typer.Typer) -> None:
             for key, path in (("pcap", cfg.outputs.pcap), ("trace_out", cfg.outputs.trace_out)):
                 if path is not None:
                     check_output_file(Path(path), f"outputs.{key}")
+            view.check_apart(
+                {
+                    "--pcap" if pcap is not None else "outputs.pcap": cfg.outputs.pcap,
+                    "--trace-out" if trace_out is not None else "outputs.trace_out": (
+                        cfg.outputs.trace_out
+                    ),
+                }
+            )
             recorder = view.recorder()
             clock: list = []
             with Heartbeat(
@@ -427,6 +435,15 @@ class _ViewRequest:
         for t in check_snapshot_options(self.snapshot, self.out):
             if not 0.0 <= t <= duration_s:
                 raise InputError("snapshot", t, f"times in [0, {duration_s:g}] s (the duration)")
+
+    def check_apart(self, other_files: dict[str, str | None] | None = None) -> None:
+        """Refuse outputs of this run that share a path (:func:`check_outputs_apart`);
+        ``other_files``: the run's other output files by the name the user gave them."""
+        from ugvnet.cli.options import check_outputs_apart
+
+        files = {k: None if v is None else Path(v) for k, v in (other_files or {}).items()}
+        files |= {"--html": self.html, "--save-run": self.save_run}
+        check_outputs_apart({"--out": self.out}, files)
 
     def recorder(self) -> Any:
         from ugvnet.netsim.runlog import RunRecorder
@@ -474,6 +491,7 @@ def _run_paired(
     mobility = build_mobility(configs[0], random_streams(configs[0].seed)["mobility"])
     view = view or _ViewRequest(None, None, None, None)
     view.check(configs[0].duration_s)
+    view.check_apart()
     results = []
     for cfg in configs:
         recorder = view.recorder()

@@ -234,7 +234,12 @@ def track(
 ) -> None:
     """Run the §5.1 tracking study: EKF (and other estimators) on RSSI, every §3.4 index."""
     from ugvnet import budget
-    from ugvnet.cli.options import check_output_dir, check_output_file, option_names
+    from ugvnet.cli.options import (
+        check_output_dir,
+        check_output_file,
+        check_outputs_apart,
+        option_names,
+    )
     from ugvnet.estimation.config import load_tracking_config
     from ugvnet.estimation.study import (
         json_ready,
@@ -274,6 +279,7 @@ def track(
     check_output_dir(out, "--out")
     if save_data is not None:
         check_output_file(save_data, "--save-data")
+        check_outputs_apart({"--out": out}, {"--save-data": save_data})
     estimate = budget.check(
         budget.tracking_estimate(cfg, save_data=save_data is not None), "track", force
     )

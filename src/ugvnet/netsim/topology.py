@@ -6,8 +6,12 @@ exact for Random Waypoint legs, traces, static and pinned nodes and for
 :class:`~ugvnet.mobility.base.SampledMobility` models such as Gauss-Markov (linear between
 samples); any other model is sampled every ``sample_step_s``. Memory is O(segments), i.e.
 O(nodes x time). Segment ``i`` is kept in complex form ``z(t) = offset_i + velocity_i t``
-(x real, y imaginary); a node's segment at ``t`` is found by one ``searchsorted`` on keys
-``node * span + start`` for any set of nodes at once.
+(x real, y imaginary); a node's segment at ``t`` is found by one ``searchsorted`` on the
+integer keys ``node * stride + rank(start)`` for any set of nodes at once, ``rank`` being
+the index of a time among all distinct segment starts. The keys are exact: a float key
+``node * span + start`` would merge a node's segments that start less than one unit in the
+last place of ``node * span`` apart (2.2e-16 s at node 1; 1e-4 s at node 1000 over 1e9 s)
+and use the later one too early.
 
 Neighbour candidates come from square cells rebuilt every ``epoch_s`` (1 s) from the
 positions at the epoch's start. The cell side is the largest reception distance plus
@@ -79,10 +83,13 @@ class PositionTable:
         p0 = np.asarray(seg.start_m, dtype=float)[relevant]
         v = np.asarray(seg.velocity_mps, dtype=float)[relevant]
         self.n_segments = int(node.size)
-        self._span = float(max(self.duration_s, t0.max(initial=0.0)) + 2.0)
-        self._keys = node * self._span + t0
+        self._starts = np.unique(t0)  # distinct segment start times, ascending
+        self._starts_list = self._starts.tolist()
+        self._stride = int(self._starts.size) + 1
+        self._keys = node * self._stride + np.searchsorted(self._starts, t0)
         self._keys_list = self._keys.tolist()
-        self._node_offsets = np.arange(n) * self._span
+        self._node_offsets = np.arange(n, dtype=np.int64) * self._stride
+        self._rank_t, self._rank_value = math.nan, -1
         self._zvel = v[:, 0] + 1j * v[:, 1]
         self._offset = (p0[:, 0] + 1j * p0[:, 1]) - self._zvel * t0
         self._offset_list = self._offset.tolist()
@@ -104,9 +111,16 @@ class PositionTable:
     def _clamp(self, t_s: float) -> float:
         return t_s if 0.0 <= t_s <= self._t_max else min(max(t_s, 0.0), self._t_max)
 
+    def _rank(self, t: float) -> int:
+        """Index of the latest distinct segment start at or before ``t`` (s); the last
+        answer is kept, as a frame asks for the same time several times."""
+        if t != self._rank_t:
+            self._rank_t, self._rank_value = t, bisect.bisect_right(self._starts_list, t) - 1
+        return self._rank_value
+
     def _segments_of(self, query_offsets: np.ndarray, t: float) -> np.ndarray:
-        """Segment index of each node (given as ``node * span``) at clamped time ``t``."""
-        return np.searchsorted(self._keys, query_offsets + t, side="right") - 1
+        """Segment index of each node (given as ``node * stride``) at clamped time ``t``."""
+        return np.searchsorted(self._keys, query_offsets + self._rank(t), side="right") - 1
 
     def positions(self, t_s: float) -> np.ndarray:
         """Positions of all nodes at ``t_s`` in metres, shape ``(N, 2)`` (cached per time;
@@ -130,7 +144,7 @@ class PositionTable:
         return np.column_stack((zv.real, zv.imag))
 
     def _z(self, node: int, t: float) -> complex:
-        i = bisect.bisect_right(self._keys_list, node * self._span + t) - 1
+        i = bisect.bisect_right(self._keys_list, node * self._stride + self._rank(t)) - 1
         return self._offset_list[i] + self._zvel_list[i] * t
 
     def distance(self, a: int, b: int, t_s: float) -> float:
@@ -169,7 +183,7 @@ class PositionTable:
                     near.extend(by_cell.get((cx + dx, cy + dy), ()))
             near.sort()
             block = np.array(near, dtype=np.intp)
-            offsets = block * self._span
+            offsets = block * self._stride
             for node in members:
                 per_node[node] = (block, bisect.bisect_left(near, node), offsets)
         if len(self._cells) >= 8:  # queries move forward in time: keep the recent epochs
