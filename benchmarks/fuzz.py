@@ -127,7 +127,7 @@ class PeakMemory:
         return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024.0
 
 
-def _run_target(name: str, cases: int, queue) -> None:
+def _run_target(name: str, cases: int, queue, seed: int | None = None) -> None:
     resource.setrlimit(resource.RLIMIT_AS, (MEMORY_LIMIT_BYTES, MEMORY_LIMIT_BYTES))
     os.chdir(tempfile.mkdtemp(prefix=f"ugvnet-fuzz-{name}-"))  # outputs a case names go here
 
@@ -137,6 +137,7 @@ def _run_target(name: str, cases: int, queue) -> None:
     signal.signal(signal.SIGALRM, on_limit)
     signal.signal(signal.SIGPROF, on_limit)
     from hypothesis import HealthCheck, given, settings
+    from hypothesis import seed as hypothesis_seed
 
     from ugvnet.progress import Heartbeat
 
@@ -187,6 +188,8 @@ def _run_target(name: str, cases: int, queue) -> None:
             stats["most_cpu_s"] = round(max(stats["most_cpu_s"], cpu), 3)
             stats["peak_rss_mb"] = round(max(stats["peak_rss_mb"], peak.read_bytes() / 1e6), 1)
 
+    if seed is not None:
+        body = hypothesis_seed(seed)(body)
     with Heartbeat(
         f"fuzz {name}",
         lambda: f"{stats['cases']} of {cases} cases, {stats['failures']} failures",
@@ -200,6 +203,13 @@ def main() -> None:
     parser.add_argument("--cases", type=int, default=10_000)
     parser.add_argument("--targets", nargs="*", default=None, choices=TARGETS)
     parser.add_argument("--json", type=Path, default=None, help="Also write the rows here.")
+    parser.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        help="Hypothesis seed: the same seed generates the same cases (several processes "
+        "with different seeds share a long soak).",
+    )
     args = parser.parse_args()
     # one BLAS thread per target process: the fuzz cases are small, the machine shared
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
@@ -209,7 +219,7 @@ def main() -> None:
     rows = []
     for name in names:
         queue = ctx.Queue()
-        proc = ctx.Process(target=_run_target, args=(name, args.cases, queue))
+        proc = ctx.Process(target=_run_target, args=(name, args.cases, queue, args.seed))
         started = time.perf_counter()
         proc.start()
         stats = None
@@ -223,6 +233,7 @@ def main() -> None:
         if proc.exitcode:
             stats.setdefault("crashed", proc.exitcode)
         stats["wall_s"] = round(time.perf_counter() - started, 1)
+        stats["seed"] = args.seed
         rows.append(stats)
         print(json.dumps({k: v for k, v in stats.items() if k != "examples"}), flush=True)
         for example in stats.get("examples", []):
