@@ -127,7 +127,11 @@ class PeakMemory:
         return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024.0
 
 
-def _run_target(name: str, cases: int, queue, seed: int | None = None) -> None:
+def _run_target(
+    name: str, cases: int, queue, seed: int | None = None, partial: Path | None = None
+) -> None:
+    """Run target ``name`` for ``cases`` cases; put the stats on ``queue`` (and write them
+    to ``partial`` every 25 cases, so a soak stopped early still shows its numbers)."""
     resource.setrlimit(resource.RLIMIT_AS, (MEMORY_LIMIT_BYTES, MEMORY_LIMIT_BYTES))
     os.chdir(tempfile.mkdtemp(prefix=f"ugvnet-fuzz-{name}-"))  # outputs a case names go here
 
@@ -187,6 +191,8 @@ def _run_target(name: str, cases: int, queue, seed: int | None = None) -> None:
             stats["slowest_s"] = round(max(stats["slowest_s"], elapsed), 3)
             stats["most_cpu_s"] = round(max(stats["most_cpu_s"], cpu), 3)
             stats["peak_rss_mb"] = round(max(stats["peak_rss_mb"], peak.read_bytes() / 1e6), 1)
+            if partial is not None and stats["cases"] % 25 == 0:
+                partial.write_text(json.dumps(stats) + "\n")
 
     if seed is not None:
         body = hypothesis_seed(seed)(body)
@@ -218,8 +224,11 @@ def main() -> None:
     ctx = multiprocessing.get_context("spawn")
     rows = []
     for name in names:
+        partial = None
+        if args.json is not None:
+            partial = args.json.with_name(f"{args.json.stem}.{name}.partial.json")
         queue = ctx.Queue()
-        proc = ctx.Process(target=_run_target, args=(name, args.cases, queue, args.seed))
+        proc = ctx.Process(target=_run_target, args=(name, args.cases, queue, args.seed, partial))
         started = time.perf_counter()
         proc.start()
         stats = None
