@@ -80,7 +80,7 @@ def timed_stderr_lines(*args: str, env: dict[str, str]) -> list[tuple[float, str
 def test_thousand_node_simulate_shows_progress_at_least_every_10_s() -> None:
     # the default interval (no UGVNET_PROGRESS_INTERVAL_S); about 20 s of CPU
     env = {k: v for k, v in os.environ.items() if k != "UGVNET_PROGRESS_INTERVAL_S"}
-    lines = timed_stderr_lines("simulate", "-n", "1000", "-d", "30", "--json", env=env)
+    lines = timed_stderr_lines("simulate", "-n", "1000", "-d", "60", "--json", env=env)
     progress = [(t, text) for t, text in lines if LINE.match(text)]
     assert len(progress) >= 2, lines
     assert all(LINE.match(text)[4] == "simulate" for _, text in progress)
@@ -90,4 +90,4 @@ def test_thousand_node_simulate_shows_progress_at_least_every_10_s() -> None:
     # the first line's own elapsed time counts from the start of the work (the process
     # start and imports before it are not the command's work: seconds on a loaded machine)
     assert int(re.search(r"\((\d+) s elapsed\)$", progress[0][1])[1]) <= 10, progress[0]
-    assert any(re.search(r"simulated [\d.]+ of 30 s", text) for _, text in progress)
+    assert any(re.search(r"simulated [\d.]+ of 60 s", text) for _, text in progress)
