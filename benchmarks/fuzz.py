@@ -127,7 +127,11 @@ class PeakMemory:
         return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024.0
 
 
-def _run_target(name: str, cases: int, queue) -> None:
+def _run_target(
+    name: str, cases: int, queue, seed: int | None = None, partial: Path | None = None
+) -> None:
+    """Run target ``name`` for ``cases`` cases; put the stats on ``queue`` (and write them
+    to ``partial`` every 25 cases, so a soak stopped early still shows its numbers)."""
     resource.setrlimit(resource.RLIMIT_AS, (MEMORY_LIMIT_BYTES, MEMORY_LIMIT_BYTES))
     os.chdir(tempfile.mkdtemp(prefix=f"ugvnet-fuzz-{name}-"))  # outputs a case names go here
 
@@ -137,6 +141,7 @@ def _run_target(name: str, cases: int, queue) -> None:
     signal.signal(signal.SIGALRM, on_limit)
     signal.signal(signal.SIGPROF, on_limit)
     from hypothesis import HealthCheck, given, settings
+    from hypothesis import seed as hypothesis_seed
 
     from ugvnet.progress import Heartbeat
 
@@ -178,6 +183,7 @@ def _run_target(name: str, cases: int, queue) -> None:
                     f"{type(exc).__name__}: {exc!s:.300} <- {case!r:.400}\n"
                     + "".join(traceback.format_exception(exc)[-4:])
                 )
+                print(f"fuzz {name} failure: {stats['examples'][-1]}", file=sys.stderr, flush=True)
         finally:
             signal.alarm(0)
             signal.setitimer(signal.ITIMER_PROF, 0)
@@ -185,7 +191,11 @@ def _run_target(name: str, cases: int, queue) -> None:
             stats["slowest_s"] = round(max(stats["slowest_s"], elapsed), 3)
             stats["most_cpu_s"] = round(max(stats["most_cpu_s"], cpu), 3)
             stats["peak_rss_mb"] = round(max(stats["peak_rss_mb"], peak.read_bytes() / 1e6), 1)
+            if partial is not None and stats["cases"] % 25 == 0:
+                partial.write_text(json.dumps(stats) + "\n")
 
+    if seed is not None:
+        body = hypothesis_seed(seed)(body)
     with Heartbeat(
         f"fuzz {name}",
         lambda: f"{stats['cases']} of {cases} cases, {stats['failures']} failures",
@@ -199,6 +209,13 @@ def main() -> None:
     parser.add_argument("--cases", type=int, default=10_000)
     parser.add_argument("--targets", nargs="*", default=None, choices=TARGETS)
     parser.add_argument("--json", type=Path, default=None, help="Also write the rows here.")
+    parser.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        help="Hypothesis seed: the same seed generates the same cases (several processes "
+        "with different seeds share a long soak).",
+    )
     args = parser.parse_args()
     # one BLAS thread per target process: the fuzz cases are small, the machine shared
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
@@ -207,8 +224,11 @@ def main() -> None:
     ctx = multiprocessing.get_context("spawn")
     rows = []
     for name in names:
+        partial = None
+        if args.json is not None:
+            partial = args.json.with_name(f"{args.json.stem}.{name}.partial.json")
         queue = ctx.Queue()
-        proc = ctx.Process(target=_run_target, args=(name, args.cases, queue))
+        proc = ctx.Process(target=_run_target, args=(name, args.cases, queue, args.seed, partial))
         started = time.perf_counter()
         proc.start()
         stats = None
@@ -222,6 +242,7 @@ def main() -> None:
         if proc.exitcode:
             stats.setdefault("crashed", proc.exitcode)
         stats["wall_s"] = round(time.perf_counter() - started, 1)
+        stats["seed"] = args.seed
         rows.append(stats)
         print(json.dumps({k: v for k, v in stats.items() if k != "examples"}), flush=True)
         for example in stats.get("examples", []):

@@ -76,7 +76,7 @@ def test_all_pairs_reach_reused_between_segment_changes_equals_a_fresh_computati
     senders = np.random.default_rng(6).integers(0, 60, times.size)
     hits = 0
     for t, sender in zip(times.tolist(), senders.tolist(), strict=True):
-        hits += reused._seg_lo <= t < reused._seg_hi  # a query the kept segments answer
+        hits += reused._rank(t) == reused._seg_rank  # a query the kept segments answer
         nodes, dist = reused.in_reach(sender, t, 250.0)
         fresh_nodes, fresh_dist = PositionTable(rwp, 50.0, 0.1, 250.0, search="all").in_reach(
             sender, t, 250.0
@@ -84,3 +84,30 @@ def test_all_pairs_reach_reused_between_segment_changes_equals_a_fresh_computati
         np.testing.assert_array_equal(nodes, fresh_nodes)
         assert dist.tobytes() == fresh_dist.tobytes()
     assert hits > times.size // 4  # the reuse was exercised, not only recomputation
+
+
+@pytest.mark.parametrize(
+    ("node", "n_nodes", "jump_s", "after_s", "duration_s"),
+    [
+        (1, 2, 0.0, 2.220446049250313e-16, 100.0),  # one ulp of 1.0 after the start
+        (999, 1000, 1000.0, 1e-5, 1e9),  # 1e-5 s is below one ulp of 999 x 1e9
+    ],
+)
+def test_segments_closer_than_a_float_key_ulp_stay_apart(
+    node, n_nodes, jump_s, after_s, duration_s
+) -> None:
+    from tests.fuzz.ns2_reference import Command, position, to_text
+
+    from ugvnet.mobility.ns2_trace import TraceMobility
+
+    commands = [Command(0.0, i, "X", (0.0,), True, i) for i in range(n_nodes)]
+    commands += [
+        Command(jump_s, node, "X", (7.0,), jump_s == 0.0, n_nodes),
+        Command(jump_s + after_s, node, "X", (9.0,), False, n_nodes + 1),
+    ]
+    table = PositionTable(TraceMobility.from_text(to_text(commands)), duration_s, 0.1, 250.0)
+    for t in (jump_s, jump_s + after_s / 2, jump_s + after_s):
+        want = position(commands, node, t)
+        assert tuple(table.positions(t)[node]) == want, t
+        assert table.distance(0, node, t) == want[0]
+        assert table.distance(node, 0, t) == abs(want[0])
