@@ -98,7 +98,12 @@ def test_campaign_stores_runs_resumes_and_plots(tmp_path) -> None:
         "name": "api",
         "duration_s": 20.0,
         "simulator": "ugvnet.experiments.synthetic:run",
-        "sweep": {"n_nodes": [10, 20], "distributions": 2, "pairs": 2},
+        "sweep": {
+            "nodes": [10, 20],
+            "protocol.name": ["aodv", "locpred", "locpred-let"],
+            "distributions": 2,
+            "pairs": 2,
+        },
     }
     first = ugvnet.campaign(config, tmp_path / "c")
     df = first.to_pandas()

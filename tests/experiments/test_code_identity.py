@@ -15,10 +15,10 @@ TINY = """
 name = "stale-check"
 seed = 5
 duration_s = 20.0
-protocols = ["aodv", "locpred"]
+nodes = 10
 simulator = "ugvnet.experiments.synthetic:run"
 [sweep]
-n_nodes = [10]
+"protocol.name" = ["aodv", "locpred"]
 distributions = 1
 pairs = 2
 """
