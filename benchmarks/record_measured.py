@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any
 
 OUT = Path(__file__).resolve().parents[1] / "docs" / "measured.json"
-SHARED = "shared 2-core development machine under load (ratios measured in the same run)"
+SHARED = "2-core development machine (ratios measured in the same run; the docs say how loaded)"
 
 
 def _entry(value: float, command: str, note: str = "") -> dict[str, Any]:
@@ -79,6 +79,14 @@ def from_ekf(path: Path) -> dict[str, dict[str, Any]]:
             if f"{base}_cpu_steps_per_s" in rates:
                 ratio = batched / rates[f"{base}_cpu_steps_per_s"]
                 out[f"ekf.{size}.vs_{base}"] = _entry(ratio, cmd, f"CPU-time ratio; {SHARED}")
+        first = rates.get("streaming_first_call_cpu_steps_per_s")
+        if first is not None and "filterpy_cpu_steps_per_s" in rates:
+            out[f"ekf.{size}.streaming_first_call_steps_per_s"] = _entry(
+                first, cmd, f"CPU time, first call in a fresh process; {SHARED}"
+            )
+            out[f"ekf.{size}.streaming_first_call_vs_filterpy"] = _entry(
+                first / rates["filterpy_cpu_steps_per_s"], cmd, f"CPU-time ratio; {SHARED}"
+            )
     return out
 
 
