@@ -170,17 +170,22 @@ def station_coordinates(config: TrackingConfig) -> np.ndarray:
     return tracking_layout(config.stations, "stations")
 
 
+def _true_initial_states(config: TrackingConfig) -> np.ndarray:
+    """x(0) of every realization (R, 6): drawn from N(x0_hat, P0) (stream 0) when the
+    truth's start is sampled, else x0_hat for all."""
+    x0_hat = np.asarray(config.x0_hat, dtype=float)
+    if config.truth_x0 != "sampled":
+        return np.broadcast_to(x0_hat, (config.runs, 6)).copy()
+    P0 = np.asarray(config.P0, dtype=float)
+    return _rng(config.seed, 0).multivariate_normal(x0_hat, P0, size=config.runs, method="cholesky")
+
+
 def simulate_truth(
     config: TrackingConfig, truth_model: GaussMarkovModel, sensor: RssiSensor
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """True states (R, K+1, 6), commands (R, K, 2) and measurements (R, K, M)."""
     R, K = config.runs, config.steps
-    x0_hat = np.asarray(config.x0_hat, dtype=float)
-    P0 = np.asarray(config.P0, dtype=float)
-    if config.truth_x0 == "sampled":
-        x0 = _rng(config.seed, 0).multivariate_normal(x0_hat, P0, size=R, method="cholesky")
-    else:
-        x0 = np.broadcast_to(x0_hat, (R, 6)).copy()
+    x0 = _true_initial_states(config)
     if config.command_process == "scripted":
         schedule = section51_schedule(
             tuple(config.turn_times_s),
@@ -240,12 +245,7 @@ def simulate_chunks(
     """
     R, K = config.runs, config.steps
     m = sensor.stations_m.shape[0]
-    x0_hat = np.asarray(config.x0_hat, dtype=float)
-    P0 = np.asarray(config.P0, dtype=float)
-    if config.truth_x0 == "sampled":
-        x0 = _rng(config.seed, 0).multivariate_normal(x0_hat, P0, size=R, method="cholesky")
-    else:
-        x0 = np.broadcast_to(x0_hat, (R, 6)).copy()
+    x0 = _true_initial_states(config)
     scripted = config.command_process == "scripted"
     schedule = (
         section51_schedule(
