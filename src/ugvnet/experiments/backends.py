@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ugvnet.errors import InputError
+from ugvnet.processes import process_alive
 
 RunFunction = Callable[[Any], dict[str, Any]]
 
@@ -96,24 +97,6 @@ Task = tuple[str, str]  # (run_id, run canonical JSON)
 #: How often a worker checks that the process that started the campaign is still alive (s).
 PARENT_POLL_S = 1.0
 _PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
-
-
-def process_alive(pid: int) -> bool:
-    """Whether process ``pid`` exists and has not exited (a zombie waiting to be reaped
-    counts as exited: on Linux its state in ``/proc`` says so)."""
-    try:
-        with open(f"/proc/{pid}/stat", encoding="ascii", errors="replace") as fh:
-            return fh.read().rsplit(")", 1)[-1].split()[0] not in ("Z", "X")
-    except FileNotFoundError:
-        return False
-    except OSError:  # no /proc (not Linux): ask the kernel whether the pid exists
-        try:
-            os.kill(pid, 0)
-        except ProcessLookupError:
-            return False
-        except PermissionError:
-            return True
-        return True
 
 
 def _die_with(parent_pid: int) -> None:

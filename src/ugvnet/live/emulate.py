@@ -73,6 +73,7 @@ from ugvnet.mobility.base import NodeMobility
 from ugvnet.netsim.config import SimulationConfig
 from ugvnet.netsim.metrics import MetricsCollector, reachability
 from ugvnet.netsim.traffic import flow_pairs, generation_times
+from ugvnet.processes import process_alive
 from ugvnet.routing import registry as protocol_registry
 from ugvnet.routing.aodv.messages import node_to_ipv4, node_to_ipv4_int
 from ugvnet.routing.base import DataPacket
@@ -200,16 +201,6 @@ def _run_of(namespace: str) -> str:
     return namespace[len(NS_MARK) :].rsplit("-", 1)[0]
 
 
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
 def _owner(run_id: str) -> int | None:
     try:
         return int((RUN_DIR / f"{run_id}.pid").read_text().split()[0])
@@ -265,7 +256,7 @@ def cleanup(run_id: str | None = None) -> list[str]:
         if run_id is not None and run != run_id:
             continue
         owner = _owner(run)
-        if run_id is None and owner is not None and _alive(owner):
+        if run_id is None and owner is not None and process_alive(owner):
             continue
         for name in names:
             remove_namespace(name)
