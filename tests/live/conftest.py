@@ -34,12 +34,17 @@ NETNS_SKIP = _netns_unavailable()
 needs_netns = pytest.mark.skipif(NETNS_SKIP is not None, reason=NETNS_SKIP or "")
 
 
-def host_state(exclude_prefix: str = "ugvemu-") -> dict[str, str]:
-    """The host's namespaces (except other emulator runs, which parallel tests create),
-    links and nftables ruleset, as text."""
+# namespaces that parallel tests create and remove on their own: other emulator runs, and
+# the short-lived probe of the skip check above (another pytest process may be importing it)
+TRANSIENT_NETNS_PREFIXES = ("ugvemu-", "ugvprobe")
+
+
+def host_state(exclude_prefixes: tuple[str, ...] = TRANSIENT_NETNS_PREFIXES) -> dict[str, str]:
+    """The host's namespaces (except those of other tests, which run in parallel), links
+    and nftables ruleset, as text."""
     names = subprocess.run(["ip", "netns", "list"], capture_output=True, text=True).stdout
     names = "\n".join(
-        sorted(line for line in names.splitlines() if not line.startswith(exclude_prefix))
+        sorted(line for line in names.splitlines() if not line.startswith(exclude_prefixes))
     )
     links = subprocess.run(["ip", "-o", "link"], capture_output=True, text=True).stdout
     # the link list without counters or the ever-changing alias of other tests' probes
