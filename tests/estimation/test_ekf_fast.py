@@ -236,3 +236,43 @@ def test_one_realization_reproduces_the_batch_with_many_stations() -> None:
         for name in ("x_post", "P_post", "S"):
             A, Bv = getattr(batched, name)[r], getattr(single, name)[0]
             np.testing.assert_array_equal(A, Bv)
+
+
+@dataclass(frozen=True)
+class _DenseJacobianOnly:
+    """The RSSI sensor seen only through h, jacobian and noise_cov (no fused evaluation)."""
+
+    sensor: RssiSensor
+
+    @property
+    def dim(self) -> int:
+        return self.sensor.dim
+
+    @property
+    def noise_cov(self) -> np.ndarray:
+        return self.sensor.noise_cov
+
+    def h(self, x: np.ndarray) -> np.ndarray:
+        return self.sensor.h(x)
+
+    def jacobian(self, x: np.ndarray) -> np.ndarray:
+        return self.sensor.jacobian(x)
+
+
+@pytest.mark.parametrize("p_miss", [0.0, 0.3])
+def test_fused_column_evaluation_changes_no_bit(p_miss) -> None:
+    """The RSSI sensor's fused h and Jacobian columns feed the reduced update directly; the
+    filter must give exactly what it gives from the dense Jacobian (columns searched)."""
+    rng = np.random.default_rng(11)
+    model = GaussMarkovModel()
+    sensor = RssiSensor.create(STATIONS, 90.0, eta=3.0, sigma_v_db=4.0, p_miss=p_miss)
+    traj = model.simulate(rng, 7, 80, rng.multivariate_normal(X0_HAT, P0, size=7))
+    z = sensor.measure(rng, traj.states[:, 1:])
+    tr = gauss_markov_transition(model, "known")
+    fused = ExtendedKalmanFilter(tr, sensor)
+    dense = ExtendedKalmanFilter(tr, _DenseJacobianOnly(sensor))
+    assert fused._columns_model is sensor and dense._columns_model is None
+    a = fused.run(z, X0_HAT, P0, traj.commands)
+    b = dense.run(z, X0_HAT, P0, traj.commands)
+    for name in ("x_prior", "P_prior", "x_post", "P_post", "innovations", "S"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))

@@ -122,3 +122,26 @@ def test_bad_parameters_raise_input_error(kwargs: dict, field: str) -> None:
     with pytest.raises(InputError) as err:
         RssiSensor(stations_m=np.zeros((3, 2)), z0_db=np.zeros(2))
     assert err.value.field == "sensing.z0_db"
+
+
+@pytest.mark.parametrize("batch", [1, 5, 300])
+def test_fused_batch_last_evaluation_equals_h_and_jacobian(batch: int) -> None:
+    """h_and_jacobian_columns (what the EKF calls) must give h and the Jacobian's position
+    columns bit for bit, the distance floor included, and the other columns must be zero."""
+    sensor = _sensor(eta=3.0, min_distance_m=2.0)
+    x = _random_states(np.random.default_rng(4), batch)
+    x[0, [0, 3]] = sensor.stations_m[1]  # on a station
+    if batch > 1:
+        x[1, [0, 3]] = sensor.stations_m[4] + [1.0, -1.2]  # inside the 2 m floor
+        x[2, [0, 3]] = sensor.stations_m[4] + [2.0, 0.0]  # on its edge (outside: d2 == floor)
+    assert sensor.jacobian_columns == (0, 3)
+    h, cols = sensor.h_and_jacobian_columns(np.ascontiguousarray(x.T))
+    H = sensor.jacobian(x)
+    assert h.shape == (7, batch) and cols.shape == (2, 7, batch)
+    np.testing.assert_array_equal(h, sensor.h(x).T)
+    np.testing.assert_array_equal(cols[0], H[..., 0].T)
+    np.testing.assert_array_equal(cols[1], H[..., 3].T)
+    np.testing.assert_array_equal(np.delete(H, sensor.jacobian_columns, axis=-1), 0.0)
+    assert np.all(cols[:, 1, 0] == 0.0) and np.all(H[0, 1] == 0.0)
+    if batch > 1:
+        assert np.all(cols[:, 4, 1] == 0.0) and cols[0, 4, 2] != 0.0 and cols[1, 4, 2] == 0.0

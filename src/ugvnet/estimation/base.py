@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -31,6 +31,28 @@ class MeasurementModel(Protocol):
 
     def jacobian(self, x: np.ndarray) -> np.ndarray:
         """(..., n) -> (..., m, n)"""
+
+
+@runtime_checkable
+class ColumnJacobianModel(MeasurementModel, Protocol):
+    """A measurement model whose Jacobian is zero outside a few fixed state columns, and which
+    evaluates h and those columns together with the batch axis last.
+
+    An RSSI or range sensor sees only the x and y positions: ``jacobian_columns`` = (0, 3)
+    for the UGV state. The EKF's reduced update uses :meth:`h_and_jacobian_columns` (one
+    pass over the station offsets, no (B, m, n) Jacobian, no search for its non-zero
+    columns); ``h`` and ``jacobian`` stay the reference.
+    """
+
+    @property
+    def jacobian_columns(self) -> tuple[int, ...]:
+        """State indices of the Jacobian's columns that may be non-zero (all others are zero
+        at every state)."""
+
+    def h_and_jacobian_columns(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """States x (n, B), batch last -> h(x) (m, B) and the Jacobian's columns
+        ``jacobian_columns`` (c, m, B), each equal bit for bit to what ``h`` and ``jacobian``
+        give for the states x.T."""
 
 
 @dataclass(frozen=True)

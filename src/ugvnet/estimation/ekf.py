@@ -60,6 +60,7 @@ import numpy as np
 
 from ugvnet.errors import require
 from ugvnet.estimation.base import (
+    ColumnJacobianModel,
     Estimator,
     FilterResult,
     LinearTransition,
@@ -275,11 +276,12 @@ def _reduced_update_batch_last(
     batch axis last (every operation is on contiguous length-B rows).
 
     x (n, B), P (n, n, B) symmetric, nu (m, B) innovation with 0 at missing components,
-    w (m, B) = 1/R_ii at observed components and 0 at missing ones (an infinite variance:
-    exact skipping), Hr (2, m, B) the two Jacobian columns, R_diag (m,). Writes the posterior
-    covariance to ``P_out`` (n, n, B) and the innovation covariance of all components to
-    ``S_out`` (m, m, B); returns the posterior mean (n, B). ``work_nn`` (n, n, B) and
-    ``work_mm`` (m, m, B) are scratch arrays for the big temporaries.
+    w (m, B) (or (m, 1) when nothing is missing) = 1/R_ii at observed components and 0 at
+    missing ones (an infinite variance: exact skipping), Hr (2, m, B) the two Jacobian
+    columns, R_diag (m,). Writes the posterior covariance to ``P_out`` (n, n, B) and the
+    innovation covariance of all components to ``S_out`` (m, m, B); returns the posterior
+    mean (n, B). ``work_nn`` (n, n, B) and ``work_mm`` (m, m, B) are scratch arrays for the
+    big temporaries.
 
     With P_c = P[:, c] (n x 2), P_cc its 2 x 2 block, G = H_r^T W H_r and D = (I + G P_cc)^-1
     (closed-form 2 x 2 inverses; I + G P_cc is invertible since its eigenvalues are >= 1):
@@ -415,6 +417,15 @@ class ExtendedKalmanFilter(Estimator):
         # The reduced update needs W = R^-1: a diagonal R with positive variances.
         usable = _is_diagonal(self._R) and bool(np.all(self._R_diag > 0.0))
         self._R_inv_diag = 1.0 / self._R_diag if usable else None
+        # A model that names its two non-zero Jacobian columns and evaluates h with them
+        # (batch last) feeds the reduced update directly: no (B, m, n) Jacobian to build and
+        # search for its non-zero columns at every step.
+        self._columns_model: ColumnJacobianModel | None = None
+        self._columns = np.zeros(0, dtype=int)
+        if usable and isinstance(measurement, ColumnJacobianModel):
+            cols = np.asarray(measurement.jacobian_columns, dtype=int)
+            if cols.size == 2 and np.all((cols >= 0) & (cols < n)) and cols[0] != cols[1]:
+                self._columns_model, self._columns = measurement, cols
         self._scratch_arrays: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     def initial_state(self, x0: np.ndarray, P0: np.ndarray, batch: int) -> GaussianState:
@@ -459,6 +470,31 @@ class ExtendedKalmanFilter(Estimator):
         P_out += self._Q[:, :, None]
         return x_prior
 
+    def _reduced_step(
+        self,
+        x_prior: np.ndarray,
+        P_prior: np.ndarray,
+        innovation: np.ndarray,
+        Hr: np.ndarray,
+        r_inv_diag: np.ndarray,
+        cols: np.ndarray,
+        P_post: np.ndarray,
+        S: np.ndarray | None,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The reduced update of a predicted x (n, B), P (n, n, B) with the innovation
+        (m, B) (NaN where missing) and the Jacobian's columns ``cols`` Hr (2, m, B)."""
+        observed = np.isfinite(innovation)
+        if observed.all():  # no masking needed: the same values without two passes
+            nu, w = innovation, r_inv_diag[:, None]
+        else:
+            nu = np.where(observed, innovation, 0.0)
+            w = np.where(observed, r_inv_diag[:, None], 0.0)
+        work_nn, _, work_mm = self._scratch(x_prior.shape[0], x_prior.shape[1])
+        x_post = _reduced_update_batch_last(
+            x_prior, P_prior, nu, w, Hr, self._R_diag, cols, P_post, S, work_nn, work_mm
+        )
+        return x_prior, x_post, innovation
+
     def _step_batch_last(
         self,
         x: np.ndarray,
@@ -476,23 +512,22 @@ class ExtendedKalmanFilter(Estimator):
         the reduced update does not form S (the recursion does not need it).
         """
         x_prior = self._predict_batch_last(x, P, u, P_prior)
+        z = np.asarray(z, dtype=float)
+        r_inv_diag = self._R_inv_diag
+        if self._columns_model is not None and r_inv_diag is not None:
+            z_pred, Hr = self._columns_model.h_and_jacobian_columns(x_prior)  # (m, B), (2, m, B)
+            innovation = np.subtract(z.T, z_pred, out=np.empty_like(z_pred))  # (m, B)
+            return self._reduced_step(
+                x_prior, P_prior, innovation, Hr, r_inv_diag, self._columns, P_post, S
+            )
         x_rows = x_prior.T  # (B, n) view for the measurement model
         H = self.measurement.jacobian(x_rows)  # (B, m, n)
-        z = np.asarray(z, dtype=float)
         z_pred = self.measurement.h(x_rows)  # (B, m)
         innovation = np.ascontiguousarray((z - z_pred).T)  # (m, B)
-        r_inv_diag = self._R_inv_diag
         cols = None if r_inv_diag is None else _reduced_columns(H)
         if cols is not None and r_inv_diag is not None:
-            observed = np.isfinite(innovation)
-            nu = np.where(observed, innovation, 0.0)
-            w = np.where(observed, r_inv_diag[:, None], 0.0)
             Hr = np.stack([H[:, :, c].T for c in cols])  # (2, m, B), contiguous
-            work_nn, _, work_mm = self._scratch(x.shape[0], x.shape[1])
-            x_post = _reduced_update_batch_last(
-                x_prior, P_prior, nu, w, Hr, self._R_diag, cols, P_post, S, work_nn, work_mm
-            )
-            return x_prior, x_post, innovation
+            return self._reduced_step(x_prior, P_prior, innovation, Hr, r_inv_diag, cols, P_post, S)
         xb, Pb, _, Sb = kalman_update(
             _to_batch_first(x_prior),
             _to_batch_first(P_prior),

@@ -108,6 +108,35 @@ class RssiSensor:
         H[..., POS[1]] = scale * dy
         return H
 
+    @property
+    def jacobian_columns(self) -> tuple[int, int]:
+        """The Jacobian's non-zero state columns: the x and y positions (``POS``)."""
+        return POS
+
+    def h_and_jacobian_columns(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """h and the Jacobian's position columns at states ``x`` (6, B), batch last.
+
+        Returns h (M, B) in dB and (dh/dx, dh/dy) (2, M, B) in dB/m: the values of :meth:`h`
+        and of :meth:`jacobian`'s columns ``POS`` for the states ``x.T``, bit for bit (the
+        same element-wise operations), from one set of station offsets. What the EKF's
+        reduced update calls at every step.
+        """
+        x = np.asarray(x, dtype=float)
+        dx = x[POS[0]] - self.stations_m[:, 0, None]  # (M, B)
+        dy = x[POS[1]] - self.stations_m[:, 1, None]
+        d2 = dx * dx + dy * dy
+        floor2 = self.min_distance_m**2
+        inside = d2 < floor2
+        d2 = np.maximum(d2, floor2, out=d2)
+        h = self.z0_db[:, None] - 5.0 * self.eta * np.log10(d2)
+        scale = np.divide(-10.0 * self.eta / math.log(10.0), d2, out=d2)
+        if inside.any():  # inside the floor h is flat: a zero Jacobian row
+            scale[inside] = 0.0
+        cols = np.empty((2, *dx.shape))
+        np.multiply(scale, dx, out=cols[0])
+        np.multiply(scale, dy, out=cols[1])
+        return h, cols
+
     def measure(
         self,
         rng: np.random.Generator,
