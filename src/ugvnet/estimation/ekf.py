@@ -412,6 +412,10 @@ class ExtendedKalmanFilter(Estimator):
         self._F = np.asarray(transition.F, dtype=float)
         self._F_half = 0.5 * self._F
         self._Q = np.asarray(transition.Q, dtype=float)
+        self._G = None if transition.G is None else np.asarray(transition.G, dtype=float)
+        self._offset = (
+            None if transition.offset is None else np.asarray(transition.offset, dtype=float)
+        )
         self._R = np.asarray(measurement.noise_cov, dtype=float)
         self._R_diag = np.diagonal(self._R).copy()
         # The reduced update needs W = R^-1: a diagonal R with positive variances.
@@ -452,21 +456,23 @@ class ExtendedKalmanFilter(Estimator):
         self, x: np.ndarray, P: np.ndarray, u: np.ndarray | None, P_out: np.ndarray
     ) -> np.ndarray:
         """Time update with the batch last: x (n, B), P (n, n, B) -> x (n, B); P(k|k-1)
-        written to ``P_out``. F P F^T is two 2-D products over the whole batch,
-        F (P) and F (F P)^T, then symmetrised exactly."""
+        written to ``P_out``. F P F^T is two BLAS products over the whole batch, with no
+        transposed copy: P F^T / 2 row by row (P[i] is an (n, B) matrix, and (P F^T)[i] =
+        F P[i]), then F (P F^T / 2) as one 2-D product; then symmetrised exactly."""
         n, B = x.shape
         x_prior = _columns_times_rows(self._F, x)
-        tr = self.transition
-        if tr.G is not None and u is not None:
-            x_prior += _columns_times_rows(np.asarray(tr.G, dtype=float), np.asarray(u, float).T)
-        if tr.offset is not None:
-            x_prior += np.asarray(tr.offset, dtype=float)[:, None]
-        FP, FP_t = self._scratch(n, B)[:2]
-        np.matmul(self._F, P.reshape(n, n * B), out=FP.reshape(n, n * B))  # [i, k] = (F P)_ik
-        np.copyto(FP_t, FP.transpose(1, 0, 2))
-        # [j, i] = (F P F^T)_ij / 2 (halving F is exact), so P_out = half + half^T + Q
-        np.matmul(self._F_half, FP_t.reshape(n, n * B), out=FP.reshape(n, n * B))
-        np.add(FP, FP.transpose(1, 0, 2), out=P_out)
+        if self._G is not None and u is not None:
+            x_prior += _columns_times_rows(self._G, np.asarray(u, float).T)
+        if self._offset is not None:
+            x_prior += self._offset[:, None]
+        PF_t, FPF_t = self._scratch(n, B)[:2]
+        if B == 1:  # a single column would take BLAS's matrix-vector kernel (other last bits)
+            np.copyto(PF_t, (self._F_half @ np.repeat(P, 2, axis=2))[..., :1])
+        else:
+            np.matmul(self._F_half, P, out=PF_t)  # [i, k] = (P F^T)_ik / 2 (halving is exact)
+        # [l, k] = (F P F^T)_lk / 2, so P_out = half + half^T + Q
+        np.matmul(self._F, PF_t.reshape(n, n * B), out=FPF_t.reshape(n, n * B))
+        np.add(FPF_t, FPF_t.transpose(1, 0, 2), out=P_out)
         P_out += self._Q[:, :, None]
         return x_prior
 
