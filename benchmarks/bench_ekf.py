@@ -243,13 +243,15 @@ def main() -> None:
                 cpu = rates[ours][0] / rates[base][0]
                 wall = rates[ours][1] / rates[base][1]
                 print(f"  {ours} / {base} = {cpu:7.1f}x CPU | {wall:7.1f}x wall")
-        if "filterpy" in rates:
+        # The targets are stated for 1000 realizations (issue 2) and 1000 x 600 (issue 14).
+        if "filterpy" in rates and runs == 1000:
             ratio = rates["batched_first_call"][0] / rates["filterpy"][0]
             verdict = "met" if ratio >= TARGET_VS_FILTERPY else "NOT met"
             print(
                 f"  issue 2 target >= {TARGET_VS_FILTERPY:.0f}x FilterPy (CPU, batched first "
                 f"call): {verdict}"
             )
+        if "filterpy" in rates and (runs, steps) == (1000, 600):
             ratio = rates["streaming_first_call"][0] / rates["filterpy"][0]
             verdict = "met" if ratio >= STREAMING_TARGET_VS_FILTERPY else "NOT met"
             print(

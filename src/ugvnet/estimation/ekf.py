@@ -36,18 +36,22 @@ Batched, two exact update paths, chosen at every step:
   only the positions x and y): the information form with W = R^-1 (W_ii = 0 for a missing
   component: an infinite variance, which skips it exactly), closed-form 2 x 2 inverses and
   Cholesky factors, and the Joseph form written as a rank-2 correction of P. No m x m
-  matrix is factorised; only S itself (an output) is formed;
+  matrix is factorised; only S itself (an output) is formed. A model that declares its two
+  columns (:class:`~ugvnet.estimation.base.ColumnJacobianModel`, as the RSSI sensor does)
+  hands over h and those columns, batch last, from one pass over its station offsets;
+  for any other model the filter builds the (B, m, n) Jacobian and finds its columns;
 - general (:func:`kalman_update`), for any other measurement model: the masked m x m
   solve described above (:func:`kalman_gain`, :func:`solve_spd`).
 
 :class:`ExtendedKalmanFilter` keeps the batch axis last internally ((n, B), (n, n, B)), so
-every operation of the reduced path is on contiguous length-B rows, F P F^T is two 2-D BLAS
-products over the whole batch, and the big temporaries live in scratch arrays reused from
-step to step. :meth:`ExtendedKalmanFilter.run` writes each step's results in place into
-time-major storage and returns (R, K, ...) views of it; it loops over time only. The
-covariances P(k|k-1), P(k|k) and S are exactly symmetric (bit for bit), and on the reduced
-path a run on one realization reproduces that realization of a batched run bit for bit
-(no batch-size-dependent kernels: see :func:`_columns_times_rows`, :func:`_sum_components`).
+every operation of the reduced path is on contiguous length-B rows, F P F^T is two BLAS
+products over the whole batch (no transposed copy), and the big temporaries live in
+scratch arrays reused from step to step. :meth:`ExtendedKalmanFilter.run` writes each
+step's results in place into time-major storage and returns (R, K, ...) views of it; it
+loops over time only. The covariances P(k|k-1), P(k|k) and S are exactly symmetric (bit for
+bit), and on the reduced path a run on one realization reproduces that realization of a
+batched run bit for bit (no batch-size-dependent kernels: see :func:`_columns_times_rows`,
+:func:`_sum_components`).
 """
 
 from __future__ import annotations
@@ -394,8 +398,9 @@ class ExtendedKalmanFilter(Estimator):
 
     Two exact update paths, chosen at every step: the reduced update of
     :func:`_reduced_update_batch_last` when R is diagonal and the Jacobian has at most two
-    non-zero columns over the batch (the RSSI sensor: positions x and y), and the general
-    :func:`kalman_update` otherwise. Internally the batch axis is last (contiguous rows of
+    non-zero columns over the batch (the RSSI sensor: positions x and y; a
+    :class:`~ugvnet.estimation.base.ColumnJacobianModel` gives them directly), and the
+    general :func:`kalman_update` otherwise. Internally the batch axis is last (contiguous rows of
     length B); :meth:`run` writes every step straight into preallocated result arrays.
     A filter object holds scratch arrays between steps: use one object per thread.
     """
