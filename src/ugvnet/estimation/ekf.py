@@ -36,18 +36,22 @@ Batched, two exact update paths, chosen at every step:
   only the positions x and y): the information form with W = R^-1 (W_ii = 0 for a missing
   component: an infinite variance, which skips it exactly), closed-form 2 x 2 inverses and
   Cholesky factors, and the Joseph form written as a rank-2 correction of P. No m x m
-  matrix is factorised; only S itself (an output) is formed;
+  matrix is factorised; only S itself (an output) is formed. A model that declares its two
+  columns (:class:`~ugvnet.estimation.base.ColumnJacobianModel`, as the RSSI sensor does)
+  hands over h and those columns, batch last, from one pass over its station offsets;
+  for any other model the filter builds the (B, m, n) Jacobian and finds its columns;
 - general (:func:`kalman_update`), for any other measurement model: the masked m x m
   solve described above (:func:`kalman_gain`, :func:`solve_spd`).
 
 :class:`ExtendedKalmanFilter` keeps the batch axis last internally ((n, B), (n, n, B)), so
-every operation of the reduced path is on contiguous length-B rows, F P F^T is two 2-D BLAS
-products over the whole batch, and the big temporaries live in scratch arrays reused from
-step to step. :meth:`ExtendedKalmanFilter.run` writes each step's results in place into
-time-major storage and returns (R, K, ...) views of it; it loops over time only. The
-covariances P(k|k-1), P(k|k) and S are exactly symmetric (bit for bit), and on the reduced
-path a run on one realization reproduces that realization of a batched run bit for bit
-(no batch-size-dependent kernels: see :func:`_columns_times_rows`, :func:`_sum_components`).
+every operation of the reduced path is on contiguous length-B rows, F P F^T is two BLAS
+products over the whole batch (no transposed copy), and the big temporaries live in
+scratch arrays reused from step to step. :meth:`ExtendedKalmanFilter.run` writes each
+step's results in place into time-major storage and returns (R, K, ...) views of it; it
+loops over time only. The covariances P(k|k-1), P(k|k) and S are exactly symmetric (bit for
+bit), and on the reduced path a run on one realization reproduces that realization of a
+batched run bit for bit (no batch-size-dependent kernels: see :func:`_columns_times_rows`,
+:func:`_sum_components`).
 """
 
 from __future__ import annotations
@@ -60,6 +64,7 @@ import numpy as np
 
 from ugvnet.errors import require
 from ugvnet.estimation.base import (
+    ColumnJacobianModel,
     Estimator,
     FilterResult,
     LinearTransition,
@@ -275,11 +280,12 @@ def _reduced_update_batch_last(
     batch axis last (every operation is on contiguous length-B rows).
 
     x (n, B), P (n, n, B) symmetric, nu (m, B) innovation with 0 at missing components,
-    w (m, B) = 1/R_ii at observed components and 0 at missing ones (an infinite variance:
-    exact skipping), Hr (2, m, B) the two Jacobian columns, R_diag (m,). Writes the posterior
-    covariance to ``P_out`` (n, n, B) and the innovation covariance of all components to
-    ``S_out`` (m, m, B); returns the posterior mean (n, B). ``work_nn`` (n, n, B) and
-    ``work_mm`` (m, m, B) are scratch arrays for the big temporaries.
+    w (m, B) (or (m, 1) when nothing is missing) = 1/R_ii at observed components and 0 at
+    missing ones (an infinite variance: exact skipping), Hr (2, m, B) the two Jacobian
+    columns, R_diag (m,). Writes the posterior covariance to ``P_out`` (n, n, B) and the
+    innovation covariance of all components to ``S_out`` (m, m, B); returns the posterior
+    mean (n, B). ``work_nn`` (n, n, B) and ``work_mm`` (m, m, B) are scratch arrays for the
+    big temporaries.
 
     With P_c = P[:, c] (n x 2), P_cc its 2 x 2 block, G = H_r^T W H_r and D = (I + G P_cc)^-1
     (closed-form 2 x 2 inverses; I + G P_cc is invertible since its eigenvalues are >= 1):
@@ -392,8 +398,9 @@ class ExtendedKalmanFilter(Estimator):
 
     Two exact update paths, chosen at every step: the reduced update of
     :func:`_reduced_update_batch_last` when R is diagonal and the Jacobian has at most two
-    non-zero columns over the batch (the RSSI sensor: positions x and y), and the general
-    :func:`kalman_update` otherwise. Internally the batch axis is last (contiguous rows of
+    non-zero columns over the batch (the RSSI sensor: positions x and y; a
+    :class:`~ugvnet.estimation.base.ColumnJacobianModel` gives them directly), and the
+    general :func:`kalman_update` otherwise. Internally the batch axis is last (contiguous rows of
     length B); :meth:`run` writes every step straight into preallocated result arrays.
     A filter object holds scratch arrays between steps: use one object per thread.
     """
@@ -410,11 +417,24 @@ class ExtendedKalmanFilter(Estimator):
         self._F = np.asarray(transition.F, dtype=float)
         self._F_half = 0.5 * self._F
         self._Q = np.asarray(transition.Q, dtype=float)
+        self._G = None if transition.G is None else np.asarray(transition.G, dtype=float)
+        self._offset = (
+            None if transition.offset is None else np.asarray(transition.offset, dtype=float)
+        )
         self._R = np.asarray(measurement.noise_cov, dtype=float)
         self._R_diag = np.diagonal(self._R).copy()
         # The reduced update needs W = R^-1: a diagonal R with positive variances.
         usable = _is_diagonal(self._R) and bool(np.all(self._R_diag > 0.0))
         self._R_inv_diag = 1.0 / self._R_diag if usable else None
+        # A model that names its two non-zero Jacobian columns and evaluates h with them
+        # (batch last) feeds the reduced update directly: no (B, m, n) Jacobian to build and
+        # search for its non-zero columns at every step.
+        self._columns_model: ColumnJacobianModel | None = None
+        self._columns = np.zeros(0, dtype=int)
+        if usable and isinstance(measurement, ColumnJacobianModel):
+            cols = np.asarray(measurement.jacobian_columns, dtype=int)
+            if cols.size == 2 and np.all((cols >= 0) & (cols < n)) and cols[0] != cols[1]:
+                self._columns_model, self._columns = measurement, cols
         self._scratch_arrays: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     def initial_state(self, x0: np.ndarray, P0: np.ndarray, batch: int) -> GaussianState:
@@ -441,23 +461,50 @@ class ExtendedKalmanFilter(Estimator):
         self, x: np.ndarray, P: np.ndarray, u: np.ndarray | None, P_out: np.ndarray
     ) -> np.ndarray:
         """Time update with the batch last: x (n, B), P (n, n, B) -> x (n, B); P(k|k-1)
-        written to ``P_out``. F P F^T is two 2-D products over the whole batch,
-        F (P) and F (F P)^T, then symmetrised exactly."""
+        written to ``P_out``. F P F^T is two BLAS products over the whole batch, with no
+        transposed copy: P F^T / 2 row by row (P[i] is an (n, B) matrix, and (P F^T)[i] =
+        F P[i]), then F (P F^T / 2) as one 2-D product; then symmetrised exactly."""
         n, B = x.shape
         x_prior = _columns_times_rows(self._F, x)
-        tr = self.transition
-        if tr.G is not None and u is not None:
-            x_prior += _columns_times_rows(np.asarray(tr.G, dtype=float), np.asarray(u, float).T)
-        if tr.offset is not None:
-            x_prior += np.asarray(tr.offset, dtype=float)[:, None]
-        FP, FP_t = self._scratch(n, B)[:2]
-        np.matmul(self._F, P.reshape(n, n * B), out=FP.reshape(n, n * B))  # [i, k] = (F P)_ik
-        np.copyto(FP_t, FP.transpose(1, 0, 2))
-        # [j, i] = (F P F^T)_ij / 2 (halving F is exact), so P_out = half + half^T + Q
-        np.matmul(self._F_half, FP_t.reshape(n, n * B), out=FP.reshape(n, n * B))
-        np.add(FP, FP.transpose(1, 0, 2), out=P_out)
+        if self._G is not None and u is not None:
+            x_prior += _columns_times_rows(self._G, np.asarray(u, float).T)
+        if self._offset is not None:
+            x_prior += self._offset[:, None]
+        PF_t, FPF_t = self._scratch(n, B)[:2]
+        if B == 1:  # a single column would take BLAS's matrix-vector kernel (other last bits)
+            np.copyto(PF_t, (self._F_half @ np.repeat(P, 2, axis=2))[..., :1])
+        else:
+            np.matmul(self._F_half, P, out=PF_t)  # [i, k] = (P F^T)_ik / 2 (halving is exact)
+        # [l, k] = (F P F^T)_lk / 2, so P_out = half + half^T + Q
+        np.matmul(self._F, PF_t.reshape(n, n * B), out=FPF_t.reshape(n, n * B))
+        np.add(FPF_t, FPF_t.transpose(1, 0, 2), out=P_out)
         P_out += self._Q[:, :, None]
         return x_prior
+
+    def _reduced_step(
+        self,
+        x_prior: np.ndarray,
+        P_prior: np.ndarray,
+        innovation: np.ndarray,
+        Hr: np.ndarray,
+        r_inv_diag: np.ndarray,
+        cols: np.ndarray,
+        P_post: np.ndarray,
+        S: np.ndarray | None,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The reduced update of a predicted x (n, B), P (n, n, B) with the innovation
+        (m, B) (NaN where missing) and the Jacobian's columns ``cols`` Hr (2, m, B)."""
+        observed = np.isfinite(innovation)
+        if observed.all():  # no masking needed: the same values without two passes
+            nu, w = innovation, r_inv_diag[:, None]
+        else:
+            nu = np.where(observed, innovation, 0.0)
+            w = np.where(observed, r_inv_diag[:, None], 0.0)
+        work_nn, _, work_mm = self._scratch(x_prior.shape[0], x_prior.shape[1])
+        x_post = _reduced_update_batch_last(
+            x_prior, P_prior, nu, w, Hr, self._R_diag, cols, P_post, S, work_nn, work_mm
+        )
+        return x_prior, x_post, innovation
 
     def _step_batch_last(
         self,
@@ -476,23 +523,22 @@ class ExtendedKalmanFilter(Estimator):
         the reduced update does not form S (the recursion does not need it).
         """
         x_prior = self._predict_batch_last(x, P, u, P_prior)
+        z = np.asarray(z, dtype=float)
+        r_inv_diag = self._R_inv_diag
+        if self._columns_model is not None and r_inv_diag is not None:
+            z_pred, Hr = self._columns_model.h_and_jacobian_columns(x_prior)  # (m, B), (2, m, B)
+            innovation = np.subtract(z.T, z_pred, out=np.empty_like(z_pred))  # (m, B)
+            return self._reduced_step(
+                x_prior, P_prior, innovation, Hr, r_inv_diag, self._columns, P_post, S
+            )
         x_rows = x_prior.T  # (B, n) view for the measurement model
         H = self.measurement.jacobian(x_rows)  # (B, m, n)
-        z = np.asarray(z, dtype=float)
         z_pred = self.measurement.h(x_rows)  # (B, m)
         innovation = np.ascontiguousarray((z - z_pred).T)  # (m, B)
-        r_inv_diag = self._R_inv_diag
         cols = None if r_inv_diag is None else _reduced_columns(H)
         if cols is not None and r_inv_diag is not None:
-            observed = np.isfinite(innovation)
-            nu = np.where(observed, innovation, 0.0)
-            w = np.where(observed, r_inv_diag[:, None], 0.0)
             Hr = np.stack([H[:, :, c].T for c in cols])  # (2, m, B), contiguous
-            work_nn, _, work_mm = self._scratch(x.shape[0], x.shape[1])
-            x_post = _reduced_update_batch_last(
-                x_prior, P_prior, nu, w, Hr, self._R_diag, cols, P_post, S, work_nn, work_mm
-            )
-            return x_prior, x_post, innovation
+            return self._reduced_step(x_prior, P_prior, innovation, Hr, r_inv_diag, cols, P_post, S)
         xb, Pb, _, Sb = kalman_update(
             _to_batch_first(x_prior),
             _to_batch_first(P_prior),
