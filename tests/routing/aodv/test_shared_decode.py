@@ -6,13 +6,20 @@ import struct
 import pytest
 
 from ugvnet.routing.aodv.messages import (
+    UNSPECIFIED,
+    Extension,
     MessageError,
+    Rrep,
     Rreq,
     SharedDecoder,
     decode,
     decode_shared,
     encode,
+    hear,
+    hear_shared,
+    is_hello,
     make_hello,
+    peek_rreq_key,
 )
 
 
@@ -60,3 +67,36 @@ def test_mutable_buffers_are_not_remembered() -> None:
     buf[8:12] = struct.pack(">I", 6)  # the Hello's sequence number changes in place
     assert shared(buf).dest_seq == 6
     assert len(calls) == 2
+
+
+@pytest.mark.parametrize(
+    "payload",
+    [
+        _rreq_bytes(7),
+        encode(Rreq(3, 4, 5, 6, 7, extensions=(Extension(200, b"x"),))),
+        encode(make_hello(3, 5, 2000)),
+        encode(make_hello(3, 5, 2000, (Extension(130, b"ab"), Extension(5, b"c")))),
+        encode(Rrep(dest=3, dest_seq=8, orig=UNSPECIFIED, lifetime_ms=2000)),  # INET's Hello
+        encode(Rrep(dest=3, dest_seq=8, orig=4, lifetime_ms=2000)),  # one-hop RREP, no Hello
+        encode(Rrep(dest=3, dest_seq=8, orig=3, lifetime_ms=2000, hop_count=1)),
+        b"\x01\x00\x00",  # truncated
+    ],
+)
+def test_hear_agrees_with_decode_is_hello_and_peek(payload) -> None:
+    heard = hear(payload)
+    try:
+        msg = decode(payload)
+    except MessageError:
+        msg = None
+    assert heard.message == msg
+    assert heard.rreq_key == peek_rreq_key(payload)
+    for sender in range(8):  # is_hello(msg, sender) holds for exactly one sender, or none
+        assert (heard.hello_of == sender) == (msg is not None and is_hello(msg, sender))
+    types = {e.type for e in msg.extensions} if msg is not None else set()
+    assert heard.unskippable == {t for t in types if t >= 128}
+
+
+def test_hear_shared_is_one_object_per_payload() -> None:
+    payload = encode(make_hello(9, 1, 2000))
+    assert hear_shared(payload) is hear_shared(payload)
+    assert hear_shared(payload).hello_of == 9

@@ -461,6 +461,42 @@ def peek_rreq_key(payload: bytes) -> tuple[int, int] | None:
     return None
 
 
+@dataclass(frozen=True, slots=True)
+class Heard:
+    """A received payload as a router needs it before acting on it (:func:`hear`).
+
+    ``message``: the decoded message, None when :func:`decode` rejects the payload.
+    ``rreq_key``: :func:`peek_rreq_key` of the payload. ``hello_of``: the node whose Hello
+    this is (``is_hello(message, sender)`` holds exactly for ``sender == hello_of``), None
+    for anything that is no Hello from any sender. ``unskippable``: the extension types
+    >= 128 it carries (§9: a receiver that does not know one must discard the message).
+    """
+
+    message: Message | None
+    rreq_key: tuple[int, int] | None
+    hello_of: int | None
+    unskippable: frozenset[int]
+
+
+def hear(payload: bytes) -> Heard:
+    """Everything :class:`Heard` lists about ``payload``; never raises."""
+    try:
+        msg = decode(payload)
+    except MessageError:
+        return Heard(None, peek_rreq_key(payload), None, frozenset())
+    hello_of = None
+    if isinstance(msg, Rrep) and msg.hop_count == 0 and msg.orig in (msg.dest, UNSPECIFIED):
+        hello_of = msg.dest  # is_hello's test, with the sender left open
+    unskippable = frozenset(e.type for e in msg.extensions if e.type >= 128)
+    return Heard(msg, peek_rreq_key(payload), hello_of, unskippable)
+
+
+#: :func:`hear` shared among the receivers of one transmission (see :class:`SharedDecoder`):
+#: each receiver of a broadcast then does one identity test instead of decoding and
+#: classifying the same bytes again.
+hear_shared: Callable[[bytes], Heard] = SharedDecoder(hear)
+
+
 # ----------------------------------------------------------------------------- Hellos
 def make_hello(address: int, seq: int, lifetime_ms: int, extensions: Extensions = ()) -> Rrep:
     """The Hello of node ``address`` (§6.9): an RREP about itself with hop count 0."""

@@ -38,18 +38,16 @@ from typing import TypeVar
 from ugvnet.routing.aodv.messages import (
     HELLO_INTERVAL_EXTENSION,
     Extensions,
-    Message,
     MessageError,
     Rerr,
     Rrep,
     RrepAck,
     Rreq,
     decode,
-    decode_shared,
     encode,
+    hear_shared,
     is_hello,
     make_hello,
-    peek_rreq_key,
 )
 from ugvnet.routing.aodv.params import AodvParams
 from ugvnet.routing.aodv.table import (
@@ -556,25 +554,27 @@ class AodvRouter(Router):
     # ================================================================== events
     def _on_control(self, now: float, event: ControlReceived) -> list[Action]:
         sender = event.sender
+        # decoded and classified once per transmission, shared by all its receivers
+        heard = hear_shared(event.payload)
         if self._fast_duplicates:
-            key = peek_rreq_key(event.payload)
+            key = heard.rreq_key
             if key is not None and (
                 key[0] == self.address or self.rreq_cache.seen(key[0], key[1], now)
-            ):  # a duplicate RREQ, handled without decoding (same effects as below)
+            ):  # a duplicate RREQ, handled without the message (same effects as below)
                 self.neighbour_table.refresh(sender, now, self._hello_lifetime_s)
                 if self._rreq_prelude(now, sender):
                     self.stats["rreq_duplicates"] += 1
                 return []
-        try:
-            msg: Message = decode_shared(event.payload)
-        except MessageError:
+        msg = heard.message
+        if msg is None:
             self.stats["control_malformed"] += 1
             return []
-        if msg.extensions and self._unknown_unskippable(msg.extensions):
+        if heard.unskippable and not heard.unskippable <= self._known_extensions:
+            # §9: "Extensions with types between 128 and 255 may NOT be skipped"
             self.neighbour_table.refresh(sender, now, self._hello_lifetime_s)
             self.stats["control_unknown_extension"] += 1
             return []
-        if is_hello(msg, sender):  # most receptions: refreshes the neighbour itself
+        if heard.hello_of == sender:  # most receptions: refreshes the neighbour itself
             return self._recv_hello(now, msg, sender)  # type: ignore[arg-type]
         self.neighbour_table.refresh(sender, now, self._hello_lifetime_s)
         if isinstance(msg, Rreq):
@@ -584,15 +584,6 @@ class AodvRouter(Router):
         if isinstance(msg, Rerr):
             return self._recv_rerr(now, msg, sender)
         return self._recv_rrep_ack(now, msg, sender)
-
-    def _unknown_unskippable(self, extensions: Extensions) -> bool:
-        """Whether an extension must make us discard the message (§9: "Extensions with
-        types between 128 and 255 may NOT be skipped") because we do not know its type."""
-        known = self._known_extensions
-        for e in extensions:  # a loop, not any(<generator>): most messages have one
-            if e.type >= 128 and e.type not in known:  # e.skippable is type < 128
-                return True
-        return False
 
     def _on_data(self, now: float, packet: DataPacket, sender: int) -> list[Action]:
         self.neighbour_table.refresh(sender, now, self._hello_lifetime_s)
