@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import math
+
 import pytest
 
 from ugvnet.errors import InputError
-from ugvnet.routing.locpred.contact import ContactTable, sample_of
+from ugvnet.routing.locpred.contact import ContactTable, sample_of, sample_start
 
 
 def run_fig2(expiry: int = 2, last: int = 20) -> tuple[list[int], list[int]]:
@@ -94,6 +96,17 @@ def test_sample_of_boundaries():
     assert sample_of(0.999, 1.0) == 0
     assert sample_of(3.0, 1.0) == 3
     assert sample_of(0.3 * 10, 0.3) == 10  # float rounding at a boundary
+
+
+@pytest.mark.parametrize("interval", [1.0, 0.1, 0.3, 2.5, 1e-3])
+def test_sample_start_is_the_exact_first_time_of_each_sample(interval):
+    # the window [sample_start(k), sample_start(k + 1)) is exactly sample_of's k: the start
+    # is in sample k and the float just below it is still in sample k - 1
+    for k in [*range(0, 3000, 7), 10**6]:
+        start = sample_start(k, interval)
+        assert sample_of(start, interval) == k
+        assert sample_of(math.nextafter(start, -math.inf), interval) == k - 1
+    assert sample_start(1, 1.0) == pytest.approx(1.0 - 1e-9)  # the boundary slack
 
 
 def test_bad_expiry_is_input_error():

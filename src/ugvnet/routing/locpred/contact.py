@@ -35,6 +35,23 @@ def sample_of(time_s: float, hello_interval_s: float) -> int:
     return int(math.floor(time_s / hello_interval_s + _BOUNDARY_SLACK))
 
 
+def sample_start(k: int, hello_interval_s: float) -> float:
+    """The earliest time (s) that :func:`sample_of` puts in sample ``k`` or later.
+
+    ``sample_of`` is non-decreasing in time (division, addition and floor all are), so
+    ``sample_start(k) <= t < sample_start(k + 1)`` holds exactly when ``sample_of(t) == k``:
+    a caller may keep that window and skip the division for times inside it. The estimate
+    ``(k - slack) * interval`` is within a few ulps of the boundary; stepping by one ulp
+    finds it exactly.
+    """
+    t = (k - _BOUNDARY_SLACK) * hello_interval_s
+    while sample_of(t, hello_interval_s) >= k:
+        t = math.nextafter(t, -math.inf)
+    while sample_of(t, hello_interval_s) < k:
+        t = math.nextafter(t, math.inf)
+    return t
+
+
 @dataclass(slots=True)
 class Contact:
     """Contact record of one neighbour.

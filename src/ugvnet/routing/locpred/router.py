@@ -94,7 +94,7 @@ from ugvnet.routing.base import (
     SendControl,
     SetTimer,
 )
-from ugvnet.routing.locpred.contact import ContactTable, sample_of
+from ugvnet.routing.locpred.contact import ContactTable, sample_of, sample_start
 from ugvnet.routing.locpred.extensions import (
     EMPTY_PATH,
     KINEMATIC_STATE_TYPE,
@@ -234,8 +234,12 @@ class LocPredRouter(AodvRouter):
         self._order = 0
         self._local_send = False
         self._expired_sample: int | None = None
-        self._sample_at = -math.inf  # instant of the cached sample
+        # the current sample and the exact time window it covers (empty until first used)
         self._sample_k = 0
+        self._sample_lo = math.inf
+        self._sample_hi = -math.inf
+        # the last _received_metric: (extensions, sender, instant, metric)
+        self._metric_memo: tuple[Extensions, int, float, PathMetric] | None = None
         # derived constants, computed once (per-reception paths)
         self._by_lifetime = p.metric == "lifetime"
         assert p.my_route_timeout_s is not None  # resolved by AodvParams' validator
@@ -243,10 +247,12 @@ class LocPredRouter(AodvRouter):
 
     # ================================================================== contact time
     def _sample(self, now: float) -> int:
-        # one reception asks several times at the same instant: compute once per instant
-        if now != self._sample_at:
-            self._sample_at = now
-            self._sample_k = sample_of(now, self._interval)
+        # Every reception comes at a new instant but the sample changes once per
+        # HELLO_INTERVAL: inside the current sample's window no division is needed.
+        if not self._sample_lo <= now < self._sample_hi:
+            k = self._sample_k = sample_of(now, self._interval)
+            self._sample_lo = sample_start(k, self._interval)
+            self._sample_hi = sample_start(k + 1, self._interval)
         return self._sample_k
 
     def _expire(self, now: float) -> None:
@@ -261,8 +267,8 @@ class LocPredRouter(AodvRouter):
 
     def contact(self, neighbour: int, now: float) -> int:
         """c_uv(k) of ``neighbour`` at ``now`` (0 when not a current neighbour)."""
-        if now != self._sample_at or self._sample_k != self._expired_sample:
-            self._expire(now)  # (else this instant's sample is already expired)
+        if not self._sample_lo <= now < self._sample_hi or self._sample_k != self._expired_sample:
+            self._expire(now)  # (else this sample is already expired)
         return self.contacts.contact(neighbour)
 
     def routing_rows(self, now: float) -> list[tuple[int, int, int]]:
@@ -311,8 +317,16 @@ class LocPredRouter(AodvRouter):
 
     def _received_metric(self, message: Rreq | Rrep, sender: int, now: float) -> PathMetric:
         """The message's path metric extended by our link to ``sender``."""
+        # One reception asks up to three times (copy ranking, route update, the forwarded
+        # message's extension, which carries the same extensions tuple): compute once per
+        # (extensions, sender, instant). The hooks that change the inputs (contacts, own
+        # and neighbours' estimates) clear the memo.
+        extensions = message.extensions
+        memo = self._metric_memo
+        if memo is not None and memo[0] is extensions and memo[1] == sender and memo[2] == now:
+            return memo[3]
         m = EMPTY_PATH
-        for ext in message.extensions:
+        for ext in extensions:
             if ext.type == PATH_METRIC_TYPE:
                 try:
                     m = _decode_path_metric(ext.data)
@@ -321,7 +335,9 @@ class LocPredRouter(AodvRouter):
                 break
         # link_metric's two values, without building its PathMetric (every RREQ copy)
         life = self.link_lifetime_s(sender, now) if self._by_lifetime else math.inf
-        return m.extend(self.contact(sender, now), life)
+        metric = m.extend(self.contact(sender, now), life)
+        self._metric_memo = (extensions, sender, now, metric)
+        return metric
 
     @staticmethod
     def _with_metric(extensions: Extensions, metric: PathMetric) -> Extensions:
@@ -475,7 +491,8 @@ class LocPredRouter(AodvRouter):
 
     # ================================================================== Hellos, estimates
     def on_hello(self, now: float, sender: int, hello: Rrep) -> list[Action]:
-        sample = self._sample(now)
+        self._metric_memo = None  # the contact (and, with lifetimes, the estimate) changes
+        sample = self._sample_k if self._sample_lo <= now < self._sample_hi else self._sample(now)
         if sample != self._expired_sample:  # (the test _expire makes first)
             self._expire(now)
         self.contacts.heard(sender, sample)
@@ -500,6 +517,7 @@ class LocPredRouter(AodvRouter):
         return []
 
     def on_neighbour_lost(self, now: float, neighbour: int) -> list[Action]:
+        self._metric_memo = None
         ended = self.contacts.record(neighbour)
         if ended is not None:
             self.contacts.remove(neighbour)
@@ -519,6 +537,7 @@ class LocPredRouter(AodvRouter):
         return super().known_extension_types() | {PATH_METRIC_TYPE, KINEMATIC_STATE_TYPE}
 
     def on_location_estimate(self, now: float, event: LocationEstimate) -> list[Action]:
+        self._metric_memo = None
         sp, sv = sigma_summary_scalar(event.cov)
         self._own = (now, event.state, sp, sv)
         return []
