@@ -122,7 +122,36 @@ STAT_NAMES = (
 
 def _with_extensions(msg: MessageT, extensions: Extensions) -> MessageT:
     """``msg`` with ``extensions`` (the same object when they are unchanged)."""
-    return msg if extensions == msg.extensions else replace(msg, extensions=extensions)
+    if extensions == msg.extensions:
+        return msg
+    # built field by field: dataclasses.replace costs about twice as much, and AODV-LocPred
+    # changes the extensions of every RREQ it forwards
+    if isinstance(msg, Rreq):
+        return Rreq(  # type: ignore[return-value]
+            msg.rreq_id,
+            msg.dest,
+            msg.dest_seq,
+            msg.orig,
+            msg.orig_seq,
+            msg.hop_count,
+            msg.join,
+            msg.repair,
+            msg.gratuitous,
+            msg.destination_only,
+            msg.unknown_seq,
+            extensions,
+        )
+    return Rrep(  # type: ignore[return-value]
+        msg.dest,
+        msg.dest_seq,
+        msg.orig,
+        msg.lifetime_ms,
+        msg.hop_count,
+        msg.repair,
+        msg.ack_required,
+        msg.prefix_size,
+        extensions,
+    )
 
 
 @dataclass(slots=True)
@@ -920,7 +949,17 @@ class AodvRouter(Router):
             toward_dest.precursors.add(rev.next_hop)
         rev.lifetime_s = max(rev.lifetime_s, now + self._art)
         rev.active_until_s = now + self._art
-        out = replace(rrep, hop_count=hop, ack_required=False)
+        out = Rrep(  # replace(rrep, hop_count=hop, ack_required=False), field by field
+            rrep.dest,
+            rrep.dest_seq,
+            rrep.orig,
+            rrep.lifetime_ms,
+            hop,
+            rrep.repair,
+            False,
+            rrep.prefix_size,
+            rrep.extensions,
+        )
         self.stats["rrep_forwarded"] += 1
         actions += self._send_rrep(now, out, rev.next_hop, sender, rev.hop_count)
         actions += self._route_available(now, rrep.dest)

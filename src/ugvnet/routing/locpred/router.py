@@ -347,7 +347,9 @@ class LocPredRouter(AodvRouter):
     def _remember_option(
         self, dest: int, neighbour: int, metric: PathMetric, hops: int, now: float
     ) -> None:
-        options = self._options.setdefault(dest, {})
+        options = self._options.get(dest)
+        if options is None:
+            options = self._options[dest] = {}
         option = options.get(neighbour)
         until_s = now + self._option_keep_s
         if option is None:
