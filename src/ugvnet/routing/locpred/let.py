@@ -144,8 +144,12 @@ def link_lifetime_scalar(
         t = -c / (2.0 * b) if b > 0.0 else math.inf
     else:
         sq = math.sqrt(max(b * b - a * c, 0.0))
-        roots = [r for r in ((-b - sq) / a, (-b + sq) / a) if r > 0.0]
-        t = min(roots) if roots else math.inf
+        # the smallest positive root (min of a list of them, without building the list)
+        r1, r2 = (-b - sq) / a, (-b + sq) / a
+        if r1 > 0.0:
+            t = r2 if 0.0 < r2 < r1 else r1
+        else:
+            t = r2 if r2 > 0.0 else math.inf
     return min(t, cap_s)
 
 

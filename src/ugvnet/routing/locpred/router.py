@@ -223,6 +223,9 @@ class LocPredRouter(AodvRouter):
         self._flood_best: dict[tuple[int, int], tuple[tuple, float]] = {}  # (orig, id)
         self._windows: dict[tuple[int, int], list[_Copy]] = {}
         self._options: dict[int, dict[int, _Option]] = {}  # dest -> neighbour -> option
+        # neighbour -> the destinations it has an option for (a lost neighbour's options go
+        # without a pass over every destination)
+        self._option_dests: dict[int, set[int]] = {}
         self._episodes: set[int] = set()  # destinations a source is bridging locally
         # local-forwarding memory per destination: who handed us packets (None: we are the
         # source) and to whom we forwarded them, for passing failures (RERRs) back
@@ -244,6 +247,7 @@ class LocPredRouter(AodvRouter):
         self._by_lifetime = p.metric == "lifetime"
         assert p.my_route_timeout_s is not None  # resolved by AodvParams' validator
         self._option_keep_s: float = p.my_route_timeout_s
+        self._range_m, self._k_sigma, self._cap_s = p.range_m, p.k_sigma, p.lifetime_cap_s
 
     # ================================================================== contact time
     def _sample(self, now: float) -> int:
@@ -301,8 +305,7 @@ class LocPredRouter(AodvRouter):
         # The extrapolation itself adds sigma_v * age to each position uncertainty.
         sp = math.hypot(sp_own + sv_own * dt_own, s.sigma_p_m + s.sigma_v_mps * dt_nbr)
         sv = math.hypot(sv_own, s.sigma_v_mps)
-        p = self.params
-        return link_lifetime_scalar(dp, dv, p.range_m, sp, sv, p.k_sigma, p.lifetime_cap_s)
+        return link_lifetime_scalar(dp, dv, self._range_m, sp, sv, self._k_sigma, self._cap_s)
 
     def link_metric(self, neighbour: int, now: float) -> PathMetric:
         """The metric of the one link to ``neighbour``: its contact time and lifetime."""
@@ -354,6 +357,11 @@ class LocPredRouter(AodvRouter):
         until_s = now + self._option_keep_s
         if option is None:
             options[neighbour] = _Option(metric, hops, until_s)
+            dests = self._option_dests.get(neighbour)
+            if dests is None:
+                self._option_dests[neighbour] = {dest}
+            else:
+                dests.add(dest)
         else:  # updated in place: one option per (destination, neighbour) at a time
             option.metric, option.hop_count, option.until_s = metric, hops, until_s
 
@@ -526,8 +534,8 @@ class LocPredRouter(AodvRouter):
             self.stats["contacts_ended"] += 1
             self.stats["contact_samples_ended_total"] += ended.count
         self._kin.pop(neighbour, None)
-        for opts in self._options.values():
-            opts.pop(neighbour, None)
+        for dest in self._option_dests.pop(neighbour, ()):
+            del self._options[dest][neighbour]
         return []
 
     def report_link_break(self, now: float, neighbour: int) -> bool:
