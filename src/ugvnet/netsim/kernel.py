@@ -87,11 +87,11 @@ class Kernel:
         pop = heapq.heappop
         processed = self.events_processed
         while heap:
-            entry = heap[0]
+            entry = pop(heap)  # (one pop, not a peek then a pop: the horizon comes once)
             t = entry[0]
             if t > until_s:
+                heapq.heappush(heap, entry)  # the same entry back: order and seq unchanged
                 break
-            pop(heap)
             callback = entry[2]
             if callback is None:
                 continue

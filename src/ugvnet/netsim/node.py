@@ -89,6 +89,7 @@ class NodeDriver:
         "queue_frames",
         "busy",
         "timers",
+        "_fire_cb",
     )
 
     def __init__(
@@ -111,6 +112,7 @@ class NodeDriver:
         self.queue_frames = queue_frames
         self.busy = False
         self.timers: dict[Hashable, Handle] = {}
+        self._fire_cb = self._fire  # one bound method for every timer, not one per timer
 
     # ------------------------------------------------------------------ events in
     def start(self, now: float) -> None:
@@ -169,7 +171,7 @@ class NodeDriver:
                 at = action.at_s
                 kernel = self.kernel
                 timers[action.key] = kernel.schedule(
-                    at if at > kernel.now else kernel.now, self._fire, action.key
+                    at if at > kernel.now else kernel.now, self._fire_cb, action.key
                 )
             elif kind is SendControl:
                 self._send_control(action, now)
