@@ -336,9 +336,12 @@ class LocPredRouter(AodvRouter):
                 except ExtensionDecodeError:
                     self.stats["control_malformed"] += 1
                 break
-        # link_metric's two values, without building its PathMetric (every RREQ copy)
+        # link_metric's two values, without building its PathMetric (every RREQ copy), and
+        # contact() inlined: expire first unless this sample is expired already
         life = self.link_lifetime_s(sender, now) if self._by_lifetime else math.inf
-        metric = m.extend(self.contact(sender, now), life)
+        if not self._sample_lo <= now < self._sample_hi or self._sample_k != self._expired_sample:
+            self._expire(now)
+        metric = m.extend(self.contacts.contact(sender), life)
         self._metric_memo = (extensions, sender, now, metric)
         return metric
 
