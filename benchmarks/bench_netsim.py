@@ -13,12 +13,15 @@ machine is shared: wall times are noisy, CPU times less so.
     python benchmarks/bench_netsim.py --scaling         # whole AODV runs, N = 100 ... 2000
     python benchmarks/bench_netsim.py --search-scaling  # neighbour search alone, N up to 3200
     python benchmarks/bench_netsim.py --macs [--nodes 50 125]  # every MAC, cost vs ideal
-    python benchmarks/bench_netsim.py --protocols [--nodes 100] [--mac dcf]  # cost vs aodv
+    python benchmarks/bench_netsim.py --protocols [--nodes 100] [--mac dcf] [--calls]  # vs aodv
     python benchmarks/bench_netsim.py --digests     # result digests, to compare two trees
 
 ``--protocols`` runs aodv, locpred and locpred-let on the same scenario (same seed and
 link layer, so the same trace and flow) in one process and prints each one's CPU time,
 frames on the air, CPU per frame and its CPU ratio to ``aodv`` measured in the same run.
+With ``--calls`` it also counts the Python function calls of one more run of each under
+``cProfile`` (deterministic, so unlike CPU seconds it does not move with the load of a
+shared machine) and their ratio to ``aodv``'s.
 LocPred sends a Hello from every node every second (AODV only from nodes on active
 routes), so it puts about twice as many frames on the air; the row ``aodv+hellos`` is
 AODV with the same Hello traffic (``hello_mode = "all"``, not suppressed by broadcasts).
@@ -210,8 +213,18 @@ def mac_costs(sizes: list[int], duration_s: float, seeds: int, repeat: int) -> N
                 )
 
 
-def protocol_costs(sizes: list[int], duration_s: float, seeds: int, repeat: int, mac: str) -> None:
-    """CPU time of aodv, locpred and locpred-let on the same runs, and the ratio to aodv."""
+def python_calls(cfg: SimulationConfig) -> int:
+    """Python function calls of one run (``cProfile``; the same for the same code and seed)."""
+    prof = cProfile.Profile()
+    prof.runcall(simulate, cfg)
+    return pstats.Stats(prof).total_calls
+
+
+def protocol_costs(
+    sizes: list[int], duration_s: float, seeds: int, repeat: int, mac: str, calls: bool = False
+) -> None:
+    """CPU time of aodv, locpred and locpred-let on the same runs, and the ratio to aodv;
+    with ``calls``, also their Python function calls and the ratio to aodv's."""
     # the fourth row: AODV sending LocPred's Hello traffic (every node, every second)
     all_hellos = {"hello_mode": "all", "hello_suppressed_by_broadcast": False}
     runs = (
@@ -222,21 +235,27 @@ def protocol_costs(sizes: list[int], duration_s: float, seeds: int, repeat: int,
     )
     print(
         f"{'nodes':>5} {'seed':>4} {'mac':>5} {'protocol':>11} {'cpu s':>7} {'x aodv':>7} "
-        f"{'frames':>7} {'us/frame':>8} {'pdr':>5}"
+        f"{'frames':>7} {'us/frame':>8} {'pdr':>5}" + (f" {'calls':>10} {'x aodv':>7}" * calls)
     )
     for nodes in sizes:
         for seed in range(1, seeds + 1):
             for _label, name, params in runs:  # warm imports and caches
                 simulate(scenario(nodes, 5.0, seed, mac, name, params))
-            base = None
+            base = base_calls = None
             for label, name, params in runs:
                 cfg = scenario(nodes, duration_s, seed, mac, name, params)
                 metrics, _wall, cpu = timed(cfg, "auto", repeat)
                 base = cpu if base is None else base
                 frames = metrics["frames_on_air"]
+                extra = ""
+                if calls:
+                    n_calls = python_calls(cfg)
+                    base_calls = n_calls if base_calls is None else base_calls
+                    extra = f" {n_calls:10d} {n_calls / base_calls:7.2f}"
                 print(
                     f"{nodes:5d} {seed:4d} {mac:>5} {label:>11} {cpu:7.2f} {cpu / base:7.2f} "
-                    f"{frames:7d} {cpu / frames * 1e6:8.1f} {metrics['pdr']:5.2f}"
+                    f"{frames:7d} {cpu / frames * 1e6:8.1f} {metrics['pdr']:5.2f}{extra}",
+                    flush=True,
                 )
 
 
@@ -270,6 +289,7 @@ def main() -> None:
     parser.add_argument("--search-scaling", action="store_true", help="neighbour search alone")
     parser.add_argument("--macs", action="store_true", help="cost of every MAC vs ideal")
     parser.add_argument("--protocols", action="store_true", help="cost of each protocol vs aodv")
+    parser.add_argument("--calls", action="store_true", help="--protocols: count Python calls")
     parser.add_argument("--mac", default="ideal", help="MAC of --protocols and --profile")
     parser.add_argument("--protocol", default="aodv", help="protocol of --profile")
     parser.add_argument("--digests", action="store_true", help="result digests of 12 runs")
@@ -280,7 +300,7 @@ def main() -> None:
         return
 
     if args.protocols:
-        protocol_costs(args.nodes, args.duration, args.seeds, args.repeat, args.mac)
+        protocol_costs(args.nodes, args.duration, args.seeds, args.repeat, args.mac, args.calls)
         return
 
     if args.macs:
