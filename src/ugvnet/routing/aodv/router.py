@@ -51,6 +51,7 @@ from ugvnet.routing.aodv.messages import (
 )
 from ugvnet.routing.aodv.params import AodvParams
 from ugvnet.routing.aodv.table import (
+    ROUTE_VALID,
     NeighbourTable,
     RouteEntry,
     RouteState,
@@ -424,9 +425,7 @@ class AodvRouter(Router):
         min_life = now + 2 * self._net_traversal_s - 2 * hop * self._ntt
         if self.should_update_route(now, rev, rreq.orig_seq, hop, sender, rreq):
             if rev is None:
-                rev = RouteEntry(
-                    rreq.orig, rreq.orig_seq, True, RouteState.VALID, hop, sender, min_life
-                )
+                rev = RouteEntry(rreq.orig, rreq.orig_seq, True, ROUTE_VALID, hop, sender, min_life)
                 self.routes.put(rev)
             else:
                 rev.dest_seq = (
@@ -434,7 +433,7 @@ class AodvRouter(Router):
                 )
                 rev.valid_seq = True
                 rev.lifetime_s = max(rev.lifetime_s, min_life) if rev.is_valid(now) else min_life
-                rev.state = RouteState.VALID
+                rev.state = ROUTE_VALID
                 rev.next_hop = sender
                 rev.hop_count = hop
         elif rev is not None:
@@ -1009,15 +1008,13 @@ class AodvRouter(Router):
         entry = self.routes.get(sender, now)
         until = now + lifetime_s
         if entry is None:
-            self.routes.put(
-                RouteEntry(sender, hello.dest_seq, True, RouteState.VALID, 1, sender, until)
-            )
+            self.routes.put(RouteEntry(sender, hello.dest_seq, True, ROUTE_VALID, 1, sender, until))
         else:
             # §6.9: an active route to the neighbour, which "MUST subsequently contain the
             # latest Destination Sequence Number from the Hello message" (even a lower one).
-            usable = entry.state is RouteState.VALID and entry.lifetime_s >= now  # is_valid
+            usable = entry.state is ROUTE_VALID and entry.lifetime_s >= now  # is_valid
             entry.dest_seq, entry.valid_seq = hello.dest_seq, True
-            entry.state, entry.next_hop, entry.hop_count = RouteState.VALID, sender, 1
+            entry.state, entry.next_hop, entry.hop_count = ROUTE_VALID, sender, 1
             entry.lifetime_s = max(entry.lifetime_s, until) if usable else until
         if sender in self.discoveries or sender in self._buffer:  # (_route_available's test)
             actions += self._route_available(now, sender)
@@ -1142,11 +1139,11 @@ class AodvRouter(Router):
         until = now + self._art
         entry = self.routes.get(neighbour, now)
         if entry is None:
-            self.routes.put(RouteEntry(neighbour, 0, False, RouteState.VALID, 1, neighbour, until))
+            self.routes.put(RouteEntry(neighbour, 0, False, ROUTE_VALID, 1, neighbour, until))
         elif (
             entry.next_hop == neighbour
             and entry.hop_count == 1
-            and entry.state is RouteState.VALID  # entry.is_valid(now), inlined (every RREQ copy)
+            and entry.state is ROUTE_VALID  # entry.is_valid(now), inlined (every RREQ copy)
             and entry.lifetime_s >= now
         ):
             if until > entry.lifetime_s:  # max(entry.lifetime_s, until)
@@ -1155,7 +1152,7 @@ class AodvRouter(Router):
             # A lost or multi-hop route becomes the direct link, and its sequence number is
             # no longer vouched for (it may be one we incremented ourselves at a break), so
             # this node will not answer RREQs for the neighbour from it (as ns-3 does).
-            entry.state, entry.next_hop, entry.hop_count = RouteState.VALID, neighbour, 1
+            entry.state, entry.next_hop, entry.hop_count = ROUTE_VALID, neighbour, 1
             entry.valid_seq = False
             entry.lifetime_s = until
 

@@ -46,6 +46,13 @@ class RouteState(Enum):
     REPAIRING = "repairing"
 
 
+# Reading an Enum member from its class (RouteState.VALID) goes through a descriptor on
+# Python 3.11, about four times a plain class attribute (timeit); the per-reception paths here
+# and in the router read these module constants instead (the same objects).
+ROUTE_VALID = RouteState.VALID
+ROUTE_INVALID = RouteState.INVALID
+
+
 @dataclass(slots=True)
 class RouteEntry:
     """One route table entry (§2): how to reach ``dest``.
@@ -69,7 +76,7 @@ class RouteEntry:
 
     def is_valid(self, now: float) -> bool:
         """Usable for forwarding at ``now``: marked valid and not expired."""
-        return self.state is RouteState.VALID and self.lifetime_s >= now
+        return self.state is ROUTE_VALID and self.lifetime_s >= now
 
 
 def offers_fresher_route(
@@ -123,8 +130,8 @@ class RoutingTable:
         entry = self._entries.get(dest)
         if entry is None or entry.lifetime_s >= now:
             return entry
-        if entry.state is RouteState.VALID:  # expired: keep it invalid for DELETE_PERIOD
-            entry.state = RouteState.INVALID
+        if entry.state is ROUTE_VALID:  # expired: keep it invalid for DELETE_PERIOD
+            entry.state = ROUTE_INVALID
             entry.lifetime_s += self._delete_period_s
             if entry.lifetime_s >= now:
                 return entry
@@ -162,7 +169,7 @@ class RoutingTable:
         The pass also deletes the entries that :meth:`get` would delete at ``now`` (past
         their DELETE_PERIOD): no query can see them any more, and in a run with Hellos
         from every node they are about 40 % of the table."""
-        valid = RouteState.VALID  # RouteEntry.is_valid, inlined
+        valid = ROUTE_VALID  # RouteEntry.is_valid, inlined
         delete_period_s = self._delete_period_s
         broken = []
         dead = []
@@ -190,7 +197,7 @@ class RoutingTable:
     def any_active(self, now: float) -> bool:
         """Whether some usable entry is marked part of an active route at ``now``."""
         return any(
-            e.active_until_s >= now and e.lifetime_s >= now and e.state is RouteState.VALID
+            e.active_until_s >= now and e.lifetime_s >= now and e.state is ROUTE_VALID
             for e in self._entries.values()
         )
 
@@ -206,7 +213,7 @@ class RoutingTable:
     def valid_snapshot(self, now: float) -> list[RouteEntry]:
         """The entries usable at ``now``, sorted by destination, without expiring or deleting
         anything (for observers that must not change the table they read)."""
-        valid = RouteState.VALID  # RouteEntry.is_valid, inlined: observers call this often
+        valid = ROUTE_VALID  # RouteEntry.is_valid, inlined: observers call this often
         usable = [e for e in self._entries.values() if e.state is valid and e.lifetime_s >= now]
         usable.sort(key=_by_dest)
         return usable
