@@ -38,21 +38,20 @@ from typing import TypeVar
 from ugvnet.routing.aodv.messages import (
     HELLO_INTERVAL_EXTENSION,
     Extensions,
-    Message,
     MessageError,
     Rerr,
     Rrep,
     RrepAck,
     Rreq,
     decode,
-    decode_shared,
     encode,
+    hear_shared,
     is_hello,
     make_hello,
-    peek_rreq_key,
 )
 from ugvnet.routing.aodv.params import AodvParams
 from ugvnet.routing.aodv.table import (
+    ROUTE_VALID,
     NeighbourTable,
     RouteEntry,
     RouteState,
@@ -124,7 +123,36 @@ STAT_NAMES = (
 
 def _with_extensions(msg: MessageT, extensions: Extensions) -> MessageT:
     """``msg`` with ``extensions`` (the same object when they are unchanged)."""
-    return msg if extensions == msg.extensions else replace(msg, extensions=extensions)
+    if extensions == msg.extensions:
+        return msg
+    # built field by field: dataclasses.replace costs about twice as much, and AODV-LocPred
+    # changes the extensions of every RREQ it forwards
+    if isinstance(msg, Rreq):
+        return Rreq(  # type: ignore[return-value]
+            msg.rreq_id,
+            msg.dest,
+            msg.dest_seq,
+            msg.orig,
+            msg.orig_seq,
+            msg.hop_count,
+            msg.join,
+            msg.repair,
+            msg.gratuitous,
+            msg.destination_only,
+            msg.unknown_seq,
+            extensions,
+        )
+    return Rrep(  # type: ignore[return-value]
+        msg.dest,
+        msg.dest_seq,
+        msg.orig,
+        msg.lifetime_ms,
+        msg.hop_count,
+        msg.repair,
+        msg.ack_required,
+        msg.prefix_size,
+        extensions,
+    )
 
 
 @dataclass(slots=True)
@@ -397,9 +425,7 @@ class AodvRouter(Router):
         min_life = now + 2 * self._net_traversal_s - 2 * hop * self._ntt
         if self.should_update_route(now, rev, rreq.orig_seq, hop, sender, rreq):
             if rev is None:
-                rev = RouteEntry(
-                    rreq.orig, rreq.orig_seq, True, RouteState.VALID, hop, sender, min_life
-                )
+                rev = RouteEntry(rreq.orig, rreq.orig_seq, True, ROUTE_VALID, hop, sender, min_life)
                 self.routes.put(rev)
             else:
                 rev.dest_seq = (
@@ -407,7 +433,7 @@ class AodvRouter(Router):
                 )
                 rev.valid_seq = True
                 rev.lifetime_s = max(rev.lifetime_s, min_life) if rev.is_valid(now) else min_life
-                rev.state = RouteState.VALID
+                rev.state = ROUTE_VALID
                 rev.next_hop = sender
                 rev.hop_count = hop
         elif rev is not None:
@@ -556,25 +582,27 @@ class AodvRouter(Router):
     # ================================================================== events
     def _on_control(self, now: float, event: ControlReceived) -> list[Action]:
         sender = event.sender
+        # decoded and classified once per transmission, shared by all its receivers
+        heard = hear_shared(event.payload)
         if self._fast_duplicates:
-            key = peek_rreq_key(event.payload)
+            key = heard.rreq_key
             if key is not None and (
                 key[0] == self.address or self.rreq_cache.seen(key[0], key[1], now)
-            ):  # a duplicate RREQ, handled without decoding (same effects as below)
+            ):  # a duplicate RREQ, handled without the message (same effects as below)
                 self.neighbour_table.refresh(sender, now, self._hello_lifetime_s)
                 if self._rreq_prelude(now, sender):
                     self.stats["rreq_duplicates"] += 1
                 return []
-        try:
-            msg: Message = decode_shared(event.payload)
-        except MessageError:
+        msg = heard.message
+        if msg is None:
             self.stats["control_malformed"] += 1
             return []
-        if msg.extensions and self._unknown_unskippable(msg.extensions):
+        if heard.unskippable and not heard.unskippable <= self._known_extensions:
+            # §9: "Extensions with types between 128 and 255 may NOT be skipped"
             self.neighbour_table.refresh(sender, now, self._hello_lifetime_s)
             self.stats["control_unknown_extension"] += 1
             return []
-        if is_hello(msg, sender):  # most receptions: refreshes the neighbour itself
+        if heard.hello_of == sender:  # most receptions: refreshes the neighbour itself
             return self._recv_hello(now, msg, sender)  # type: ignore[arg-type]
         self.neighbour_table.refresh(sender, now, self._hello_lifetime_s)
         if isinstance(msg, Rreq):
@@ -584,15 +612,6 @@ class AodvRouter(Router):
         if isinstance(msg, Rerr):
             return self._recv_rerr(now, msg, sender)
         return self._recv_rrep_ack(now, msg, sender)
-
-    def _unknown_unskippable(self, extensions: Extensions) -> bool:
-        """Whether an extension must make us discard the message (§9: "Extensions with
-        types between 128 and 255 may NOT be skipped") because we do not know its type."""
-        known = self._known_extensions
-        for e in extensions:  # a loop, not any(<generator>): most messages have one
-            if e.type >= 128 and e.type not in known:  # e.skippable is type < 128
-                return True
-        return False
 
     def _on_data(self, now: float, packet: DataPacket, sender: int) -> list[Action]:
         self.neighbour_table.refresh(sender, now, self._hello_lifetime_s)
@@ -929,7 +948,17 @@ class AodvRouter(Router):
             toward_dest.precursors.add(rev.next_hop)
         rev.lifetime_s = max(rev.lifetime_s, now + self._art)
         rev.active_until_s = now + self._art
-        out = replace(rrep, hop_count=hop, ack_required=False)
+        out = Rrep(  # replace(rrep, hop_count=hop, ack_required=False), field by field
+            rrep.dest,
+            rrep.dest_seq,
+            rrep.orig,
+            rrep.lifetime_ms,
+            hop,
+            rrep.repair,
+            False,
+            rrep.prefix_size,
+            rrep.extensions,
+        )
         self.stats["rrep_forwarded"] += 1
         actions += self._send_rrep(now, out, rev.next_hop, sender, rev.hop_count)
         actions += self._route_available(now, rrep.dest)
@@ -979,15 +1008,13 @@ class AodvRouter(Router):
         entry = self.routes.get(sender, now)
         until = now + lifetime_s
         if entry is None:
-            self.routes.put(
-                RouteEntry(sender, hello.dest_seq, True, RouteState.VALID, 1, sender, until)
-            )
+            self.routes.put(RouteEntry(sender, hello.dest_seq, True, ROUTE_VALID, 1, sender, until))
         else:
             # §6.9: an active route to the neighbour, which "MUST subsequently contain the
             # latest Destination Sequence Number from the Hello message" (even a lower one).
-            usable = entry.state is RouteState.VALID and entry.lifetime_s >= now  # is_valid
+            usable = entry.state is ROUTE_VALID and entry.lifetime_s >= now  # is_valid
             entry.dest_seq, entry.valid_seq = hello.dest_seq, True
-            entry.state, entry.next_hop, entry.hop_count = RouteState.VALID, sender, 1
+            entry.state, entry.next_hop, entry.hop_count = ROUTE_VALID, sender, 1
             entry.lifetime_s = max(entry.lifetime_s, until) if usable else until
         if sender in self.discoveries or sender in self._buffer:  # (_route_available's test)
             actions += self._route_available(now, sender)
@@ -1112,11 +1139,11 @@ class AodvRouter(Router):
         until = now + self._art
         entry = self.routes.get(neighbour, now)
         if entry is None:
-            self.routes.put(RouteEntry(neighbour, 0, False, RouteState.VALID, 1, neighbour, until))
+            self.routes.put(RouteEntry(neighbour, 0, False, ROUTE_VALID, 1, neighbour, until))
         elif (
             entry.next_hop == neighbour
             and entry.hop_count == 1
-            and entry.state is RouteState.VALID  # entry.is_valid(now), inlined (every RREQ copy)
+            and entry.state is ROUTE_VALID  # entry.is_valid(now), inlined (every RREQ copy)
             and entry.lifetime_s >= now
         ):
             if until > entry.lifetime_s:  # max(entry.lifetime_s, until)
@@ -1125,7 +1152,7 @@ class AodvRouter(Router):
             # A lost or multi-hop route becomes the direct link, and its sequence number is
             # no longer vouched for (it may be one we incremented ourselves at a break), so
             # this node will not answer RREQs for the neighbour from it (as ns-3 does).
-            entry.state, entry.next_hop, entry.hop_count = RouteState.VALID, neighbour, 1
+            entry.state, entry.next_hop, entry.hop_count = ROUTE_VALID, neighbour, 1
             entry.valid_seq = False
             entry.lifetime_s = until
 
