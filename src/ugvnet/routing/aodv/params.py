@@ -16,6 +16,8 @@ from ugvnet.config_io import StrictModel
 HelloMode = Literal["active-routes", "all", "off"]
 SeqOnBreak = Literal["rfc", "unchanged"]
 RrepForwarding = Literal["rfc", "every"]
+LinkFailureScope = Literal["any", "neighbour-list"]
+HelloDeferral = Literal["rfc", "after-rreq"]
 
 
 class AodvParams(StrictModel):
@@ -60,6 +62,36 @@ class AodvParams(StrictModel):
         route it holds). ``"every"``: it forwards every RREP it has a valid reverse route
         for, as ns-3 3.44's ``RecvReply`` does, also those that changed nothing (a second
         reply with the same sequence number and more hops). Only for comparisons with ns-3.
+    ``link_failure_scope``
+        ``"any"`` (default): every link-layer failure (``LinkFailure``, the MAC gave up
+        after its retries) is a link break (§6.11 case i): the routes through that next hop
+        are invalidated and the packet that failed is rerouted or buffered.
+        ``"neighbour-list"``: as ns-3 3.44's AODV, a failure breaks the link only when the
+        next hop is in a neighbour list kept as ns-3 keeps its ``Neighbors`` (3.44's
+        ``aodv-neighbor.cc``, ``Neighbors::ProcessTxError`` closes only a listed neighbour
+        whose MAC address matches the frame's receiver): an entry is made or extended by
+        a Hello (``ProcessHello``, ALLOWED_HELLO_LOSS * HELLO_INTERVAL), by a first RREQ
+        from that neighbour (``RecvRequest``, the same lifetime), and for
+        ACTIVE_ROUTE_TIMEOUT by data this node forwards (``Forwarding``: the next hop and
+        the next hop towards the source) or receives as the destination (``RouteInput``:
+        the next hop towards the source); not by data this node originates
+        (``RouteOutput`` refreshes only the routes), RREPs or RERRs. A failure towards an
+        unlisted (or expired) next hop changes nothing, so a source's route through a next
+        hop that left stays in use, kept alive by the data it loses. Either way the packet
+        that failed is dropped (``link_break``): ns-3's MAC drops the MPDU and AODV never
+        sees it again. Only for comparisons with ns-3 (docs/ns3-validation.md).
+    ``hello_deferral``
+        How a broadcast defers the next Hello (with ``hello_suppressed_by_broadcast``).
+        ``"rfc"`` (default): §6.9, every HELLO_INTERVAL the node checks whether it
+        broadcast anything (RREQ, RERR, Hello) in the last HELLO_INTERVAL and sends a Hello
+        only if not. ``"after-rreq"``: as ns-3 3.44's ``RoutingProtocol::HelloTimerExpire``:
+        only RREQs (originated or forwarded; ns-3 sets ``m_lastBcastTime`` in
+        ``SendRequest`` and ``RecvRequest`` only) count; a timer expiry that finds an RREQ
+        sent since the previous expiry sends no Hello and fires again HELLO_INTERVAL after
+        that RREQ, so the window checked is shorter than HELLO_INTERVAL and more Hellos go
+        out. (ns-3 also starts each node's timer at a random 0-100 ms; ugvnet's start at
+        0 s, each Hello with the driver's broadcast jitter.) Only for comparisons with
+        ns-3.
     ``delete_period_k``
         K in DELETE_PERIOD = K * max(ACTIVE_ROUTE_TIMEOUT, HELLO_INTERVAL) (§10, K = 5).
     ``local_repair``
@@ -110,6 +142,8 @@ class AodvParams(StrictModel):
     local_repair: bool = False
     seq_on_break: SeqOnBreak = "rfc"
     rrep_forwarding: RrepForwarding = "rfc"
+    link_failure_scope: LinkFailureScope = "any"
+    hello_deferral: HelloDeferral = "rfc"
 
     @model_validator(mode="after")
     def _consistent(self) -> AodvParams:
@@ -136,6 +170,11 @@ class AodvParams(StrictModel):
             raise ValueError(
                 f"net_diameter ({self.net_diameter}) must be >= ttl_threshold "
                 f"({self.ttl_threshold})"
+            )
+        if self.hello_deferral != "rfc" and not self.hello_suppressed_by_broadcast:
+            raise ValueError(
+                f"hello_deferral {self.hello_deferral!r} needs hello_suppressed_by_broadcast "
+                "(it says how a broadcast defers a Hello)"
             )
         if self.hello_mode != "off" and not (
             self.active_route_timeout_s > self.allowed_hello_loss * self.hello_interval_s

@@ -190,6 +190,14 @@ class AodvRouter(Router):
         self._ntt = p.node_traversal_time_s
         self._break_bumps_seq = p.seq_on_break == "rfc"  # §6.11 rule 1 (AodvParams)
         self._forward_every_rrep = p.rrep_forwarding == "every"  # §6.7 (AodvParams)
+        # ns-3's neighbour list, neighbour -> expiry (s), kept only with
+        # link_failure_scope = "neighbour-list" (AodvParams): it decides which LinkFailures count
+        self._nb_list: dict[int, float] | None = (
+            {} if p.link_failure_scope == "neighbour-list" else None
+        )
+        self._hello_after_rreq = p.hello_deferral == "after-rreq"  # ns-3's Hello timer
+        self._last_rreq_s = float("-inf")  # last RREQ originated or forwarded
+        self._hello_fired_s = float("-inf")  # last Hello timer expiry
         # duplicates may skip decoding only when no subclass wants to see them
         self._fast_duplicates = type(self).on_duplicate_rreq is AodvRouter.on_duplicate_rreq
 
@@ -485,7 +493,7 @@ class AodvRouter(Router):
             )
             out = _with_extensions(out, self.outgoing_rreq_extensions(now, out, sender))
             self.stats["rreq_forwarded"] += 1
-            self._last_broadcast_s = now
+            self._last_broadcast_s = self._last_rreq_s = now
             actions.append(SendControl(encode(out), BROADCAST, ttl - 1))
         return actions
 
@@ -508,6 +516,8 @@ class AodvRouter(Router):
             self.stats["data_originated"] += 1
         else:
             self.stats["data_forwarded"] += 1
+            if self._nb_list is not None:  # ns-3's Forwarding: next hop, next hop to source
+                self._nb_list_forwarding(now, packet, next_hop)
         return [SendData(packet, next_hop)]
 
     def buffer_for_discovery(self, now: float, packet: DataPacket) -> list[Action]:
@@ -604,6 +614,10 @@ class AodvRouter(Router):
                     entry.lifetime_s = max(entry.lifetime_s, until)
                     entry.active_until_s = until
             self.stats["data_delivered"] += 1
+            if self._nb_list is not None:  # ns-3's RouteInput: the next hop to the source
+                back = self.routes.valid(packet.src, now)
+                if back is not None:
+                    self._nb_list_update(back.next_hop, now, self._art)
             visited = packet.visited + (self.address,)
             arrived = packet.with_routing(packet.ttl, packet.hops + 1, visited, packet.local_hops)
             return [Deliver(arrived)]
@@ -655,6 +669,8 @@ class AodvRouter(Router):
 
     def _on_link_failure(self, now: float, event: LinkFailure) -> list[Action]:
         self.stats["link_failures"] += 1
+        if self._nb_list is not None:
+            return self._listed_link_failure(now, event)
         neighbour = event.next_hop
         actions: list[Action] = []
         if event.payload is not None:
@@ -743,7 +759,7 @@ class AodvRouter(Router):
         rreq = _with_extensions(rreq, self.outgoing_rreq_extensions(now, rreq, None))
         self.rreq_cache.add(self.address, self.rreq_id, now)
         self.stats["rreq_sent"] += 1
-        self._last_broadcast_s = now
+        self._last_broadcast_s = self._last_rreq_s = now
         # §6.4 expanding ring, §6.3 binary exponential backoff at full range
         wait = p.rreq_wait_s(disc.ttl, max(disc.retries, 0))
         return [
@@ -861,6 +877,8 @@ class AodvRouter(Router):
             self.stats["rreq_duplicates"] += 1
             return self.on_duplicate_rreq(now, rreq, sender, ttl)
         self.rreq_cache.add(rreq.orig, rreq.rreq_id, now)
+        if self._nb_list is not None:  # ns-3's RecvRequest lists the sender of a first RREQ
+            self._nb_list_update(sender, now, self._hello_lifetime_s)
         return self.on_first_rreq(now, rreq, sender, ttl)
 
     # ================================================================== RREP (§6.6-6.8)
@@ -950,6 +968,8 @@ class AodvRouter(Router):
     # ================================================================== Hellos (§6.9)
     def _hello_timer(self, now: float) -> list[Action]:
         p = self.params
+        if self._hello_after_rreq:
+            return self._hello_timer_after_rreq(now)
         actions: list[Action] = [SetTimer(("hello",), now + p.hello_interval_s)]
         if self.waiting_after_reboot(now):
             return actions
@@ -957,16 +977,39 @@ class AodvRouter(Router):
             return actions
         if p.hello_suppressed_by_broadcast and now - self._last_broadcast_s < p.hello_interval_s:
             return actions  # a recent broadcast already told the neighbours we are here
+        actions.append(self._hello_action(now))
+        return actions
+
+    def _hello_action(self, now: float) -> SendControl:
+        """The Hello to broadcast now (§6.9), counted."""
         hello = make_hello(
             self.address, self.seq, self._hello_lifetime_ms, self.hello_extensions(now)
         )
         self.stats["hello_sent"] += 1
         self._last_broadcast_s = now
-        actions.append(SendControl(encode(hello), BROADCAST, 1))
+        return SendControl(encode(hello), BROADCAST, 1)
+
+    def _hello_timer_after_rreq(self, now: float) -> list[Action]:
+        """``hello_deferral = "after-rreq"`` (ns-3 3.44's ``HelloTimerExpire``): an RREQ
+        sent since the previous expiry cancels this Hello and moves the next expiry to
+        HELLO_INTERVAL after that RREQ; otherwise a Hello goes out and the next expiry is
+        HELLO_INTERVAL later."""
+        p = self.params
+        previous, self._hello_fired_s = self._hello_fired_s, now
+        if self._last_rreq_s > previous:
+            return [SetTimer(("hello",), max(now, self._last_rreq_s + p.hello_interval_s))]
+        actions: list[Action] = [SetTimer(("hello",), now + p.hello_interval_s)]
+        if self.waiting_after_reboot(now):
+            return actions
+        if p.hello_mode == "active-routes" and not self.routes.any_active(now):
+            return actions
+        actions.append(self._hello_action(now))
         return actions
 
     def _recv_hello(self, now: float, hello: Rrep, sender: int) -> list[Action]:
         self.stats["hello_received"] += 1
+        if self._nb_list is not None:  # ns-3's ProcessHello
+            self._nb_list_update(sender, now, self._hello_lifetime_s)
         default_s = self._hello_lifetime_s
         lifetime_s = hello.lifetime_ms / 1000.0 if hello.lifetime_ms else default_s
         actions: list[Action] = []
@@ -1004,6 +1047,41 @@ class AodvRouter(Router):
             return [SetTimer(key, expires)]  # (the same key, ("neighbour", neighbour))
         self.stats["neighbours_lost"] += 1
         return self._lose_neighbour(now, neighbour)
+
+    # ================================================================== ns-3's neighbour list
+    def _nb_list_update(self, neighbour: int, now: float, lifetime_s: float) -> None:
+        """List ``neighbour`` until at least ``now + lifetime_s`` (ns-3's
+        ``Neighbors::Update``: the later of the two expiries)."""
+        nb = self._nb_list
+        assert nb is not None  # only with link_failure_scope = "neighbour-list"
+        until = now + lifetime_s
+        if nb.get(neighbour, until) <= until:
+            nb[neighbour] = until
+
+    def _nb_list_forwarding(self, now: float, packet: DataPacket, next_hop: int) -> None:
+        """ns-3's ``Forwarding`` lists the next hop and the next hop of the route to the
+        packet's source (whatever that route's state) for ACTIVE_ROUTE_TIMEOUT."""
+        self._nb_list_update(next_hop, now, self._art)
+        back = self.routes.get(packet.src, now)
+        if back is not None:
+            self._nb_list_update(back.next_hop, now, self._art)
+
+    def _listed_link_failure(self, now: float, event: LinkFailure) -> list[Action]:
+        """``link_failure_scope = "neighbour-list"``: the MAC gave up on a frame to
+        ``event.next_hop``. As ns-3's ``Neighbors::ProcessTxError``, only a listed, unexpired
+        next hop is lost (§6.11 case i for its routes); the failed packet is dropped either
+        way, and a failed RREP blacklists nobody (ns-3 blacklists only on a missing
+        RREP-ACK)."""
+        nb = self._nb_list
+        assert nb is not None
+        neighbour = event.next_hop
+        until = nb.pop(neighbour, None)  # an expired entry: ns-3's Purge removed it already
+        actions: list[Action] = []
+        if until is not None and until >= now:
+            actions += self._lose_neighbour(now, neighbour)
+        if event.packet is not None:
+            actions.append(Drop(event.packet, DropReason.LINK_BREAK))
+        return actions
 
     # ================================================================== link breaks, RERR
     def _lose_neighbour(

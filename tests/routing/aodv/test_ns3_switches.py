@@ -1,0 +1,268 @@
+"""The opt-in AodvParams switches that reproduce ns-3 3.44's AODV (docs/ns3-validation.md):
+``link_failure_scope = "neighbour-list"`` and ``hello_deferral = "after-rreq"``.
+
+Each test states the ns-3 behaviour it checks, as read in 3.44's ``aodv-neighbor.cc`` and
+``aodv-routing-protocol.cc``, against the RFC 3561 default on the same events.
+"""
+
+from __future__ import annotations
+
+import pytest
+from pydantic import ValidationError
+
+from ugvnet.cli.app import main
+from ugvnet.routing.aodv.messages import Rerr, Rrep, Rreq, decode, encode, make_hello
+from ugvnet.routing.aodv.params import AodvParams
+from ugvnet.routing.aodv.router import AodvRouter
+from ugvnet.routing.base import (
+    BROADCAST,
+    AppSend,
+    ControlReceived,
+    DataPacket,
+    DataReceived,
+    Drop,
+    DropReason,
+    LinkFailure,
+    SendControl,
+    SendData,
+    SetTimer,
+    TimerExpired,
+)
+
+NS3_LIST = AodvParams(link_failure_scope="neighbour-list")
+
+
+def pkt(uid=0, src=0, dst=9):
+    return DataPacket(uid=uid, src=src, dst=dst, size_bytes=512, created_s=0.0, ttl=64)
+
+
+def rx(router, now, msg, sender, ttl=1):
+    return router.handle(now, ControlReceived(encode(msg), sender, ttl))
+
+
+def controls(actions, kind):
+    """Decoded control messages of type ``kind`` among ``actions``."""
+    messages = (decode(a.payload) for a in actions if isinstance(a, SendControl))
+    return [m for m in messages if isinstance(m, kind)]
+
+
+def data_sent(actions):
+    return [a for a in actions if isinstance(a, SendData)]
+
+
+def source_with_route_via_1(params):
+    """Node 0 with a route to 9 via 1 learnt from an RREP only (1 sent no Hello, no
+    RREQ); then its own data packet 1 goes out towards 9 at t = 1 s."""
+    r = AodvRouter(0, params)
+    rx(r, 0.0, Rrep(dest=9, dest_seq=1, orig=0, lifetime_ms=6000, hop_count=1), sender=1)
+    (send,) = data_sent(r.handle(1.0, AppSend(pkt(uid=1))))
+    assert send.next_hop == 1
+    return r, send
+
+
+# ----------------------------------------------------------------------------- link failures
+def test_rfc_default_breaks_on_any_link_failure_and_keeps_the_packet() -> None:
+    """§6.11 case (i): the route through the failed next hop is invalidated; the source
+    buffers the packet and discovers a new route."""
+    r, send = source_with_route_via_1(AodvParams())
+    out = r.handle(1.1, LinkFailure(1, packet=send.packet))
+    assert r.routes.valid(9, 1.1) is None
+    assert controls(out, Rreq) and not [a for a in out if isinstance(a, Drop)]
+
+
+def test_unlisted_next_hop_failure_changes_nothing_and_drops_the_packet() -> None:
+    """ns-3's ``Neighbors::ProcessTxError`` closes only an entry of its neighbour list; an
+    RREP and the source's own data (``RouteOutput``) list nobody. The route survives, the
+    packet is lost, and the next packet goes to the same next hop (finding 1)."""
+    r, send = source_with_route_via_1(NS3_LIST)
+    out = r.handle(1.1, LinkFailure(1, packet=send.packet))
+    assert out == [Drop(send.packet, DropReason.LINK_BREAK)]
+    assert r.routes.valid(9, 1.1).next_hop == 1
+    for k in range(2, 6):  # still sent to 1, failure after failure
+        (again,) = data_sent(r.handle(k, AppSend(pkt(uid=k))))
+        assert again.next_hop == 1
+        assert r.handle(k + 0.1, LinkFailure(1, packet=again.packet)) == [
+            Drop(again.packet, DropReason.LINK_BREAK)
+        ]
+    # the source's data kept the route alive past its RREP lifetime (6 s)
+    assert r.routes.valid(9, 7.5) is not None
+
+
+def test_next_hop_listed_by_a_hello_is_lost_on_failure() -> None:
+    """``ProcessHello`` lists the neighbour for ALLOWED_HELLO_LOSS * HELLO_INTERVAL; a
+    failure then closes it (``SendRerrWhenBreaksLinkToNextHop``: routes invalidated)."""
+    r = AodvRouter(0, NS3_LIST)
+    rx(r, 0.0, Rrep(dest=9, dest_seq=1, orig=0, lifetime_ms=6000, hop_count=1), sender=1)
+    rx(r, 0.5, make_hello(1, seq=1, lifetime_ms=2000), sender=1)
+    (send,) = data_sent(r.handle(1.0, AppSend(pkt(uid=1))))
+    out = r.handle(1.1, LinkFailure(1, packet=send.packet))
+    assert r.routes.valid(9, 1.1) is None and r.routes.valid(1, 1.1) is None
+    assert Drop(send.packet, DropReason.LINK_BREAK) in out
+    assert not controls(out, Rreq)  # ns-3 too: the next packet starts the discovery
+
+
+def test_hello_listing_expires_after_the_hello_lifetime() -> None:
+    """A Hello at 0.5 s lists the neighbour until 2.5 s; a failure at 2.6 s finds no entry
+    (ns-3's ``Purge`` would have removed it)."""
+    r = AodvRouter(0, NS3_LIST)
+    rx(r, 0.5, make_hello(1, seq=1, lifetime_ms=2000), sender=1)
+    rx(r, 2.55, Rrep(dest=9, dest_seq=1, orig=0, lifetime_ms=6000, hop_count=1), sender=1)
+    (send,) = data_sent(r.handle(2.58, AppSend(pkt(uid=1))))
+    r.handle(2.6, LinkFailure(1, packet=send.packet))
+    assert r.routes.valid(9, 2.6).next_hop == 1
+
+
+def test_first_rreq_lists_its_sender_but_a_duplicate_does_not() -> None:
+    """``RecvRequest`` calls ``m_nb.Update`` after its duplicate check."""
+    first = AodvRouter(2, NS3_LIST)
+    rreq = Rreq(1, 9, 0, 0, 1, hop_count=0, unknown_seq=True)
+    rx(first, 0.0, rreq, sender=1, ttl=5)  # first copy, from 1
+    rx(first, 0.1, Rrep(dest=9, dest_seq=1, orig=2, lifetime_ms=6000, hop_count=1), sender=1)
+    first.handle(0.2, LinkFailure(1, payload=b"\x00"))
+    assert first.routes.valid(9, 0.2) is None
+
+    dup = AodvRouter(2, NS3_LIST)
+    rx(dup, 0.0, rreq, sender=3, ttl=5)  # first copy from 3; the copy from 1 is a duplicate
+    rx(dup, 0.01, rreq, sender=1, ttl=5)
+    rx(dup, 0.1, Rrep(dest=9, dest_seq=1, orig=2, lifetime_ms=6000, hop_count=1), sender=1)
+    dup.handle(0.2, LinkFailure(1, payload=b"\x00"))
+    assert dup.routes.valid(9, 0.2).next_hop == 1
+
+
+def relay_with_routes():
+    """Node 2 with a route to 9 via 3 and to 0 via 1, both from RREPs (nobody listed)."""
+    r = AodvRouter(2, NS3_LIST)
+    rx(r, 0.0, Rrep(dest=9, dest_seq=1, orig=2, lifetime_ms=9000, hop_count=1), sender=3)
+    rx(r, 0.0, Rrep(dest=0, dest_seq=1, orig=2, lifetime_ms=9000, hop_count=1), sender=1)
+    return r
+
+
+@pytest.mark.parametrize(("fail_at", "lost"), [(3.9, True), (4.1, False)])
+def test_forwarded_data_lists_both_neighbours_for_active_route_timeout(fail_at, lost) -> None:
+    """``Forwarding`` lists the next hop and the next hop towards the source for
+    ACTIVE_ROUTE_TIMEOUT (3 s): forwarded at 1 s, a failure at 3.9 s closes the next hop,
+    one at 4.1 s finds the entry expired."""
+    r = relay_with_routes()
+    (fwd,) = data_sent(r.handle(1.0, DataReceived(pkt(uid=1, src=0, dst=9), sender=1)))
+    assert fwd.next_hop == 3
+    r.handle(fail_at, LinkFailure(3, packet=fwd.packet))
+    assert (r.routes.valid(9, fail_at) is None) is lost
+    r.handle(fail_at, LinkFailure(1, payload=b"\x00"))  # the previous hop was listed too
+    assert (r.routes.valid(0, fail_at) is None) is lost
+
+
+def test_delivered_data_lists_the_next_hop_towards_the_source() -> None:
+    """``RouteInput``'s local delivery lists the next hop of the valid route to the
+    source; the neighbour the packet came from is not listed as such."""
+    r = AodvRouter(9, NS3_LIST)
+    rx(r, 0.0, Rrep(dest=0, dest_seq=1, orig=9, lifetime_ms=9000, hop_count=2), sender=4)
+    r.handle(1.0, DataReceived(pkt(uid=1, src=0, dst=9), sender=5))
+    r.handle(1.5, LinkFailure(5, payload=b"\x00"))
+    assert r.routes.valid(0, 1.5) is not None
+    r.handle(1.6, LinkFailure(4, payload=b"\x00"))
+    assert r.routes.valid(0, 1.6) is None
+
+
+def test_failed_rrep_blacklists_only_by_default() -> None:
+    """ugvnet (§6.8 with link-layer feedback) blacklists a next hop an RREP could not
+    reach; ns-3 blacklists only when an RREP-ACK times out."""
+    for params, blacklisted in ((AodvParams(), True), (NS3_LIST, False)):
+        r = AodvRouter(2, params)
+        rrep = Rrep(dest=9, dest_seq=1, orig=0, lifetime_ms=6000, hop_count=1)
+        r.handle(0.0, LinkFailure(1, payload=encode(rrep)))
+        assert (1 in r.blacklist) is blacklisted
+
+
+# ----------------------------------------------------------------------------- Hello timing
+def hellos(actions):
+    return controls(actions, Rrep)
+
+
+def hello_timer(actions):
+    (t,) = [a for a in actions if isinstance(a, SetTimer) and a.key == ("hello",)]
+    return t.at_s
+
+
+def test_rfc_hello_timer_skips_one_interval_after_a_broadcast() -> None:
+    r = AodvRouter(0, AodvParams(hello_mode="all"))
+    r.handle(0.5, AppSend(pkt()))  # an RREQ at 0.5 s
+    out = r.handle(1.0, TimerExpired(("hello",)))
+    assert hellos(out) == [] and hello_timer(out) == 2.0
+    assert len(hellos(r.handle(2.0, TimerExpired(("hello",))))) == 1
+
+
+def test_after_rreq_hello_comes_one_interval_after_the_rreq() -> None:
+    """ns-3's ``HelloTimerExpire``: an RREQ since the last expiry (``m_lastBcastTime``)
+    cancels the Hello and re-arms the timer for HELLO_INTERVAL - (now - m_lastBcastTime),
+    i.e. 1.5 s here; the Hello then goes out and the timer keeps that phase."""
+    r = AodvRouter(0, AodvParams(hello_mode="all", hello_deferral="after-rreq"))
+    first = r.handle(0.0, TimerExpired(("hello",)))
+    assert len(hellos(first)) == 1 and hello_timer(first) == 1.0
+    r.handle(0.5, AppSend(pkt()))  # an RREQ at 0.5 s
+    out = r.handle(1.0, TimerExpired(("hello",)))
+    assert hellos(out) == [] and hello_timer(out) == pytest.approx(1.5)
+    out = r.handle(1.5, TimerExpired(("hello",)))
+    assert len(hellos(out)) == 1 and hello_timer(out) == pytest.approx(2.5)
+
+
+def test_after_rreq_an_rreq_before_the_previous_expiry_does_not_defer() -> None:
+    """ns-3 resets ``m_lastBcastTime`` at every expiry: only RREQs after the previous
+    expiry count, even when less than HELLO_INTERVAL ago (RFC: any in the last interval)."""
+    p_ns3 = AodvParams(hello_mode="all", hello_deferral="after-rreq")
+    r = AodvRouter(0, p_ns3)
+    r.handle(0.5, AppSend(pkt()))  # RREQ at 0.5 s
+    assert hellos(r.handle(1.0, TimerExpired(("hello",)))) == []  # deferred to 1.5 s
+    # at 1.5 s the RREQ of 0.5 s is 1.0 s old; nothing since 1.0 s: a Hello
+    assert len(hellos(r.handle(1.5, TimerExpired(("hello",))))) == 1
+    r2 = AodvRouter(0, p_ns3)
+    r2.handle(0.9, AppSend(pkt()))  # RREQ at 0.9 s, just before an expiry at 1.0 s
+    out = r2.handle(1.0, TimerExpired(("hello",)))
+    assert hellos(out) == [] and hello_timer(out) == pytest.approx(1.9)
+    assert len(hellos(r2.handle(1.9, TimerExpired(("hello",))))) == 1  # 1.0 s after
+
+
+def test_rerr_broadcast_defers_the_hello_only_by_default() -> None:
+    """ns-3 sets ``m_lastBcastTime`` only in ``SendRequest`` and ``RecvRequest``; a
+    broadcast RERR does not defer its Hello. §6.9 counts any broadcast."""
+    for params, sends in (
+        (AodvParams(hello_mode="all"), False),
+        (AodvParams(hello_mode="all", hello_deferral="after-rreq"), True),
+    ):
+        r = AodvRouter(0, params)
+        r.handle(0.0, TimerExpired(("hello",)))
+        # routes to 8 and 9 via 1 with precursors 5 and 6: a RERR to both is a broadcast
+        for dest, pre in ((8, 5), (9, 6)):
+            rx(r, 0.1, Rrep(dest=dest, dest_seq=1, orig=0, lifetime_ms=9000, hop_count=1), 1)
+            r.routes.valid(dest, 0.1).precursors.add(pre)
+        out = r.handle(0.5, LinkFailure(1, payload=b"\x00"))
+        (rerr,) = [a for a in out if isinstance(a, SendControl)]
+        assert isinstance(decode(rerr.payload), Rerr) and rerr.next_hop == BROADCAST
+        assert bool(hellos(r.handle(1.0, TimerExpired(("hello",))))) is sends
+
+
+# ----------------------------------------------------------------------------- bad values
+def test_bad_switch_values_are_rejected() -> None:
+    with pytest.raises(ValidationError):
+        AodvParams(link_failure_scope="hello-only")
+    with pytest.raises(ValidationError):
+        AodvParams(hello_deferral="sometimes")
+    with pytest.raises(ValidationError, match="hello_suppressed_by_broadcast"):
+        AodvParams(hello_deferral="after-rreq", hello_suppressed_by_broadcast=False)
+
+
+@pytest.mark.parametrize(
+    ("toml", "field"),
+    [
+        ('link_failure_scope = "hello-only"\n', "link_failure_scope"),
+        ('hello_deferral = "after-rreq"\nhello_suppressed_by_broadcast = false\n', "params"),
+    ],
+)
+def test_bad_switch_values_give_one_line_and_status_2(tmp_path, capsys, toml, field) -> None:
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text("[protocol.params]\n" + toml)
+    with pytest.raises(SystemExit) as info:
+        main(["simulate", "--config", str(cfg)])
+    err = capsys.readouterr().err
+    assert info.value.code == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and field in lines[0] and "Traceback" not in err
