@@ -102,14 +102,31 @@ def test_next_hop_listed_by_a_hello_is_lost_on_failure() -> None:
 
 
 def test_hello_listing_expires_after_the_hello_lifetime() -> None:
-    """A Hello at 0.5 s lists the neighbour until 2.5 s; a failure at 2.6 s finds no entry
-    (ns-3's ``Purge`` would have removed it)."""
+    """A Hello at 0.5 s lists the neighbour until 2.5 s, when its expiry is a link break
+    (ns-3's ``Purge``); a route learnt from it afterwards survives a failure."""
     r = AodvRouter(0, NS3_LIST)
-    rx(r, 0.5, make_hello(1, seq=1, lifetime_ms=2000), sender=1)
+    (timer,) = [
+        a
+        for a in rx(r, 0.5, make_hello(1, seq=1, lifetime_ms=2000), sender=1)
+        if isinstance(a, SetTimer) and a.key == ("neighbour", 1)
+    ]
+    assert timer.at_s == pytest.approx(2.5)
+    r.handle(2.5, TimerExpired(timer.key))
+    assert r.routes.valid(1, 2.5) is None and 1 not in r.neighbour_table
     rx(r, 2.55, Rrep(dest=9, dest_seq=1, orig=0, lifetime_ms=6000, hop_count=1), sender=1)
     (send,) = data_sent(r.handle(2.58, AppSend(pkt(uid=1))))
     r.handle(2.6, LinkFailure(1, packet=send.packet))
     assert r.routes.valid(9, 2.6).next_hop == 1
+
+
+@pytest.mark.parametrize(("scope", "expires_s"), [("any", 3.5), ("neighbour-list", 2.5)])
+def test_only_the_rfc_table_is_extended_by_an_rrep(scope, expires_s) -> None:
+    """§6.9 (ugvnet): any packet from a known neighbour refreshes it for the Hello
+    lifetime. ns-3's ``RecvReply`` does not call ``Neighbors::Update``."""
+    r = AodvRouter(0, AodvParams(link_failure_scope=scope))
+    rx(r, 0.5, make_hello(1, seq=1, lifetime_ms=2000), sender=1)
+    rx(r, 1.5, Rrep(dest=9, dest_seq=1, orig=0, lifetime_ms=6000, hop_count=1), sender=1)
+    assert r.neighbour_table.expires_at(1) == pytest.approx(expires_s)
 
 
 def test_first_rreq_lists_its_sender_but_a_duplicate_does_not() -> None:
@@ -137,18 +154,30 @@ def relay_with_routes():
     return r
 
 
-@pytest.mark.parametrize(("fail_at", "lost"), [(3.9, True), (4.1, False)])
-def test_forwarded_data_lists_both_neighbours_for_active_route_timeout(fail_at, lost) -> None:
+def test_forwarded_data_lists_both_neighbours_for_active_route_timeout() -> None:
     """``Forwarding`` lists the next hop and the next hop towards the source for
-    ACTIVE_ROUTE_TIMEOUT (3 s): forwarded at 1 s, a failure at 3.9 s closes the next hop,
-    one at 4.1 s finds the entry expired."""
+    ACTIVE_ROUTE_TIMEOUT (3 s): a failure at 3.9 s towards either closes it."""
     r = relay_with_routes()
-    (fwd,) = data_sent(r.handle(1.0, DataReceived(pkt(uid=1, src=0, dst=9), sender=1)))
+    out = r.handle(1.0, DataReceived(pkt(uid=1, src=0, dst=9), sender=1))
+    (fwd,) = data_sent(out)
     assert fwd.next_hop == 3
-    r.handle(fail_at, LinkFailure(3, packet=fwd.packet))
-    assert (r.routes.valid(9, fail_at) is None) is lost
-    r.handle(fail_at, LinkFailure(1, payload=b"\x00"))  # the previous hop was listed too
-    assert (r.routes.valid(0, fail_at) is None) is lost
+    listed = {a.key: a.at_s for a in out if isinstance(a, SetTimer)}
+    assert listed == {("neighbour", 3): pytest.approx(4.0), ("neighbour", 1): pytest.approx(4.0)}
+    r.handle(3.9, LinkFailure(3, packet=fwd.packet))
+    assert r.routes.valid(9, 3.9) is None and r.routes.valid(0, 3.9) is not None
+    r.handle(3.9, LinkFailure(1, payload=b"\x00"))
+    assert r.routes.valid(0, 3.9) is None
+
+
+def test_expiry_of_a_listing_made_by_forwarding_breaks_the_link() -> None:
+    """ns-3's ``Purge`` closes an expired entry with the link-failure callback
+    (``SendRerrWhenBreaksLinkToNextHop``), whoever made the entry: with no more data and
+    no Hello, the route through the next hop ends when its listing does (4 s), long
+    before the route's own lifetime (9 s)."""
+    r = relay_with_routes()
+    r.handle(1.0, DataReceived(pkt(uid=1, src=0, dst=9), sender=1))
+    r.handle(4.0, TimerExpired(("neighbour", 3)))
+    assert r.routes.valid(9, 4.0) is None and r.routes.valid(0, 4.0) is not None
 
 
 def test_delivered_data_lists_the_next_hop_towards_the_source() -> None:

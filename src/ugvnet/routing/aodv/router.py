@@ -167,7 +167,9 @@ class AodvRouter(Router):
         self.rreq_id = 0
         self.stats: dict[str, int] = dict.fromkeys(STAT_NAMES, 0)
         self.routes = RoutingTable(p.delete_period_s)
-        self.neighbour_table = NeighbourTable()
+        # ns-3's neighbour list replaces the §6.9 table with link_failure_scope = "neighbour-list"
+        self._ns3_neighbours = p.link_failure_scope == "neighbour-list"
+        self.neighbour_table = Ns3NeighbourList() if self._ns3_neighbours else NeighbourTable()
         self.rreq_cache = RreqCache(p.path_discovery_time_s)
         self.discoveries: dict[int, Discovery] = {}
         self.blacklist: dict[int, float] = {}  # neighbour -> blacklisted until (s)
@@ -190,11 +192,6 @@ class AodvRouter(Router):
         self._ntt = p.node_traversal_time_s
         self._break_bumps_seq = p.seq_on_break == "rfc"  # §6.11 rule 1 (AodvParams)
         self._forward_every_rrep = p.rrep_forwarding == "every"  # §6.7 (AodvParams)
-        # ns-3's neighbour list, neighbour -> expiry (s), kept only with
-        # link_failure_scope = "neighbour-list" (AodvParams): it decides which LinkFailures count
-        self._nb_list: dict[int, float] | None = (
-            {} if p.link_failure_scope == "neighbour-list" else None
-        )
         self._hello_after_rreq = p.hello_deferral == "after-rreq"  # ns-3's Hello timer
         self._last_rreq_s = float("-inf")  # last RREQ originated or forwarded
         self._hello_fired_s = float("-inf")  # last Hello timer expiry
@@ -516,8 +513,9 @@ class AodvRouter(Router):
             self.stats["data_originated"] += 1
         else:
             self.stats["data_forwarded"] += 1
-            if self._nb_list is not None:  # ns-3's Forwarding: next hop, next hop to source
-                self._nb_list_forwarding(now, packet, next_hop)
+            if self._ns3_neighbours:  # ns-3's Forwarding: next hop, next hop to the source
+                listed = self._ns3_list_forwarding(now, packet, next_hop)
+                return [*listed, SendData(packet, next_hop)]
         return [SendData(packet, next_hop)]
 
     def buffer_for_discovery(self, now: float, packet: DataPacket) -> list[Action]:
@@ -614,12 +612,12 @@ class AodvRouter(Router):
                     entry.lifetime_s = max(entry.lifetime_s, until)
                     entry.active_until_s = until
             self.stats["data_delivered"] += 1
-            if self._nb_list is not None:  # ns-3's RouteInput: the next hop to the source
-                back = self.routes.valid(packet.src, now)
-                if back is not None:
-                    self._nb_list_update(back.next_hop, now, self._art)
             visited = packet.visited + (self.address,)
             arrived = packet.with_routing(packet.ttl, packet.hops + 1, visited, packet.local_hops)
+            if self._ns3_neighbours:  # ns-3's RouteInput: the next hop to the source
+                back = self.routes.valid(packet.src, now)
+                if back is not None:
+                    return [*self._ns3_list(back.next_hop, now, self._art), Deliver(arrived)]
             return [Deliver(arrived)]
         if self.waiting_after_reboot(now):
             return self._reboot_data(now, packet)
@@ -669,7 +667,7 @@ class AodvRouter(Router):
 
     def _on_link_failure(self, now: float, event: LinkFailure) -> list[Action]:
         self.stats["link_failures"] += 1
-        if self._nb_list is not None:
+        if self._ns3_neighbours:
             return self._listed_link_failure(now, event)
         neighbour = event.next_hop
         actions: list[Action] = []
@@ -877,8 +875,9 @@ class AodvRouter(Router):
             self.stats["rreq_duplicates"] += 1
             return self.on_duplicate_rreq(now, rreq, sender, ttl)
         self.rreq_cache.add(rreq.orig, rreq.rreq_id, now)
-        if self._nb_list is not None:  # ns-3's RecvRequest lists the sender of a first RREQ
-            self._nb_list_update(sender, now, self._hello_lifetime_s)
+        if self._ns3_neighbours:  # ns-3's RecvRequest lists the sender of a first RREQ
+            listed = self._ns3_list(sender, now, self._hello_lifetime_s)
+            return listed + self.on_first_rreq(now, rreq, sender, ttl)
         return self.on_first_rreq(now, rreq, sender, ttl)
 
     # ================================================================== RREP (§6.6-6.8)
@@ -1008,8 +1007,6 @@ class AodvRouter(Router):
 
     def _recv_hello(self, now: float, hello: Rrep, sender: int) -> list[Action]:
         self.stats["hello_received"] += 1
-        if self._nb_list is not None:  # ns-3's ProcessHello
-            self._nb_list_update(sender, now, self._hello_lifetime_s)
         default_s = self._hello_lifetime_s
         lifetime_s = hello.lifetime_ms / 1000.0 if hello.lifetime_ms else default_s
         actions: list[Action] = []
@@ -1049,36 +1046,37 @@ class AodvRouter(Router):
         return self._lose_neighbour(now, neighbour)
 
     # ================================================================== ns-3's neighbour list
-    def _nb_list_update(self, neighbour: int, now: float, lifetime_s: float) -> None:
+    def _ns3_list(self, neighbour: int, now: float, lifetime_s: float) -> list[Action]:
         """List ``neighbour`` until at least ``now + lifetime_s`` (ns-3's
-        ``Neighbors::Update``: the later of the two expiries)."""
-        nb = self._nb_list
-        assert nb is not None  # only with link_failure_scope = "neighbour-list"
-        until = now + lifetime_s
-        if nb.get(neighbour, until) <= until:
-            nb[neighbour] = until
+        ``Neighbors::Update``: the later of the two expiries); a new entry gets its expiry
+        timer, whose expiry is a link break as ns-3's ``Purge`` makes it."""
+        table = self.neighbour_table
+        new = neighbour not in table
+        table.heard(neighbour, now, lifetime_s)
+        if not new:
+            return []  # its timer re-arms itself at the later expiry
+        expires_s = table.expires_at(neighbour)
+        assert expires_s is not None  # listed just now
+        return [SetTimer(("neighbour", neighbour), expires_s)]
 
-    def _nb_list_forwarding(self, now: float, packet: DataPacket, next_hop: int) -> None:
+    def _ns3_list_forwarding(self, now: float, packet: DataPacket, next_hop: int) -> list[Action]:
         """ns-3's ``Forwarding`` lists the next hop and the next hop of the route to the
         packet's source (whatever that route's state) for ACTIVE_ROUTE_TIMEOUT."""
-        self._nb_list_update(next_hop, now, self._art)
+        actions = self._ns3_list(next_hop, now, self._art)
         back = self.routes.get(packet.src, now)
         if back is not None:
-            self._nb_list_update(back.next_hop, now, self._art)
+            actions += self._ns3_list(back.next_hop, now, self._art)
+        return actions
 
     def _listed_link_failure(self, now: float, event: LinkFailure) -> list[Action]:
         """``link_failure_scope = "neighbour-list"``: the MAC gave up on a frame to
-        ``event.next_hop``. As ns-3's ``Neighbors::ProcessTxError``, only a listed, unexpired
-        next hop is lost (§6.11 case i for its routes); the failed packet is dropped either
+        ``event.next_hop``. As ns-3's ``Neighbors::ProcessTxError``, only a listed
+        neighbour is lost (§6.11 case i for its routes); the failed packet is dropped either
         way, and a failed RREP blacklists nobody (ns-3 blacklists only on a missing
         RREP-ACK)."""
-        nb = self._nb_list
-        assert nb is not None
-        neighbour = event.next_hop
-        until = nb.pop(neighbour, None)  # an expired entry: ns-3's Purge removed it already
         actions: list[Action] = []
-        if until is not None and until >= now:
-            actions += self._lose_neighbour(now, neighbour)
+        if event.next_hop in self.neighbour_table:  # (an expired entry is gone already)
+            actions += self._lose_neighbour(now, event.next_hop)
         if event.packet is not None:
             actions.append(Drop(event.packet, DropReason.LINK_BREAK))
         return actions
@@ -1282,3 +1280,17 @@ def _confirms(entry: RouteEntry | None, seq: int, hop_count: int, sender: int, n
         and seq_diff(seq, entry.dest_seq) == 0
         and entry.hop_count <= hop_count
     )
+
+
+class Ns3NeighbourList(NeighbourTable):
+    """ns-3 3.44's AODV neighbour list (``aodv-neighbor.cc``, ``Neighbors``), used with
+    ``link_failure_scope = "neighbour-list"``: entries are made and extended only where ns-3
+    calls ``Neighbors::Update`` (a Hello, a first RREQ, data forwarded or delivered; the
+    router calls :meth:`heard` there); other packets from a listed neighbour (RREPs,
+    RERRs, duplicate RREQs, data) do not extend it, unlike §6.9's table."""
+
+    __slots__ = ()
+
+    def refresh(self, neighbour: int, now: float, lifetime_s: float) -> bool:
+        """Whether ``neighbour`` is listed; its entry is left as it is."""
+        return neighbour in self
