@@ -1,5 +1,6 @@
 """The opt-in AodvParams switches that reproduce ns-3 3.44's AODV (docs/ns3-validation.md):
-``link_failure_scope = "neighbour-list"`` and ``hello_deferral = "after-rreq"``.
+``link_failure_scope = "neighbour-list"``, ``hello_deferral = "after-rreq"`` and
+``hello_start_spread_s``.
 
 Each test states the ns-3 behaviour it checks, as read in 3.44's ``aodv-neighbor.cc`` and
 ``aodv-routing-protocol.cc``, against the RFC 3561 default on the same events.
@@ -101,22 +102,48 @@ def test_next_hop_listed_by_a_hello_is_lost_on_failure() -> None:
     assert not controls(out, Rreq)  # ns-3 too: the next packet starts the discovery
 
 
-def test_hello_listing_expires_after_the_hello_lifetime() -> None:
-    """A Hello at 0.5 s lists the neighbour until 2.5 s, when its expiry is a link break
-    (ns-3's ``Purge``); a route learnt from it afterwards survives a failure."""
+def purge(router, now):
+    """Fire the router's ns-3 purge timer at ``now``; the time of its next expiry."""
+    out = router.handle(now, TimerExpired(("ns3_purge",)))
+    (t,) = [a.at_s for a in out if isinstance(a, SetTimer) and a.key == ("ns3_purge",)]
+    return t
+
+
+def test_listing_outlives_its_expiry_until_the_next_purge() -> None:
+    """ns-3's ``Neighbors::Purge`` runs on a timer of HELLO_INTERVAL (restarted by each
+    purge), on a new entry and on a MAC failure; only then does an expired entry become a
+    link break. A Hello at 0.5 s lists node 1 until 2.5 s; a route learnt from it at
+    2.55 s still ends at the purge of 3.5 s, not when the entry expired."""
     r = AodvRouter(0, NS3_LIST)
-    (timer,) = [
-        a
-        for a in rx(r, 0.5, make_hello(1, seq=1, lifetime_ms=2000), sender=1)
-        if isinstance(a, SetTimer) and a.key == ("neighbour", 1)
-    ]
-    assert timer.at_s == pytest.approx(2.5)
-    r.handle(2.5, TimerExpired(timer.key))
-    assert r.routes.valid(1, 2.5) is None and 1 not in r.neighbour_table
+    out = rx(r, 0.5, make_hello(1, seq=1, lifetime_ms=2000), sender=1)
+    assert [a for a in out if isinstance(a, SetTimer)] == [SetTimer(("ns3_purge",), 1.5)]
+    assert purge(r, 1.5) == pytest.approx(2.5)
+    assert purge(r, 2.5) == pytest.approx(3.5)  # expires at 2.5 s: not yet past
     rx(r, 2.55, Rrep(dest=9, dest_seq=1, orig=0, lifetime_ms=6000, hop_count=1), sender=1)
-    (send,) = data_sent(r.handle(2.58, AppSend(pkt(uid=1))))
-    r.handle(2.6, LinkFailure(1, packet=send.packet))
-    assert r.routes.valid(9, 2.6).next_hop == 1
+    assert 1 in r.neighbour_table and r.routes.valid(9, 2.6).next_hop == 1
+    purge(r, 3.5)
+    assert 1 not in r.neighbour_table and r.routes.valid(9, 3.5) is None
+
+
+def test_failure_towards_an_expired_unpurged_entry_breaks_the_link() -> None:
+    """``ProcessTxError`` matches the entries still in the list, expired or not."""
+    r = AodvRouter(0, NS3_LIST)
+    rx(r, 0.5, make_hello(1, seq=1, lifetime_ms=2000), sender=1)
+    rx(r, 2.55, Rrep(dest=9, dest_seq=1, orig=0, lifetime_ms=6000, hop_count=1), sender=1)
+    (send,) = data_sent(r.handle(2.6, AppSend(pkt(uid=1))))
+    r.handle(2.7, LinkFailure(1, packet=send.packet))
+    assert r.routes.valid(9, 2.7) is None
+
+
+def test_a_route_learnt_after_the_purge_survives_failures() -> None:
+    r = AodvRouter(0, NS3_LIST)
+    rx(r, 0.5, make_hello(1, seq=1, lifetime_ms=2000), sender=1)
+    purge(r, 2.6)
+    assert 1 not in r.neighbour_table
+    rx(r, 2.7, Rrep(dest=9, dest_seq=1, orig=0, lifetime_ms=6000, hop_count=1), sender=1)
+    (send,) = data_sent(r.handle(2.8, AppSend(pkt(uid=1))))
+    r.handle(2.9, LinkFailure(1, packet=send.packet))
+    assert r.routes.valid(9, 2.9).next_hop == 1
 
 
 @pytest.mark.parametrize(("scope", "expires_s"), [("any", 3.5), ("neighbour-list", 2.5)])
@@ -158,11 +185,10 @@ def test_forwarded_data_lists_both_neighbours_for_active_route_timeout() -> None
     """``Forwarding`` lists the next hop and the next hop towards the source for
     ACTIVE_ROUTE_TIMEOUT (3 s): a failure at 3.9 s towards either closes it."""
     r = relay_with_routes()
-    out = r.handle(1.0, DataReceived(pkt(uid=1, src=0, dst=9), sender=1))
-    (fwd,) = data_sent(out)
+    (fwd,) = data_sent(r.handle(1.0, DataReceived(pkt(uid=1, src=0, dst=9), sender=1)))
     assert fwd.next_hop == 3
-    listed = {a.key: a.at_s for a in out if isinstance(a, SetTimer)}
-    assert listed == {("neighbour", 3): pytest.approx(4.0), ("neighbour", 1): pytest.approx(4.0)}
+    for n in (1, 3):
+        assert r.neighbour_table.expires_at(n) == pytest.approx(4.0)
     r.handle(3.9, LinkFailure(3, packet=fwd.packet))
     assert r.routes.valid(9, 3.9) is None and r.routes.valid(0, 3.9) is not None
     r.handle(3.9, LinkFailure(1, payload=b"\x00"))
@@ -172,12 +198,14 @@ def test_forwarded_data_lists_both_neighbours_for_active_route_timeout() -> None
 def test_expiry_of_a_listing_made_by_forwarding_breaks_the_link() -> None:
     """ns-3's ``Purge`` closes an expired entry with the link-failure callback
     (``SendRerrWhenBreaksLinkToNextHop``), whoever made the entry: with no more data and
-    no Hello, the route through the next hop ends when its listing does (4 s), long
-    before the route's own lifetime (9 s)."""
+    no Hello, the route through the next hop ends at the first purge after its listing
+    expired (4 s), long before the route's own lifetime (9 s)."""
     r = relay_with_routes()
     r.handle(1.0, DataReceived(pkt(uid=1, src=0, dst=9), sender=1))
-    r.handle(4.0, TimerExpired(("neighbour", 3)))
-    assert r.routes.valid(9, 4.0) is None and r.routes.valid(0, 4.0) is not None
+    assert [purge(r, t) for t in (2.0, 3.0, 4.0)] == pytest.approx([3.0, 4.0, 5.0])
+    assert r.routes.valid(9, 4.0) is not None
+    r.handle(5.0, TimerExpired(("ns3_purge",)))
+    assert r.routes.valid(9, 5.0) is None and r.routes.valid(0, 5.0) is None
 
 
 def test_delivered_data_lists_the_next_hop_towards_the_source() -> None:
@@ -269,12 +297,32 @@ def test_rerr_broadcast_defers_the_hello_only_by_default() -> None:
         assert bool(hellos(r.handle(1.0, TimerExpired(("hello",))))) is sends
 
 
+@pytest.mark.parametrize("spread", [0.0, 0.1])
+def test_hello_start_spread(spread) -> None:
+    """``hello_start_spread_s``: node i's first Hello at frac(i * 0.618...) * spread (ns-3's
+    ``DoInitialize``: a whole number of ms in 0..100); 0 s: every node at its start."""
+    firsts = []
+    for i in range(100):
+        r = AodvRouter(i, AodvParams(hello_mode="all", hello_start_spread_s=spread))
+        firsts.append(hello_timer(r.start(5.0)) - 5.0)
+    if spread == 0.0:
+        assert set(firsts) == {0.0}
+    else:
+        assert all(0.0 <= f < spread for f in firsts)
+        counts = [sum(1 for f in firsts if k * 0.01 <= f < (k + 1) * 0.01) for k in range(10)]
+        assert min(counts) >= 9 and max(counts) <= 11  # about 10 nodes per 10 ms
+
+
 # ----------------------------------------------------------------------------- bad values
 def test_bad_switch_values_are_rejected() -> None:
     with pytest.raises(ValidationError):
         AodvParams(link_failure_scope="hello-only")
     with pytest.raises(ValidationError):
         AodvParams(hello_deferral="sometimes")
+    with pytest.raises(ValidationError, match="hello_start_spread_s"):
+        AodvParams(hello_start_spread_s=1.5)
+    with pytest.raises(ValidationError):
+        AodvParams(hello_start_spread_s=-0.1)
     with pytest.raises(ValidationError, match="hello_suppressed_by_broadcast"):
         AodvParams(hello_deferral="after-rreq", hello_suppressed_by_broadcast=False)
 

@@ -75,11 +75,16 @@ class AodvParams(StrictModel):
         ACTIVE_ROUTE_TIMEOUT by data this node forwards (``Forwarding``: the next hop and
         the next hop towards the source) or receives as the destination (``RouteInput``:
         the next hop towards the source); not by data this node originates
-        (``RouteOutput`` refreshes only the routes), RREPs or RERRs. A failure towards an
-        unlisted (or expired) next hop changes nothing, so a source's route through a next
-        hop that left stays in use, kept alive by the data it loses. Either way the packet
-        that failed is dropped (``link_break``): ns-3's MAC drops the MPDU and AODV never
-        sees it again. Only for comparisons with ns-3 (docs/ns3-validation.md).
+        (``RouteOutput`` refreshes only the routes), RREPs, RERRs or duplicate RREQs. This
+        list replaces §6.9's neighbour table. Expired entries become link breaks only when
+        the list is purged (``Neighbors::Purge``: on a timer of HELLO_INTERVAL restarted by
+        each purge, on a new entry, on a MAC failure), so a route learnt through a
+        neighbour shortly after its entry expired still ends at the purge. A failure
+        towards an unlisted next hop changes nothing, so a source's route through a next
+        hop that left and was purged stays in use, kept alive by the data it loses. Either
+        way the packet that failed is dropped (``link_break``): ns-3's MAC drops the MPDU
+        and AODV never sees it again; a failed RREP blacklists nobody. Only for
+        comparisons with ns-3 (docs/ns3-validation.md).
     ``hello_deferral``
         How a broadcast defers the next Hello (with ``hello_suppressed_by_broadcast``).
         ``"rfc"`` (default): §6.9, every HELLO_INTERVAL the node checks whether it
@@ -89,9 +94,15 @@ class AodvParams(StrictModel):
         ``SendRequest`` and ``RecvRequest`` only) count; a timer expiry that finds an RREQ
         sent since the previous expiry sends no Hello and fires again HELLO_INTERVAL after
         that RREQ, so the window checked is shorter than HELLO_INTERVAL and more Hellos go
-        out. (ns-3 also starts each node's timer at a random 0-100 ms; ugvnet's start at
-        0 s, each Hello with the driver's broadcast jitter.) Only for comparisons with
-        ns-3.
+        out. Only for comparisons with ns-3.
+    ``hello_start_spread_s``
+        The first Hello timer expiry of node ``i`` is at ``frac(i * 0.618...) *
+        hello_start_spread_s`` after the router starts (0 s by default: every node's
+        Hellos fall due together, each then delayed by the driver's broadcast jitter).
+        ns-3 3.44's ``RoutingProtocol::DoInitialize`` starts each node's Hello timer at a
+        random whole number of milliseconds in 0..100: 0.1 reproduces that spread. The
+        router draws no random numbers, so the offsets are a fixed low-discrepancy
+        sequence over the addresses, not draws.
     ``delete_period_k``
         K in DELETE_PERIOD = K * max(ACTIVE_ROUTE_TIMEOUT, HELLO_INTERVAL) (§10, K = 5).
     ``local_repair``
@@ -144,6 +155,7 @@ class AodvParams(StrictModel):
     rrep_forwarding: RrepForwarding = "rfc"
     link_failure_scope: LinkFailureScope = "any"
     hello_deferral: HelloDeferral = "rfc"
+    hello_start_spread_s: float = Field(0.0, ge=0.0, le=3600.0)
 
     @model_validator(mode="after")
     def _consistent(self) -> AodvParams:
@@ -175,6 +187,11 @@ class AodvParams(StrictModel):
             raise ValueError(
                 f"hello_deferral {self.hello_deferral!r} needs hello_suppressed_by_broadcast "
                 "(it says how a broadcast defers a Hello)"
+            )
+        if self.hello_start_spread_s > self.hello_interval_s:
+            raise ValueError(
+                f"hello_start_spread_s ({self.hello_start_spread_s}) must be at most "
+                f"hello_interval_s ({self.hello_interval_s})"
             )
         if self.hello_mode != "off" and not (
             self.active_route_timeout_s > self.allowed_hello_loss * self.hello_interval_s

@@ -212,7 +212,10 @@ class AodvRouter(Router):
             self._reboot_until_s = now + self._delete_period_s
             actions.append(SetTimer(("reboot",), self._reboot_until_s))
         if self.params.hello_mode != "off":
-            actions.append(SetTimer(("hello",), now))
+            # hello_start_spread_s (AodvParams): node i's offset is frac(i * golden ratio)
+            spread = self.params.hello_start_spread_s
+            offset = (self.address * _GOLDEN_FRACTION) % 1.0 * spread if spread else 0.0
+            actions.append(SetTimer(("hello",), now + offset))
         return actions
 
     def waiting_after_reboot(self, now: float) -> bool:
@@ -708,6 +711,8 @@ class AodvRouter(Router):
             return self._buffer_timer(now, parts[1])
         if tag == "rreq_rate":
             return self._rate_timer(now)
+        if tag == "ns3_purge":
+            return self._ns3_purge(now)
         if tag == "reboot":
             return self._reboot_timer(now)
         if tag == "rrep_ack":
@@ -1009,7 +1014,8 @@ class AodvRouter(Router):
         self.stats["hello_received"] += 1
         default_s = self._hello_lifetime_s
         lifetime_s = hello.lifetime_ms / 1000.0 if hello.lifetime_ms else default_s
-        actions: list[Action] = []
+        # ns-3's ProcessHello lists the neighbour (then the table's hello() below knows it)
+        actions = self._ns3_list(sender, now, default_s) if self._ns3_neighbours else []
         # any packet refreshes a known neighbour for the default Hello lifetime, the Hello
         # for its own (NeighbourTable.hello makes that one update)
         if self.neighbour_table.hello(sender, now, lifetime_s, default_s):
@@ -1048,16 +1054,29 @@ class AodvRouter(Router):
     # ================================================================== ns-3's neighbour list
     def _ns3_list(self, neighbour: int, now: float, lifetime_s: float) -> list[Action]:
         """List ``neighbour`` until at least ``now + lifetime_s`` (ns-3's
-        ``Neighbors::Update``: the later of the two expiries); a new entry gets its expiry
-        timer, whose expiry is a link break as ns-3's ``Purge`` makes it."""
+        ``Neighbors::Update``: the later of the two expiries, an expired entry not yet
+        purged revived); a new entry makes ns-3 purge the list (:meth:`_ns3_purge`)."""
         table = self.neighbour_table
         new = neighbour not in table
         table.heard(neighbour, now, lifetime_s)
-        if not new:
-            return []  # its timer re-arms itself at the later expiry
-        expires_s = table.expires_at(neighbour)
-        assert expires_s is not None  # listed just now
-        return [SetTimer(("neighbour", neighbour), expires_s)]
+        return self._ns3_purge(now) if new else []
+
+    def _ns3_purge(self, now: float) -> list[Action]:
+        """ns-3's ``Neighbors::Purge``: every expired entry is a link break (its
+        link-failure callback, ``SendRerrWhenBreaksLinkToNextHop``); then the purge timer
+        restarts, HELLO_INTERVAL from now (ns-3 makes the timer with the Hello interval).
+        Purges come from that timer, a new entry and a MAC failure only, so an entry can
+        outlive its expiry by up to HELLO_INTERVAL, and a route learnt through the
+        neighbour meanwhile still ends at the purge. An empty list stops the timer."""
+        table = self.neighbour_table
+        assert isinstance(table, Ns3NeighbourList)  # link_failure_scope = "neighbour-list"
+        if not table:
+            return []
+        actions: list[Action] = []
+        for neighbour in table.expired(now):
+            actions += self._lose_neighbour(now, neighbour)
+        actions.append(SetTimer(("ns3_purge",), now + self.params.hello_interval_s))
+        return actions
 
     def _ns3_list_forwarding(self, now: float, packet: DataPacket, next_hop: int) -> list[Action]:
         """ns-3's ``Forwarding`` lists the next hop and the next hop of the route to the
@@ -1075,8 +1094,9 @@ class AodvRouter(Router):
         way, and a failed RREP blacklists nobody (ns-3 blacklists only on a missing
         RREP-ACK)."""
         actions: list[Action] = []
-        if event.next_hop in self.neighbour_table:  # (an expired entry is gone already)
+        if event.next_hop in self.neighbour_table:  # expired or not, until purged
             actions += self._lose_neighbour(now, event.next_hop)
+        actions += self._ns3_purge(now)  # ProcessTxError always purges
         if event.packet is not None:
             actions.append(Drop(event.packet, DropReason.LINK_BREAK))
         return actions
@@ -1257,6 +1277,10 @@ class AodvRouter(Router):
         return len(self._buffer.get(dest, ()))
 
 
+#: frac(golden ratio): consecutive addresses spread evenly over [0, 1) (hello_start_spread_s)
+_GOLDEN_FRACTION = 0.6180339887498949
+
+
 def _rrep_from_route(now: float, route: RouteEntry, dest: int, orig: int) -> Rrep:
     """An RREP for ``dest`` answered from this node's ``route`` to it (§6.6.2, §6.6.3): its
     sequence number, hop count and remaining lifetime."""
@@ -1294,3 +1318,10 @@ class Ns3NeighbourList(NeighbourTable):
     def refresh(self, neighbour: int, now: float, lifetime_s: float) -> bool:
         """Whether ``neighbour`` is listed; its entry is left as it is."""
         return neighbour in self
+
+    def expired(self, now: float) -> list[int]:
+        """The listed neighbours whose entry expired before ``now``, in listing order."""
+        return [n for n, until in self._expires.items() if until < now]
+
+    def __len__(self) -> int:
+        return len(self._expires)
