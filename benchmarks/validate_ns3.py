@@ -34,8 +34,8 @@ settings under ``--cache`` so that ``--mac csma`` after ``--mac ideal`` only rer
 ``--fates DIR`` replays ns-3 once more with a per-packet event log (IPv4 transmissions and
 drops, Wi-Fi MAC drops) and prints the fate of every data packet on both sides and the
 RREPs by kind (docs/ns3-validation.md, "Packet by packet"). ``--aodv-param NAME=VALUE``
-sets ugvnet's ``AodvParams`` fields, e.g. the ns-3 emulation switches ``seq_on_break`` and
-``rrep_forwarding``.
+sets ugvnet's ``AodvParams`` fields; ``--ns3-aodv`` sets every switch that reproduces a
+departure of ns-3 3.44's AODV from RFC 3561 (:data:`NS3_AODV_SWITCHES`).
 
 Usage (docs/ns3-validation.md)::
 
@@ -67,6 +67,15 @@ AODV_PORT = 654
 #: Number of evenly spaced instants (0 .. duration) at which positions are compared, on top
 #: of every packet generation instant.
 MOTION_SAMPLES = 21
+#: ugvnet ``AodvParams`` that reproduce ns-3 3.44's departures from RFC 3561 (``--ns3-aodv``;
+#: docs/ns3-validation.md, "Packet by packet", items 2, 3, 6 and 7).
+NS3_AODV_SWITCHES: dict[str, Any] = {
+    "seq_on_break": "unchanged",
+    "rrep_forwarding": "every",
+    "link_failure_scope": "neighbour-list",
+    "hello_deferral": "after-rreq",
+    "hello_start_spread_s": 0.1,
+}
 #: Bump when the ns-3 side changes, so that cached results are not reused.
 NS3_SIDE_VERSION = 1
 #: ns-3 ARP variants (the ``--arp`` names): ``static`` fills every ARP cache with permanent
@@ -824,7 +833,10 @@ def ugvnet_fates(result: Any) -> dict[str, Any]:
             fate["delivered"] += 1
         elif uid in dropped:
             node, reason = dropped[uid]
-            sent = bool(result.paths.get(uid))
+            # no hop is recorded for a packet nobody received; a source drops one with
+            # link_break only after the MAC gave up on it (link_failure_scope =
+            # "neighbour-list"), so it was transmitted
+            sent = bool(result.paths.get(uid)) or (node == src and reason == "link_break")
             fate["dropped_after_tx" if sent else "dropped_unsent"] += 1
             key = f"{'source' if node == src else 'relay'}_{reason}"
             reasons[key] = reasons.get(key, 0) + 1
@@ -1091,6 +1103,19 @@ def format_fates(runs: list[dict[str, Any]], arp: str) -> str:
 
 
 # ----------------------------------------------------------------------------- main
+def _check_aodv_params(parser: argparse.ArgumentParser, fields: dict[str, Any]) -> None:
+    """Exit with one line (status 2) when ``--aodv-param``/``--ns3-aodv`` give fields
+    ``AodvParams`` rejects, before any simulator runs."""
+    from ugvnet.config_io import build_model
+    from ugvnet.errors import InputError
+    from ugvnet.routing.aodv.params import AodvParams
+
+    try:
+        build_model(AodvParams, {"hello_mode": "all", **fields})
+    except InputError as exc:
+        parser.error(f"--aodv-param {exc}")
+
+
 def _aodv_param(text: str) -> tuple[str, Any]:
     """``NAME=VALUE`` of ``--aodv-param``; VALUE is read as JSON when it parses, else kept
     as a string (``seq_on_break=unchanged``, ``ttl_start=1``, ``gratuitous_rrep=false``)."""
@@ -1164,12 +1189,19 @@ def main(argv: list[str] | None = None) -> int:
         help="ugvnet AodvParams field (repeatable), e.g. seq_on_break=unchanged; the ns-3 "
         "attributes follow the fields ns-3 has",
     )
+    parser.add_argument(
+        "--ns3-aodv",
+        action="store_true",
+        help="ugvnet AODV with every reproduced ns-3 3.44 departure from RFC 3561 "
+        "(NS3_AODV_SWITCHES; --aodv-param overrides single fields)",
+    )
     parser.add_argument("--ns3-worker", nargs=3, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.ns3_worker:
         _ns3_worker(*args.ns3_worker)
         return 0
-    args.aodv_param = dict(args.aodv_param)
+    args.aodv_param = (dict(NS3_AODV_SWITCHES) if args.ns3_aodv else {}) | dict(args.aodv_param)
+    _check_aodv_params(parser, args.aodv_param)
     arps = [a for a in args.arp.split(",") if a]
     if not arps or any(a not in ARP_MODES for a in arps):
         parser.error(f"--arp takes a comma list of {', '.join(ARP_MODES)}")
