@@ -1,6 +1,6 @@
 """The opt-in AodvParams switches that reproduce ns-3 3.44's AODV (docs/ns3-validation.md):
-``link_failure_scope = "neighbour-list"``, ``hello_deferral = "after-rreq"`` and
-``hello_start_spread_s``.
+``link_failure_scope = "neighbour-list"``, ``hello_deferral = "after-rreq"``,
+``hello_start_spread_s`` and ``control_unicast = "via-route"``.
 
 Each test states the ns-3 behaviour it checks, as read in 3.44's ``aodv-neighbor.cc`` and
 ``aodv-routing-protocol.cc``, against the RFC 3561 default on the same events.
@@ -313,12 +313,86 @@ def test_hello_start_spread(spread) -> None:
         assert min(counts) >= 9 and max(counts) <= 11  # about 10 nodes per 10 ms
 
 
+# ----------------------------------------------------------------------------- control unicasts
+VIA_ROUTE = AodvParams(control_unicast="via-route")
+
+
+def rreq_for(actions, dest):
+    return [m for m in controls(actions, Rreq) if m.dest == dest]
+
+
+def relay_whose_next_hop_towards_0_has_no_route(params):
+    """Node 2 holds a reverse route to 0 via 1 (from an RREQ at 0 s, lifetime 5.6 s -
+    2 * 40 ms), but its one-hop entry for node 1 ends with ACTIVE_ROUTE_TIMEOUT (3 s).
+    At 3.5 s an RREP for 9 comes from 3 and must be forwarded to 1."""
+    r = AodvRouter(2, params)
+    rx(r, 0.0, Rreq(1, 9, 0, 0, 1, hop_count=0, unknown_seq=True), sender=1, ttl=5)
+    assert r.routes.valid(0, 3.5).next_hop == 1 and r.routes.valid(1, 3.5) is None
+    out = rx(r, 3.5, Rrep(dest=9, dest_seq=5, orig=0, lifetime_ms=6000, hop_count=1), 3)
+    return r, out
+
+
+def test_rrep_goes_to_the_next_hop_directly_by_default() -> None:
+    """§6.7: the RREP is forwarded to the next hop towards the originator."""
+    _, out = relay_whose_next_hop_towards_0_has_no_route(AodvParams())
+    ((fwd, a),) = [(m, a) for a in out if isinstance(a, SendControl) for m in [decode(a.payload)]]
+    assert isinstance(fwd, Rrep) and a.next_hop == 1 and fwd.hop_count == 2
+
+
+def test_via_route_rrep_waits_for_a_route_to_the_next_hop() -> None:
+    """ns-3's AODV sends the RREP through a socket: ``RouteOutput`` finds no valid route to
+    the neighbour's address, the packet is deferred and ``SendRequest`` asks for the
+    neighbour; the RREP goes out once a route to it exists (here: its Hello)."""
+    r, out = relay_whose_next_hop_towards_0_has_no_route(VIA_ROUTE)
+    assert controls(out, Rrep) == [] and len(rreq_for(out, 1)) == 1
+    later = rx(r, 3.6, make_hello(1, seq=2, lifetime_ms=2000), sender=1)
+    (fwd,) = [a for a in later if isinstance(a, SendControl)]
+    assert fwd.next_hop == 1 and decode(fwd.payload).dest == 9
+    assert decode(fwd.payload).hop_count == 2 and 1 not in r.discoveries
+
+
+def test_via_route_message_is_dropped_when_the_discovery_fails() -> None:
+    r, out = relay_whose_next_hop_towards_0_has_no_route(VIA_ROUTE)
+    now = 3.5
+    while disc := [a for a in out if isinstance(a, SetTimer) and a.key == ("discovery", 1)]:
+        now = disc[0].at_s
+        out = r.handle(now, TimerExpired(("discovery", 1)))
+    assert 1 not in r.discoveries
+    # a route to 1 appearing later sends nothing that waited
+    later = rx(r, now + 1.0, make_hello(1, seq=2, lifetime_ms=2000), sender=1)
+    assert controls(later, Rrep) == []
+
+
+@pytest.mark.parametrize(("params", "waits"), [(AodvParams(), False), (VIA_ROUTE, True)])
+def test_unicast_rerr_to_a_precursor_without_a_route(params, waits) -> None:
+    """A RERR for a single precursor (§6.11: unicast) whose one-hop entry has expired:
+    sent directly by default; with ``via-route`` it waits and node 1 is discovered."""
+    r = AodvRouter(2, params)
+    rx(r, 0.0, Rreq(1, 9, 0, 0, 1, hop_count=0, unknown_seq=True), sender=1, ttl=5)
+    rx(r, 0.1, Rrep(dest=9, dest_seq=5, orig=0, lifetime_ms=6000, hop_count=1), 3)
+    assert r.routes.valid(9, 3.5).precursors == {1} and r.routes.valid(1, 3.5) is None
+    out = r.handle(3.5, LinkFailure(3, payload=b"\x00"))
+    rerrs = [a for a in out if isinstance(a, SendControl) and isinstance(decode(a.payload), Rerr)]
+    assert [a.next_hop for a in rerrs] == ([] if waits else [1])
+    assert bool(rreq_for(out, 1)) is waits
+
+
+def test_via_route_sends_at_once_with_a_valid_route() -> None:
+    r = AodvRouter(2, VIA_ROUTE)
+    rx(r, 0.0, Rreq(1, 9, 0, 0, 1, hop_count=0, unknown_seq=True), sender=1, ttl=5)
+    out = rx(r, 0.5, Rrep(dest=9, dest_seq=5, orig=0, lifetime_ms=6000, hop_count=1), 3)
+    ((fwd, a),) = [(m, a) for a in out if isinstance(a, SendControl) for m in [decode(a.payload)]]
+    assert isinstance(fwd, Rrep) and a.next_hop == 1 and not rreq_for(out, 1)
+
+
 # ----------------------------------------------------------------------------- bad values
 def test_bad_switch_values_are_rejected() -> None:
     with pytest.raises(ValidationError):
         AodvParams(link_failure_scope="hello-only")
     with pytest.raises(ValidationError):
         AodvParams(hello_deferral="sometimes")
+    with pytest.raises(ValidationError):
+        AodvParams(control_unicast="ip")
     with pytest.raises(ValidationError, match="hello_start_spread_s"):
         AodvParams(hello_start_spread_s=1.5)
     with pytest.raises(ValidationError):

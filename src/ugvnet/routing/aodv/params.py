@@ -18,6 +18,7 @@ SeqOnBreak = Literal["rfc", "unchanged"]
 RrepForwarding = Literal["rfc", "every"]
 LinkFailureScope = Literal["any", "neighbour-list"]
 HelloDeferral = Literal["rfc", "after-rreq"]
+ControlUnicast = Literal["direct", "via-route"]
 
 
 class AodvParams(StrictModel):
@@ -103,6 +104,16 @@ class AodvParams(StrictModel):
         random whole number of milliseconds in 0..100: 0.1 reproduces that spread. The
         router draws no random numbers, so the offsets are a fixed low-discrepancy
         sequence over the addresses, not draws.
+    ``control_unicast``
+        ``"direct"`` (default): an RREP or a RERR for a single precursor goes to that
+        neighbour directly (§6.6, §6.7, §6.11). ``"via-route"``: as ns-3 3.44, whose AODV
+        sends them through a UDP socket, so that ``RoutingProtocol::RouteOutput`` needs a
+        valid route entry for the neighbour's address: without one the message waits
+        (``DeferredRouteOutput``) and a route discovery for the neighbour starts
+        (``SendRequest``); it goes out when a route appears and is dropped if the
+        discovery fails. (ns-3 then sends it along that route; ugvnet sends it to the
+        neighbour.) RREP-ACKs stay direct (ns-3 has a route to their receiver: it has just
+        heard it). Only for comparisons with ns-3.
     ``delete_period_k``
         K in DELETE_PERIOD = K * max(ACTIVE_ROUTE_TIMEOUT, HELLO_INTERVAL) (§10, K = 5).
     ``local_repair``
@@ -156,6 +167,7 @@ class AodvParams(StrictModel):
     link_failure_scope: LinkFailureScope = "any"
     hello_deferral: HelloDeferral = "rfc"
     hello_start_spread_s: float = Field(0.0, ge=0.0, le=3600.0)
+    control_unicast: ControlUnicast = "direct"
 
     @model_validator(mode="after")
     def _consistent(self) -> AodvParams:

@@ -195,6 +195,9 @@ class AodvRouter(Router):
         self._hello_after_rreq = p.hello_deferral == "after-rreq"  # ns-3's Hello timer
         self._last_rreq_s = float("-inf")  # last RREQ originated or forwarded
         self._hello_fired_s = float("-inf")  # last Hello timer expiry
+        # control_unicast = "via-route" (AodvParams): neighbour -> [(payload, ttl)] waiting
+        self._control_via_route = p.control_unicast == "via-route"
+        self._control_waiting: dict[int, list[tuple[bytes, int]]] = {}
         # duplicates may skip decoding only when no subclass wants to see them
         self._fast_duplicates = type(self).on_duplicate_rreq is AodvRouter.on_duplicate_rreq
 
@@ -794,6 +797,7 @@ class AodvRouter(Router):
         if disc.ttl >= p.net_diameter:
             if disc.retries >= p.rreq_retries:  # §6.3: give up
                 del self.discoveries[dest]
+                self._control_waiting.pop(dest, None)  # (control_unicast = "via-route")
                 self.stats["route_discovery_failures"] += 1
                 return self._flush_buffer(now, dest, DropReason.NO_ROUTE)
             disc.retries += 1
@@ -900,6 +904,8 @@ class AodvRouter(Router):
         rrep = _with_extensions(
             rrep, self.outgoing_rrep_extensions(now, rrep, received_from, next_hop)
         )
+        if self._control_via_route:
+            return actions + self._unicast_via_route(now, encode(rrep), next_hop, hops)
         actions.append(SendControl(encode(rrep), next_hop, max(1, min(hops, 255)), jitter=False))
         return actions
 
@@ -1194,7 +1200,9 @@ class AodvRouter(Router):
         for start in range(0, len(unreachable), 255):
             payload = encode(Rerr(tuple(unreachable[start : start + 255]), no_delete))
             self.stats["rerr_sent"] += 1
-            if len(notify) == 1:
+            if len(notify) == 1 and self._control_via_route:
+                actions += self._unicast_via_route(now, payload, next(iter(notify)), 1)
+            elif len(notify) == 1:
                 actions.append(SendControl(payload, next(iter(notify)), 1, jitter=False))
             else:
                 self._last_broadcast_s = now
@@ -1245,7 +1253,22 @@ class AodvRouter(Router):
             self._buffered -= len(queue)
             for packet, _, came_from in queue:
                 actions += self.send_data(now, packet, entry.next_hop, came_from)
+        waiting = self._control_waiting.pop(dest, None) if self._control_waiting else None
+        if waiting:  # control_unicast = "via-route": messages that waited for this route
+            actions += [SendControl(payload, dest, ttl, jitter=False) for payload, ttl in waiting]
         return actions
+
+    def _unicast_via_route(
+        self, now: float, payload: bytes, neighbour: int, hops: int
+    ) -> list[Action]:
+        """``control_unicast = "via-route"`` (ns-3's ``RouteOutput`` for AODV's own
+        unicasts): send to ``neighbour`` if a valid route to it exists, else keep the
+        message and discover a route to the neighbour."""
+        ttl = max(1, min(hops, 255))
+        if self.routes.valid(neighbour, now) is not None:
+            return [SendControl(payload, neighbour, ttl, jitter=False)]
+        self._control_waiting.setdefault(neighbour, []).append((payload, ttl))
+        return self.start_discovery(now, neighbour)
 
     def _flush_buffer(self, now: float, dest: int, reason: DropReason) -> list[Action]:
         queue = self._buffer.pop(dest, None)
