@@ -195,7 +195,9 @@ class AodvRouter(Router):
         self.rreq_id = 0
         self.stats: dict[str, int] = dict.fromkeys(STAT_NAMES, 0)
         self.routes = RoutingTable(p.delete_period_s)
-        self.neighbour_table = NeighbourTable()
+        # ns-3's neighbour list replaces the §6.9 table with link_failure_scope = "neighbour-list"
+        self._ns3_neighbours = p.link_failure_scope == "neighbour-list"
+        self.neighbour_table = Ns3NeighbourList() if self._ns3_neighbours else NeighbourTable()
         self.rreq_cache = RreqCache(p.path_discovery_time_s)
         self.discoveries: dict[int, Discovery] = {}
         self.blacklist: dict[int, float] = {}  # neighbour -> blacklisted until (s)
@@ -218,6 +220,12 @@ class AodvRouter(Router):
         self._ntt = p.node_traversal_time_s
         self._break_bumps_seq = p.seq_on_break == "rfc"  # §6.11 rule 1 (AodvParams)
         self._forward_every_rrep = p.rrep_forwarding == "every"  # §6.7 (AodvParams)
+        self._hello_after_rreq = p.hello_deferral == "after-rreq"  # ns-3's Hello timer
+        self._last_rreq_s = float("-inf")  # last RREQ originated or forwarded
+        self._hello_fired_s = float("-inf")  # last Hello timer expiry
+        # control_unicast = "via-route" (AodvParams): neighbour -> [(payload, ttl)] waiting
+        self._control_via_route = p.control_unicast == "via-route"
+        self._control_waiting: dict[int, list[tuple[bytes, int]]] = {}
         # duplicates may skip decoding only when no subclass wants to see them
         self._fast_duplicates = type(self).on_duplicate_rreq is AodvRouter.on_duplicate_rreq
 
@@ -235,7 +243,10 @@ class AodvRouter(Router):
             self._reboot_until_s = now + self._delete_period_s
             actions.append(SetTimer(("reboot",), self._reboot_until_s))
         if self.params.hello_mode != "off":
-            actions.append(SetTimer(("hello",), now))
+            # hello_start_spread_s (AodvParams): node i's offset is frac(i * golden ratio)
+            spread = self.params.hello_start_spread_s
+            offset = (self.address * _GOLDEN_FRACTION) % 1.0 * spread if spread else 0.0
+            actions.append(SetTimer(("hello",), now + offset))
         return actions
 
     def waiting_after_reboot(self, now: float) -> bool:
@@ -511,7 +522,7 @@ class AodvRouter(Router):
             )
             out = _with_extensions(out, self.outgoing_rreq_extensions(now, out, sender))
             self.stats["rreq_forwarded"] += 1
-            self._last_broadcast_s = now
+            self._last_broadcast_s = self._last_rreq_s = now
             actions.append(SendControl(encode(out), BROADCAST, ttl - 1))
         return actions
 
@@ -534,6 +545,9 @@ class AodvRouter(Router):
             self.stats["data_originated"] += 1
         else:
             self.stats["data_forwarded"] += 1
+            if self._ns3_neighbours:  # ns-3's Forwarding: next hop, next hop to the source
+                listed = self._ns3_list_forwarding(now, packet, next_hop)
+                return [*listed, SendData(packet, next_hop)]
         return [SendData(packet, next_hop)]
 
     def buffer_for_discovery(self, now: float, packet: DataPacket) -> list[Action]:
@@ -625,6 +639,10 @@ class AodvRouter(Router):
             self.stats["data_delivered"] += 1
             visited = packet.visited + (self.address,)
             arrived = packet.with_routing(packet.ttl, packet.hops + 1, visited, packet.local_hops)
+            if self._ns3_neighbours:  # ns-3's RouteInput: the next hop to the source
+                back = self.routes.valid(packet.src, now)
+                if back is not None:
+                    return [*self._ns3_list(back.next_hop, now, self._art), Deliver(arrived)]
             return [Deliver(arrived)]
         if self.waiting_after_reboot(now):
             return self._reboot_data(now, packet)
@@ -674,6 +692,8 @@ class AodvRouter(Router):
 
     def _on_link_failure(self, now: float, event: LinkFailure) -> list[Action]:
         self.stats["link_failures"] += 1
+        if self._ns3_neighbours:
+            return self._listed_link_failure(now, event)
         neighbour = event.next_hop
         actions: list[Action] = []
         if event.payload is not None:
@@ -713,6 +733,8 @@ class AodvRouter(Router):
             return self._buffer_timer(now, parts[1])
         if tag == "rreq_rate":
             return self._rate_timer(now)
+        if tag == "ns3_purge":
+            return self._ns3_purge(now)
         if tag == "reboot":
             return self._reboot_timer(now)
         if tag == "rrep_ack":
@@ -762,7 +784,7 @@ class AodvRouter(Router):
         rreq = _with_extensions(rreq, self.outgoing_rreq_extensions(now, rreq, None))
         self.rreq_cache.add(self.address, self.rreq_id, now)
         self.stats["rreq_sent"] += 1
-        self._last_broadcast_s = now
+        self._last_broadcast_s = self._last_rreq_s = now
         # §6.4 expanding ring, §6.3 binary exponential backoff at full range
         wait = p.rreq_wait_s(disc.ttl, max(disc.retries, 0))
         return [
@@ -794,6 +816,7 @@ class AodvRouter(Router):
         if disc.ttl >= p.net_diameter:
             if disc.retries >= p.rreq_retries:  # §6.3: give up
                 del self.discoveries[dest]
+                self._control_waiting.pop(dest, None)  # (control_unicast = "via-route")
                 self.stats["route_discovery_failures"] += 1
                 return self._flush_buffer(now, dest, DropReason.NO_ROUTE)
             disc.retries += 1
@@ -880,6 +903,9 @@ class AodvRouter(Router):
             self.stats["rreq_duplicates"] += 1
             return self.on_duplicate_rreq(now, rreq, sender, ttl)
         self.rreq_cache.add(rreq.orig, rreq.rreq_id, now)
+        if self._ns3_neighbours:  # ns-3's RecvRequest lists the sender of a first RREQ
+            listed = self._ns3_list(sender, now, self._hello_lifetime_s)
+            return listed + self.on_first_rreq(now, rreq, sender, ttl)
         return self.on_first_rreq(now, rreq, sender, ttl)
 
     # ================================================================== RREP (§6.6-6.8)
@@ -897,6 +923,8 @@ class AodvRouter(Router):
         rrep = _with_extensions(
             rrep, self.outgoing_rrep_extensions(now, rrep, received_from, next_hop)
         )
+        if self._control_via_route:
+            return actions + self._unicast_via_route(now, encode(rrep), next_hop, hops)
         actions.append(SendControl(encode(rrep), next_hop, max(1, min(hops, 255)), jitter=False))
         return actions
 
@@ -979,6 +1007,8 @@ class AodvRouter(Router):
     # ================================================================== Hellos (§6.9)
     def _hello_timer(self, now: float) -> list[Action]:
         p = self.params
+        if self._hello_after_rreq:
+            return self._hello_timer_after_rreq(now)
         actions: list[Action] = [SetTimer(("hello",), now + p.hello_interval_s)]
         if self.waiting_after_reboot(now):
             return actions
@@ -986,19 +1016,41 @@ class AodvRouter(Router):
             return actions
         if p.hello_suppressed_by_broadcast and now - self._last_broadcast_s < p.hello_interval_s:
             return actions  # a recent broadcast already told the neighbours we are here
+        actions.append(self._hello_action(now))
+        return actions
+
+    def _hello_action(self, now: float) -> SendControl:
+        """The Hello to broadcast now (§6.9), counted."""
         hello = make_hello(
             self.address, self.seq, self._hello_lifetime_ms, self.hello_extensions(now)
         )
         self.stats["hello_sent"] += 1
         self._last_broadcast_s = now
-        actions.append(SendControl(encode(hello), BROADCAST, 1))
+        return SendControl(encode(hello), BROADCAST, 1)
+
+    def _hello_timer_after_rreq(self, now: float) -> list[Action]:
+        """``hello_deferral = "after-rreq"`` (ns-3 3.44's ``HelloTimerExpire``): an RREQ
+        sent since the previous expiry cancels this Hello and moves the next expiry to
+        HELLO_INTERVAL after that RREQ; otherwise a Hello goes out and the next expiry is
+        HELLO_INTERVAL later."""
+        p = self.params
+        previous, self._hello_fired_s = self._hello_fired_s, now
+        if self._last_rreq_s > previous:
+            return [SetTimer(("hello",), max(now, self._last_rreq_s + p.hello_interval_s))]
+        actions: list[Action] = [SetTimer(("hello",), now + p.hello_interval_s)]
+        if self.waiting_after_reboot(now):
+            return actions
+        if p.hello_mode == "active-routes" and not self.routes.any_active(now):
+            return actions
+        actions.append(self._hello_action(now))
         return actions
 
     def _recv_hello(self, now: float, hello: Rrep, sender: int) -> list[Action]:
         self.stats["hello_received"] += 1
         default_s = self._hello_lifetime_s
         lifetime_s = hello.lifetime_ms / 1000.0 if hello.lifetime_ms else default_s
-        actions: list[Action] = []
+        # ns-3's ProcessHello lists the neighbour (then the table's hello() below knows it)
+        actions = self._ns3_list(sender, now, default_s) if self._ns3_neighbours else []
         # any packet refreshes a known neighbour for the default Hello lifetime, the Hello
         # for its own (NeighbourTable.hello makes that one update)
         if self.neighbour_table.hello(sender, now, lifetime_s, default_s):
@@ -1031,6 +1083,56 @@ class AodvRouter(Router):
             return [SetTimer(key, expires)]  # (the same key, ("neighbour", neighbour))
         self.stats["neighbours_lost"] += 1
         return self._lose_neighbour(now, neighbour)
+
+    # ================================================================== ns-3's neighbour list
+    def _ns3_list(self, neighbour: int, now: float, lifetime_s: float) -> list[Action]:
+        """List ``neighbour`` until at least ``now + lifetime_s`` (ns-3's
+        ``Neighbors::Update``: the later of the two expiries, an expired entry not yet
+        purged revived); a new entry makes ns-3 purge the list (:meth:`_ns3_purge`)."""
+        table = self.neighbour_table
+        new = neighbour not in table
+        table.heard(neighbour, now, lifetime_s)
+        return self._ns3_purge(now) if new else []
+
+    def _ns3_purge(self, now: float) -> list[Action]:
+        """ns-3's ``Neighbors::Purge``: every expired entry is a link break (its
+        link-failure callback, ``SendRerrWhenBreaksLinkToNextHop``); then the purge timer
+        restarts, HELLO_INTERVAL from now (ns-3 makes the timer with the Hello interval).
+        Purges come from that timer, a new entry and a MAC failure only, so an entry can
+        outlive its expiry by up to HELLO_INTERVAL, and a route learnt through the
+        neighbour meanwhile still ends at the purge. An empty list stops the timer."""
+        table = self.neighbour_table
+        assert isinstance(table, Ns3NeighbourList)  # link_failure_scope = "neighbour-list"
+        if not table:
+            return []
+        actions: list[Action] = []
+        for neighbour in table.expired(now):
+            actions += self._lose_neighbour(now, neighbour)
+        actions.append(SetTimer(("ns3_purge",), now + self.params.hello_interval_s))
+        return actions
+
+    def _ns3_list_forwarding(self, now: float, packet: DataPacket, next_hop: int) -> list[Action]:
+        """ns-3's ``Forwarding`` lists the next hop and the next hop of the route to the
+        packet's source (whatever that route's state) for ACTIVE_ROUTE_TIMEOUT."""
+        actions = self._ns3_list(next_hop, now, self._art)
+        back = self.routes.get(packet.src, now)
+        if back is not None:
+            actions += self._ns3_list(back.next_hop, now, self._art)
+        return actions
+
+    def _listed_link_failure(self, now: float, event: LinkFailure) -> list[Action]:
+        """``link_failure_scope = "neighbour-list"``: the MAC gave up on a frame to
+        ``event.next_hop``. As ns-3's ``Neighbors::ProcessTxError``, only a listed
+        neighbour is lost (§6.11 case i for its routes); the failed packet is dropped either
+        way, and a failed RREP blacklists nobody (ns-3 blacklists only on a missing
+        RREP-ACK)."""
+        actions: list[Action] = []
+        if event.next_hop in self.neighbour_table:  # expired or not, until purged
+            actions += self._lose_neighbour(now, event.next_hop)
+        actions += self._ns3_purge(now)  # ProcessTxError always purges
+        if event.packet is not None:
+            actions.append(Drop(event.packet, DropReason.LINK_BREAK))
+        return actions
 
     # ================================================================== link breaks, RERR
     def _lose_neighbour(
@@ -1125,7 +1227,9 @@ class AodvRouter(Router):
         for start in range(0, len(unreachable), 255):
             payload = encode(Rerr(tuple(unreachable[start : start + 255]), no_delete))
             self.stats["rerr_sent"] += 1
-            if len(notify) == 1:
+            if len(notify) == 1 and self._control_via_route:
+                actions += self._unicast_via_route(now, payload, next(iter(notify)), 1)
+            elif len(notify) == 1:
                 actions.append(SendControl(payload, next(iter(notify)), 1, jitter=False))
             else:
                 self._last_broadcast_s = now
@@ -1176,7 +1280,22 @@ class AodvRouter(Router):
             self._buffered -= len(queue)
             for packet, _, came_from in queue:
                 actions += self.send_data(now, packet, entry.next_hop, came_from)
+        waiting = self._control_waiting.pop(dest, None) if self._control_waiting else None
+        if waiting:  # control_unicast = "via-route": messages that waited for this route
+            actions += [SendControl(payload, dest, ttl, jitter=False) for payload, ttl in waiting]
         return actions
+
+    def _unicast_via_route(
+        self, now: float, payload: bytes, neighbour: int, hops: int
+    ) -> list[Action]:
+        """``control_unicast = "via-route"`` (ns-3's ``RouteOutput`` for AODV's own
+        unicasts): send to ``neighbour`` if a valid route to it exists, else keep the
+        message and discover a route to the neighbour."""
+        ttl = max(1, min(hops, 255))
+        if self.routes.valid(neighbour, now) is not None:
+            return [SendControl(payload, neighbour, ttl, jitter=False)]
+        self._control_waiting.setdefault(neighbour, []).append((payload, ttl))
+        return self.start_discovery(now, neighbour)
 
     def _flush_buffer(self, now: float, dest: int, reason: DropReason) -> list[Action]:
         queue = self._buffer.pop(dest, None)
@@ -1208,6 +1327,10 @@ class AodvRouter(Router):
         return len(self._buffer.get(dest, ()))
 
 
+#: frac(golden ratio): consecutive addresses spread evenly over [0, 1) (hello_start_spread_s)
+_GOLDEN_FRACTION = 0.6180339887498949
+
+
 def _rrep_from_route(now: float, route: RouteEntry, dest: int, orig: int) -> Rrep:
     """An RREP for ``dest`` answered from this node's ``route`` to it (§6.6.2, §6.6.3): its
     sequence number, hop count and remaining lifetime."""
@@ -1231,3 +1354,24 @@ def _confirms(entry: RouteEntry | None, seq: int, hop_count: int, sender: int, n
         and seq_diff(seq, entry.dest_seq) == 0
         and entry.hop_count <= hop_count
     )
+
+
+class Ns3NeighbourList(NeighbourTable):
+    """ns-3 3.44's AODV neighbour list (``aodv-neighbor.cc``, ``Neighbors``), used with
+    ``link_failure_scope = "neighbour-list"``: entries are made and extended only where ns-3
+    calls ``Neighbors::Update`` (a Hello, a first RREQ, data forwarded or delivered; the
+    router calls :meth:`heard` there); other packets from a listed neighbour (RREPs,
+    RERRs, duplicate RREQs, data) do not extend it, unlike §6.9's table."""
+
+    __slots__ = ()
+
+    def refresh(self, neighbour: int, now: float, lifetime_s: float) -> bool:
+        """Whether ``neighbour`` is listed; its entry is left as it is."""
+        return neighbour in self
+
+    def expired(self, now: float) -> list[int]:
+        """The listed neighbours whose entry expired before ``now``, in listing order."""
+        return [n for n, until in self._expires.items() if until < now]
+
+    def __len__(self) -> int:
+        return len(self._expires)
