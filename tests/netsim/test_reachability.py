@@ -7,7 +7,14 @@ import numpy as np
 import pytest
 
 from ugvnet.netsim.config import config_from_dict
-from ugvnet.netsim.reachability import journey_reachable
+from ugvnet.netsim.metrics import reachability
+from ugvnet.netsim.reachability import (
+    LABEL_MEMO,
+    LabelMemo,
+    contact_labels,
+    journey_reachable,
+    reachable_at_instants,
+)
 from ugvnet.netsim.simulation import simulate
 
 PROTOCOLS = ("aodv", "locpred", "locpred-let")
@@ -126,3 +133,106 @@ def test_no_protocol_exceeds_the_bound_and_its_premises_hold(mobility) -> None:
             assert all(
                 b[0] - a[0] <= reach.hop_hold_s for a, b in zip(hops, hops[1:], strict=False)
             )
+
+
+def _walk(n: int, seed: int, spacing_m: float | None = None):
+    """positions_at(t) of ``n`` nodes moving on straight lines at up to 20 m/s; with
+    ``spacing_m`` they start on a line exactly ``spacing_m`` apart and stand still."""
+    rng = np.random.default_rng(seed)
+    if spacing_m is not None:
+        start = np.column_stack([np.arange(n) * spacing_m, np.zeros(n)])
+        velocity = np.zeros((n, 2))
+    else:
+        start = rng.uniform(0, 1000, (n, 2))
+        velocity = rng.uniform(-20, 20, (n, 2))
+    return lambda t: start + velocity * t
+
+
+def _same_partition(a: np.ndarray, b: np.ndarray) -> bool:
+    """Rows of labels ``a`` and ``b`` (K, N) group the nodes alike (names aside)."""
+    return bool(np.array_equal(a[:, :, None] == a[:, None, :], b[:, :, None] == b[:, None, :]))
+
+
+def _root(parent: list[int], v: int) -> int:
+    while parent[v] != v:
+        v = parent[v]
+    return v
+
+
+def _contact_reference(positions_at, duration_s, reach_m, vmax, window_s) -> np.ndarray:
+    """Union-find per window over the pairs within reach + 2 vmax w at either end."""
+    windows = int(np.ceil(duration_s / window_s - 1e-9))
+    radius = reach_m + 2 * vmax * window_s
+    out = []
+    for k in range(windows):
+        near = np.zeros((0, 0), dtype=bool)
+        for t in (k * window_s, min((k + 1) * window_s, duration_s)):
+            pos = positions_at(t)
+            d = np.hypot(pos[:, None, 0] - pos[None, :, 0], pos[:, None, 1] - pos[None, :, 1])
+            near = (d <= radius) | near if near.size else d <= radius
+        parent = list(range(near.shape[0]))
+        for u, v in zip(*np.nonzero(near), strict=True):
+            parent[_root(parent, int(u))] = _root(parent, int(v))
+        out.append([_root(parent, v) for v in range(near.shape[0])])
+    return np.array(out)
+
+
+@pytest.mark.parametrize("n", [30, 300])  # the dense search and the k-d tree
+def test_contact_components_match_a_union_find_per_window(n) -> None:
+    positions_at = _walk(n, seed=n)
+    LABEL_MEMO.clear()
+    got = contact_labels(positions_at, 5.0, 60.0, 20.0 * np.sqrt(2), 0.5)
+    want = _contact_reference(positions_at, 5.0, 60.0, 20.0 * np.sqrt(2), 0.5)
+    assert got.shape == (10, n)
+    assert _same_partition(got, want)
+    assert (got.min(axis=1) == 0).all()  # the flood sizes its tables by the largest label
+
+
+@pytest.mark.parametrize("n", [40, 300])
+def test_instant_components_agree_with_the_breadth_first_search(n) -> None:
+    """The memoised components answer as the per-packet search of metrics.reachability,
+    also for nodes exactly at the range (a chain of 100 m hops with range 100 m)."""
+    rng = np.random.default_rng(n)
+    for positions_at, range_m in ((_walk(n, seed=1), 90.0), (_walk(n, 2, spacing_m=100.0), 100.0)):
+        times = np.repeat(rng.uniform(0, 20, 15), 2)  # repeated instants share a graph
+        src = rng.integers(0, n, times.size)
+        dst = (src + rng.integers(1, n, times.size)) % n
+        LABEL_MEMO.clear()
+        got = reachable_at_instants(positions_at, times, src, dst, range_m)
+        np.testing.assert_array_equal(got, reachability(positions_at, times, src, dst, range_m))
+    assert got.all()  # the chain connects every node, the boundary hops included
+
+
+def test_runs_on_one_trace_reuse_its_labels_and_a_moved_node_does_not() -> None:
+    positions_at = _walk(20, seed=3)
+    LABEL_MEMO.clear()
+    first = contact_labels(positions_at, 10.0, 150.0, 30.0, 0.5)
+    again = contact_labels(positions_at, 10.0, 150.0, 30.0, 0.5)
+    assert (LABEL_MEMO.misses, LABEL_MEMO.hits) == (1, 1)
+    np.testing.assert_array_equal(first, again)
+    with pytest.raises(ValueError):
+        again[0, 0] = 5  # shared between runs: read-only
+
+    def moved(t: float) -> np.ndarray:
+        pos = positions_at(t).copy()
+        pos[7, 0] += 1e-9
+        return pos
+
+    contact_labels(moved, 10.0, 150.0, 30.0, 0.5)
+    contact_labels(positions_at, 10.0, 150.0, 31.0, 0.5)  # another speed: another radius
+    assert (LABEL_MEMO.misses, LABEL_MEMO.hits) == (3, 1)
+
+
+def test_the_memo_evicts_the_oldest_entries_beyond_its_size() -> None:
+    memo = LabelMemo(max_bytes=2 * 800)
+    arrays = [np.full(100, i, dtype=np.int64) for i in range(3)]  # 800 bytes each
+    keys = [memo.key("t", a) for a in arrays]
+    for key, a in zip(keys, arrays, strict=True):
+        memo.get_or_compute(key, lambda a=a: a.copy())
+    memo.get_or_compute(keys[2], lambda: np.zeros(100, dtype=np.int64))  # a hit
+    assert (memo.hits, memo.misses) == (1, 3)
+    got = memo.get_or_compute(keys[0], lambda: np.full(100, 9, dtype=np.int64))
+    assert memo.misses == 4 and got[0] == 9  # evicted: computed again
+    memo.get_or_compute(memo.key("big", arrays[0]), lambda: np.zeros(1000))  # too big to keep
+    memo.get_or_compute(memo.key("big", arrays[0]), lambda: np.zeros(1000))
+    assert memo.misses == 6

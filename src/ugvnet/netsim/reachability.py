@@ -38,11 +38,21 @@ the packet, so one flood per (source, departure window) serves all packets of th
 floods of all departure windows advance together, one vectorised step per window. Cost:
 :math:`O(K N \log N)` for the contact labels plus :math:`O(S K T N)` for :math:`S`
 sources, :math:`K` windows and :math:`T` windows of transit.
+
+**Sharing between runs.** The contact labels and the components at the packets' generation
+instants depend only on the sampled positions (and the radius), not on the protocol or the
+packets' endpoints. :data:`LABEL_MEMO` keeps them per process, keyed by a digest of the
+samples, so the runs of a campaign that share a trace (every protocol and every (s, d) pair
+of a network size and distribution) compute them once per worker; a hit is bit-identical
+to a fresh computation by construction.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+import hashlib
+import threading
+from collections import OrderedDict
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,7 +62,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from ugvnet.config_io import StrictModel
-from ugvnet.netsim.metrics import DENSE_REACHABILITY_MAX_NODES, reachability
+from ugvnet.netsim.metrics import DENSE_REACHABILITY_MAX_NODES
 
 
 class ReachabilityConfig(StrictModel):
@@ -97,6 +107,101 @@ class ReachabilityResult:
     instant: np.ndarray
 
 
+class LabelMemo:
+    """Component labels of recent position samples, keyed by a digest of their inputs.
+
+    The labels are a pure function of the sampled positions, the link radius and the kind
+    of graph, and the key is a BLAKE2b digest of exactly those, so a hit returns what a
+    fresh computation would (bit for bit). Campaign runs of one network size and spatial
+    distribution move on one trace and generate their packets at the same instants, so
+    each worker process computes a trace's labels once and its other runs (every
+    protocol, every (s, d) pair) reuse them. Entries are evicted oldest first once they
+    hold more than ``max_bytes``; an entry larger than that is not kept. Returned arrays
+    are read-only.
+    """
+
+    def __init__(self, max_bytes: int) -> None:
+        self.max_bytes = max_bytes
+        self.hits = 0
+        self.misses = 0
+        self._entries: OrderedDict[bytes, np.ndarray] = OrderedDict()
+        self._bytes = 0
+        self._lock = threading.Lock()
+
+    @staticmethod
+    def key(kind: str, samples: np.ndarray, *params: float) -> bytes:
+        """The digest of ``kind``, the float ``params`` and the samples' shape and bytes."""
+        digest = hashlib.blake2b(digest_size=20)
+        digest.update(repr((kind, samples.shape, str(samples.dtype), *params)).encode())
+        digest.update(np.ascontiguousarray(samples).tobytes())
+        return digest.digest()
+
+    def get_or_compute(self, key: bytes, compute: Callable[[], np.ndarray]) -> np.ndarray:
+        """The stored labels of ``key``, else ``compute()`` (stored when it fits)."""
+        with self._lock:
+            found = self._entries.get(key)
+            if found is not None:
+                self._entries.move_to_end(key)
+                self.hits += 1
+                return found
+            self.misses += 1
+        value = compute()
+        value.flags.writeable = False
+        if value.nbytes <= self.max_bytes:
+            with self._lock:
+                if key not in self._entries:
+                    self._entries[key] = value
+                    self._bytes += value.nbytes
+                while self._bytes > self.max_bytes:
+                    _, old = self._entries.popitem(last=False)
+                    self._bytes -= old.nbytes
+        return value
+
+    def clear(self) -> None:
+        """Forget every entry and reset the counters."""
+        with self._lock:
+            self._entries.clear()
+            self._bytes = 0
+            self.hits = self.misses = 0
+
+
+#: The process's memo of contact and instant labels (a few traces of a campaign at a time).
+LABEL_MEMO = LabelMemo(max_bytes=64 * 2**20)
+
+
+def _pairs_per_sample(samples: np.ndarray, radius_m: float) -> Iterator[tuple[np.ndarray, ...]]:
+    """(sample, a, b) index arrays of the node pairs at most ``radius_m`` apart in each
+    sample of ``samples`` (S, N, 2), each unordered pair once: up to
+    :data:`DENSE_REACHABILITY_MAX_NODES` nodes from dense complex distances, beyond from a
+    k-d tree; the same distance tests as :func:`~ugvnet.netsim.metrics.reachability`, so
+    the same graphs."""
+    count, n = samples.shape[0], samples.shape[1]
+    if n <= DENSE_REACHABILITY_MAX_NODES:
+        # (samples, N, N) blocks of about 2e5 pairs stay in cache: 4e6 took 4x longer
+        chunk = max(1, 200_000 // (n * n))
+        upper = np.triu(np.ones((n, n), dtype=bool), 1)  # each unordered pair once
+        for lo in range(0, count, chunk):
+            z = samples[lo : lo + chunk, :, 0] + 1j * samples[lo : lo + chunk, :, 1]
+            k, a, b = np.nonzero((np.abs(z[:, :, None] - z[:, None, :]) <= radius_m) & upper)
+            yield lo + k, a, b
+    else:
+        for sample, pos in enumerate(samples):
+            pairs = cKDTree(pos).query_pairs(radius_m, output_type="ndarray")
+            yield np.full(len(pairs), sample), pairs[:, 0], pairs[:, 1]
+
+
+def _block_labels(rows: list[np.ndarray], cols: list[np.ndarray], blocks: int, n: int):
+    """Per-block connected-component labels, shape ``(blocks, n)``, each block's from 0, of
+    one graph whose node ``k * n + v`` is node ``v`` of block ``k`` (edges stay in a block,
+    so its components are the blocks' components; one sparse call for all of them)."""
+    r = np.concatenate(rows) if rows else np.zeros(0, dtype=np.int64)
+    c = np.concatenate(cols) if cols else np.zeros(0, dtype=np.int64)
+    graph = coo_matrix((np.ones(r.size, dtype=np.int8), (r, c)), shape=(blocks * n,) * 2)
+    labels = connected_components(graph, directed=False)[1].reshape(blocks, n)
+    # per block, labels from 0 (the flood sizes its tables by the largest label)
+    return labels - labels.min(axis=1, keepdims=True)
+
+
 def contact_labels(
     positions_at: Callable[[float], np.ndarray],
     duration_s: float,
@@ -105,38 +210,57 @@ def contact_labels(
     window_s: float,
 ) -> np.ndarray:
     """Connected-component label of every node in each contact window, shape ``(K, N)``
-    with ``K = ceil(duration_s / window_s)``."""
+    with ``K = ceil(duration_s / window_s)`` (read-only; memoised in :data:`LABEL_MEMO`)."""
     windows = max(1, int(np.ceil(duration_s / window_s - 1e-9)))
     radius = reach_m + 2.0 * max_speed_mps * window_s
     ends = np.minimum(np.arange(windows + 1) * window_s, duration_s)
     samples = np.stack([positions_at(float(t)) for t in ends])  # (K + 1, N, 2)
     n = samples.shape[1]
-    # One graph whose node k * N + v is node v in window k: contacts link nodes of the same
-    # window only, so its connected components are the per-window components.
-    rows: list[np.ndarray] = []
-    cols: list[np.ndarray] = []
-    if n <= DENSE_REACHABILITY_MAX_NODES:
-        chunk = max(1, 4_000_000 // (n * n))  # keep the (windows, N, N) block near 4 M
-        for lo in range(0, windows + 1, chunk):
-            z = samples[lo : lo + chunk, :, 0] + 1j * samples[lo : lo + chunk, :, 1]
-            k, a, b = np.nonzero(np.abs(z[:, :, None] - z[:, None, :]) <= radius)
-            for window in (lo + k, lo + k - 1):  # sample k ends window k - 1, starts k
+
+    def compute() -> np.ndarray:
+        rows: list[np.ndarray] = []
+        cols: list[np.ndarray] = []
+        for k, a, b in _pairs_per_sample(samples, radius):
+            for window in (k, k - 1):  # sample k ends window k - 1, starts window k
                 ok = (window >= 0) & (window < windows)
                 rows.append(window[ok] * n + a[ok])
                 cols.append(window[ok] * n + b[ok])
-    else:
-        for sample, pos in enumerate(samples):
-            pairs = cKDTree(pos).query_pairs(radius, output_type="ndarray")
-            for w in (sample, sample - 1):
-                if 0 <= w < windows:
-                    rows.append(w * n + pairs[:, 0])
-                    cols.append(w * n + pairs[:, 1])
-    r = np.concatenate(rows) if rows else np.zeros(0, dtype=np.int64)
-    c = np.concatenate(cols) if cols else np.zeros(0, dtype=np.int64)
-    graph = coo_matrix((np.ones(r.size, dtype=np.int8), (r, c)), shape=(windows * n,) * 2)
-    labels = connected_components(graph, directed=False)[1].reshape(windows, n)
-    # per window, labels from 0 (the flood sizes its tables by the largest label)
-    return labels - labels.min(axis=1, keepdims=True)
+        return _block_labels(rows, cols, windows, n)
+
+    key = LABEL_MEMO.key("contact", samples, radius, float(windows))
+    return LABEL_MEMO.get_or_compute(key, compute)
+
+
+def reachable_at_instants(
+    positions_at: Callable[[float], np.ndarray],
+    times_s: np.ndarray,
+    src: np.ndarray,
+    dst: np.ndarray,
+    range_m: float,
+) -> np.ndarray:
+    """Whether ``dst[i]`` is connected to ``src[i]`` over links of length <= ``range_m`` at
+    ``times_s[i]``, shape ``(P,)``: the answer of
+    :func:`~ugvnet.netsim.metrics.reachability` (the same distance tests), from the
+    components of the graph at every distinct instant (memoised in :data:`LABEL_MEMO`)."""
+    times = np.asarray(times_s, dtype=float)
+    if times.size == 0:
+        return np.zeros(0, dtype=bool)
+    instants, which = np.unique(times, return_inverse=True)
+    samples = np.stack([positions_at(float(t)) for t in instants])  # (T, N, 2)
+    n = samples.shape[1]
+
+    def compute() -> np.ndarray:
+        rows: list[np.ndarray] = []
+        cols: list[np.ndarray] = []
+        for k, a, b in _pairs_per_sample(samples, range_m):
+            rows.append(k * n + a)
+            cols.append(k * n + b)
+        return _block_labels(rows, cols, instants.size, n)
+
+    labels = LABEL_MEMO.get_or_compute(LABEL_MEMO.key("instant", samples, range_m), compute)
+    src = np.asarray(src, dtype=np.int64)
+    dst = np.asarray(dst, dtype=np.int64)
+    return labels[which, src] == labels[which, dst]
 
 
 def journey_reachable(
@@ -236,7 +360,7 @@ def reachability_bounds(
     created_s = np.asarray(created_s, dtype=float)
     src = np.asarray(src, dtype=np.int64)
     dst = np.asarray(dst, dtype=np.int64)
-    instant = reachability(positions_at, created_s, src, dst, instant_range_m)
+    instant = reachable_at_instants(positions_at, created_s, src, dst, instant_range_m)
     labels = contact_labels(positions_at, duration_s, reach_m, max_speed_mps, config.window_s)
     journey = journey_reachable(
         labels,
