@@ -148,6 +148,49 @@ class SerialBackend(Backend):
             yield execute_run(run_json, run_id)
 
 
+#: Modules the forkserver imports once, before it forks any worker: the default run
+#: function's simulator (SciPy's statistics alone take about 1 s to import), so a worker,
+#: also one of a second pool of the same command, starts with them loaded.
+FORKSERVER_PRELOAD = ("ugvnet.experiments.backends", "ugvnet.netsim.simulation")
+
+
+def _start_context() -> multiprocessing.context.BaseContext:
+    """``forkserver`` (preloading :data:`FORKSERVER_PRELOAD`) where the platform has it,
+    else ``spawn``; see :class:`ProcessPoolBackend`."""
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return multiprocessing.get_context("spawn")
+    context = multiprocessing.get_context("forkserver")
+    # takes effect when this process starts its forkserver (the first pool of the command)
+    context.set_forkserver_preload(list(FORKSERVER_PRELOAD))
+    return context
+
+
+def worker_pool(workers: int) -> ProcessPoolExecutor:
+    """A pool of ``workers`` processes as :class:`ProcessPoolBackend` uses: started by the
+    ``forkserver`` (or ``spawn``), dying with this process and leaving Ctrl-C to it. Stop
+    it with :func:`stop_pool`."""
+    return ProcessPoolExecutor(
+        max_workers=workers,
+        mp_context=_start_context(),
+        initializer=_die_with,
+        initargs=(os.getpid(),),
+    )
+
+
+def stop_pool(pool: ProcessPoolExecutor, finished: bool) -> None:
+    """Shut ``pool`` down; unless every task ``finished``, kill its workers first.
+
+    Interrupted (Ctrl-C or the caller stopped early): runs in progress are abandoned, not
+    awaited, so the command stops at once; their results were never stored and a resume
+    runs them again. The pool then fails every pending future itself (cancelling them first
+    would make its manager thread print an InvalidStateError traceback on Python 3.11).
+    """
+    if not finished:
+        for process in list(getattr(pool, "_processes", {}).values()):
+            process.kill()
+    pool.shutdown(wait=True)
+
+
 class ProcessPoolBackend(Backend):
     """A local :class:`ProcessPoolExecutor` with the ``forkserver`` (or ``spawn``) context.
 
@@ -159,20 +202,11 @@ class ProcessPoolBackend(Backend):
 
     def __init__(self, workers: int | None = None) -> None:
         self.workers = workers or os.cpu_count() or 1
-        methods = multiprocessing.get_all_start_methods()
-        self._context = multiprocessing.get_context(
-            "forkserver" if "forkserver" in methods else "spawn"
-        )
 
     def run(self, tasks: Sequence[Task]) -> Iterator[RunOutcome]:
         if not tasks:
             return
-        pool = ProcessPoolExecutor(
-            max_workers=self.workers,
-            mp_context=self._context,
-            initializer=_die_with,
-            initargs=(os.getpid(),),
-        )
+        pool = worker_pool(self.workers)
         pending: set[Future[RunOutcome]] = set()
         finished = False
         try:
@@ -188,17 +222,7 @@ class ProcessPoolBackend(Backend):
                     yield fut.result()
             finished = True
         finally:
-            if finished:
-                pool.shutdown(wait=True)
-            else:
-                # Interrupted (Ctrl-C or the caller stopped early): runs in progress are
-                # abandoned, not awaited, so the command stops at once; their results were
-                # never stored and a resume runs them again. The pool then fails every
-                # pending future itself (cancelling them first would make its manager
-                # thread print an InvalidStateError traceback on Python 3.11).
-                for process in list(getattr(pool, "_processes", {}).values()):
-                    process.kill()
-                pool.shutdown(wait=True)
+            stop_pool(pool, finished)
 
 
 class DaskBackend(Backend):
