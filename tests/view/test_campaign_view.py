@@ -41,3 +41,22 @@ def test_recorded_cell_matches_the_campaign_run_and_embeds(tmp_path) -> None:
     assert (tmp_path / "report" / "view" / "cell.html").exists()
     assert view.png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "aodv, locpred" in view.caption
+
+
+def test_recording_in_two_workers_writes_the_same_file_as_one_process(tmp_path) -> None:
+    specs = _cell()
+    serial = save_cell_view(specs, tmp_path / "serial.run.gz")
+    parallel = save_cell_view(specs, tmp_path / "parallel.run.gz", workers=2)
+    assert parallel.read_bytes() == serial.read_bytes()
+
+
+def test_leaving_a_recording_early_stops_its_workers() -> None:
+    from ugvnet.experiments.run_view import CellRecording
+
+    with CellRecording(_cell(), workers=2, expected_s=[1.0, 2.0]) as recording:
+        pool = recording._pool
+        workers = list(pool._processes.values())
+        assert len(workers) == 2
+    for process in workers:
+        process.join(timeout=10)
+        assert not process.is_alive()

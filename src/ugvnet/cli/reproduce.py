@@ -82,13 +82,15 @@ def reproduce(
     outcome = run_with_progress(
         campaign, campaign_dir, jobs, dask, resume_hint, reuse_stale=reuse_stale
     )
-    with Heartbeat("reproduce", lambda: "figures and report of the campaign"):
-        network = campaign_report(campaign, campaign_dir, outcome.runs, reuse_stale=reuse_stale)
     view_sections = []
-    if campaign.mode == "paired" and outcome.runs:
-        typer.echo("animated view of one campaign cell ...", err=True)
-        with Heartbeat("reproduce", lambda: "animated view of one campaign cell"):
-            view_sections.append(_campaign_view_section(campaign, outcome.runs, campaign_dir, out))
+    # The view's runs are recorded in worker processes while this one draws the figures.
+    with _view_recording(campaign, outcome.runs, campaign_dir, jobs) as recording:
+        with Heartbeat("reproduce", lambda: "figures and report of the campaign"):
+            network = campaign_report(campaign, campaign_dir, outcome.runs, reuse_stale=reuse_stale)
+        if recording is not None:
+            typer.echo("animated view of one campaign cell ...", err=True)
+            with Heartbeat("reproduce", lambda: "animated view of one campaign cell"):
+                view_sections.append(_campaign_view_section(recording, campaign_dir, out))
     total_s = time.perf_counter() - started
 
     all_claims = tracking.claims + network.claims
@@ -145,16 +147,35 @@ def reproduce(
     return index
 
 
-def _campaign_view_section(campaign, runs, campaign_dir: Path, out: Path):
-    """Re-run one cell of the campaign (the largest network, first distribution and pair:
-    every protocol on the same motion) with the recorder, save it beside the campaign, and
-    return the report section that shows its snapshot and links to its animated view."""
-    from ugvnet.experiments.run_view import cell_runs, save_cell_view
+def _view_recording(campaign, runs, campaign_dir: Path, jobs: int | None):
+    """The recording (:class:`~ugvnet.experiments.run_view.CellRecording`) of one cell of
+    a paired campaign, started in up to ``jobs`` worker processes (default: all cores):
+    the largest network, first distribution and pair, every protocol on the same motion.
+    A context manager that gives None when there is nothing to show."""
+    import os
+    from contextlib import nullcontext
+
+    from ugvnet.experiments.run_view import CellRecording, cell_runs
+    from ugvnet.experiments.store import ResultStore
+
+    if campaign.mode != "paired" or not runs:
+        return nullcontext(None)
+    specs = cell_runs(runs, max(campaign.sizes), 0, 0)
+    with ResultStore.open_existing(campaign_dir) as store:
+        stored = {r.run_id: r.duration_s for r in store.records(s.run_id for s in specs)}
+    expected = [stored.get(s.run_id, 0.0) for s in specs]
+    return CellRecording(specs, jobs or os.cpu_count() or 1, expected_s=expected)
+
+
+def _campaign_view_section(recording, campaign_dir: Path, out: Path):
+    """Save the cell ``recording`` beside the campaign and return the report section that
+    shows its snapshot and links to its animated view."""
+    from ugvnet.experiments.run_view import save_recording
     from ugvnet.report import html as H
     from ugvnet.view.embed import report_view
 
-    n_nodes = max(campaign.sizes)
-    saved = save_cell_view(cell_runs(runs, n_nodes, 0, 0), campaign_dir / f"view-n{n_nodes}.run.gz")
+    n_nodes = recording.specs[0].n_nodes
+    saved = save_recording(recording, campaign_dir / f"view-n{n_nodes}.run.gz")
     view = report_view(saved, out)
     figure = H.Figure(view.png, view.caption, link=view.link, link_text="Watch the run")
     return H.Section("One run, animated", [figure], "view")

@@ -10,6 +10,7 @@ the stored ones (the recorder changes nothing). The report then only reads the s
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -27,26 +28,98 @@ def cell_runs(runs: list[RunSpec], n_nodes: int, distribution: int, pair: int) -
     return cell
 
 
-def record_runs(specs: list[RunSpec]) -> list[dict[str, Any]]:
-    """The saved-run documents of ``specs`` (see :func:`ugvnet.netsim.runlog.saved_run`)."""
+def record_run(spec: RunSpec) -> dict[str, Any]:
+    """The saved-run document of ``spec`` (see :func:`ugvnet.netsim.runlog.saved_run`)."""
     from ugvnet.experiments.netsim_run import build_run_mobility, simulation_config
     from ugvnet.netsim.runlog import RunRecorder, saved_run
     from ugvnet.netsim.simulation import simulate
 
-    docs = []
-    for spec in specs:
-        config = simulation_config(spec)
-        config = config.model_copy(
-            update={"outputs": config.outputs.model_copy(update={"record_paths": True})}
-        )
-        recorder = RunRecorder()
-        result = simulate(config, mobility=build_run_mobility(spec, config), recorder=recorder)
-        docs.append(saved_run(result, recorder))
-    return docs
+    config = simulation_config(spec)
+    config = config.model_copy(
+        update={"outputs": config.outputs.model_copy(update={"record_paths": True})}
+    )
+    recorder = RunRecorder()
+    result = simulate(config, mobility=build_run_mobility(spec, config), recorder=recorder)
+    return saved_run(result, recorder)
 
 
-def save_cell_view(specs: list[RunSpec], path: str | Path) -> Path:
-    """Record ``specs`` and write them as one saved-run file (``ugvnet view`` reads it)."""
+def _record_run_json(run_json: str) -> dict[str, Any]:
+    """:func:`record_run` of a run's canonical JSON (what a worker process receives)."""
+    return record_run(RunSpec.model_validate_json(run_json))
+
+
+def record_runs(specs: list[RunSpec], workers: int = 1) -> list[dict[str, Any]]:
+    """The saved-run documents of ``specs``, in order (see :func:`record_run`)."""
+    with CellRecording(specs, workers) as recording:
+        return recording.documents()
+
+
+class CellRecording:
+    """The runs of one cell being recorded: with ``workers`` > 1, in that many worker
+    processes from construction on, so the caller can do other work meanwhile (the
+    report's figures); otherwise here, when :meth:`documents` is called. Every run is a
+    pure function of its specification, so the documents are the same either way.
+
+    ``expected_s`` (optional, one per spec): how long each run is expected to take, e.g.
+    its stored campaign run time; the longest are started first, so two workers finish
+    the three protocols of a cell together. Use it as a context manager: leaving it early
+    kills the workers.
+    """
+
+    def __init__(
+        self,
+        specs: list[RunSpec],
+        workers: int = 1,
+        expected_s: Sequence[float] | None = None,
+    ) -> None:
+        from ugvnet.experiments.backends import worker_pool
+        from ugvnet.experiments.expand import canonical_json
+
+        self.specs = list(specs)
+        self._pool = None
+        self._futures = []
+        workers = min(workers, len(self.specs))
+        if workers > 1:
+            self._pool = worker_pool(workers)
+            order = list(range(len(self.specs)))
+            if expected_s is not None:
+                order.sort(key=lambda i: -expected_s[i])
+            futures = {
+                i: self._pool.submit(_record_run_json, canonical_json(self.specs[i])) for i in order
+            }
+            self._futures = [futures[i] for i in range(len(self.specs))]
+
+    def documents(self) -> list[dict[str, Any]]:
+        """The saved-run documents, in the order of the specifications (waits for them)."""
+        if self._pool is None:
+            return [record_run(spec) for spec in self.specs]
+        docs = [future.result() for future in self._futures]
+        self._stop(finished=True)
+        return docs
+
+    def _stop(self, finished: bool) -> None:
+        from ugvnet.experiments.backends import stop_pool
+
+        if self._pool is not None:
+            pool, self._pool = self._pool, None
+            stop_pool(pool, finished)
+
+    def __enter__(self) -> CellRecording:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop(finished=False)
+
+
+def save_cell_view(specs: list[RunSpec], path: str | Path, workers: int = 1) -> Path:
+    """Record ``specs`` (in ``workers`` processes) and write them as one saved-run file
+    (``ugvnet view`` reads it)."""
+    with CellRecording(specs, workers) as recording:
+        return save_recording(recording, path)
+
+
+def save_recording(recording: CellRecording, path: str | Path) -> Path:
+    """Wait for ``recording`` and write its documents as one saved-run file."""
     from ugvnet.view.runfile import save_run
 
-    return save_run(path, record_runs(specs))
+    return save_run(path, recording.documents())
