@@ -10,6 +10,7 @@ every worker count (runs are pure functions of their configuration and seeds).
 from __future__ import annotations
 
 import ctypes
+import gc
 import importlib
 import math
 import multiprocessing
@@ -121,6 +122,15 @@ def _die_with(parent_pid: int) -> None:
     threading.Thread(target=watch, name="ugvnet-parent-watch", daemon=True).start()
 
 
+def _init_worker(parent_pid: int) -> None:
+    """Worker initializer: :func:`_die_with` the campaign process, then freeze what is
+    loaded (the preloaded modules, about 1e5 objects) out of the cyclic garbage collector,
+    so its full collections during a run stop walking them: 0.15 -> 0.04 s of a 100-node
+    ``locpred-let`` run (measured with ``gc.callbacks``). Nothing frozen is ever garbage."""
+    _die_with(parent_pid)
+    gc.freeze()
+
+
 class Backend(ABC):
     """Executes tasks and yields outcomes as they complete (in any order)."""
 
@@ -172,7 +182,7 @@ def worker_pool(workers: int) -> ProcessPoolExecutor:
     return ProcessPoolExecutor(
         max_workers=workers,
         mp_context=_start_context(),
-        initializer=_die_with,
+        initializer=_init_worker,
         initargs=(os.getpid(),),
     )
 
