@@ -129,8 +129,8 @@ class Harness:
                     info.dst,
                     t,
                     t_end,
-                    sig.receivers.copy(),
-                    sig.power_mw.copy(),
+                    np.array(sig.receivers, dtype=np.intp),
+                    np.array(sig.power_mw, dtype=float),
                     sig.serial,
                 )
             )

@@ -36,7 +36,7 @@ def test_a_strong_frame_leaving_leaves_no_residue_in_the_interference_sum() -> N
     phy.end(strong)
 
     def heard(sig) -> float:
-        (i,) = np.flatnonzero(sig.receivers == 0)
+        i = sig.receivers.index(0)
         return float(sig.power_mw[i])
 
     exact = math.fsum(heard(s) for s in weak)

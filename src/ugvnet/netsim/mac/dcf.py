@@ -53,6 +53,7 @@ propagation delay (receivers see a frame from its start to its end).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import cast
 
@@ -143,11 +144,11 @@ class DcfMac:
         self.slots = [0] * n
         self.backoff_pending = [False] * n
         self.timer: list[Handle | None] = [None] * n
-        self.counting = np.zeros(n, dtype=bool)
+        self.counting = [False] * n
         self.count_start = [0.0] * n
         self.tx_at = [0.0] * n
-        self.nav_until = np.full(n, -np.inf)
-        self.eifs = np.zeros(n, dtype=bool)
+        self.nav_until = [-math.inf] * n
+        self.eifs = [False] * n
         self.short_retries = [0] * n
         self.long_retries = [0] * n
         self.use_rts = [False] * n
@@ -272,10 +273,11 @@ class DcfMac:
         self.counting[i] = False
         self._access(i)
 
-    def _freeze_all(self, nodes: np.ndarray, t: float) -> None:
-        hit = nodes[self.counting[nodes]]
-        for j in hit.tolist():
-            self._freeze(j, t)
+    def _freeze_all(self, nodes: list[int], t: float) -> None:
+        counting = self.counting
+        for j in nodes:
+            if counting[j]:
+                self._freeze(j, t)
 
     # ------------------------------------------------------------------ frames out
     def _send(self, i: int) -> None:
@@ -358,38 +360,41 @@ class DcfMac:
         decoded, errored = self.phy.end(sig)
         mpdu = cast(Mpdu, sig.info)  # this MAC puts only Mpdus on its PHY
         now = self.kernel.now
-        if errored.size:
-            self.eifs[errored] = True
-            self.counters["receptions_errored"] += errored.size
-            self.metrics.collisions += errored.size
+        eifs = self.eifs
+        if errored:
+            for r in errored:
+                eifs[r] = True
+            self.counters["receptions_errored"] += len(errored)
+            self.metrics.collisions += len(errored)
             # the IFS changed: counting nodes start over from the current medium state
             self._freeze_all(errored, now)
         dst = mpdu.dst
-        if decoded.size:
-            self.eifs[decoded] = False
+        if decoded:
+            for r in decoded:
+                eifs[r] = False
             if mpdu.duration_s > 0.0:
-                others = decoded[decoded != dst]
-                if others.size:
-                    self.nav_until[others] = np.maximum(
-                        self.nav_until[others], now + mpdu.duration_s
-                    )
+                nav_until = self.nav_until
+                nav_end = now + mpdu.duration_s
+                for r in decoded:
+                    if r != dst and nav_until[r] < nav_end:
+                        nav_until[r] = nav_end
             self._freeze_all(decoded, now)
         kind = mpdu.kind
         if kind == MPDU_DATA:
             if dst == BROADCAST:
-                if decoded.size:
+                if decoded:
                     assert mpdu.frame is not None  # a data MPDU carries its frame
                     self._deliver_broadcast(mpdu.frame, decoded, sig.t_start)
                 self._done(mpdu.src, now)
                 return
-            if (decoded == dst).any():
+            if dst in decoded:
                 self._deliver_unicast(mpdu, sig.t_start)
                 self.kernel.schedule(
                     now + self.sifs_s, self._respond, (dst, MPDU_ACK, mpdu.src, 0.0)
                 )
             return
         if kind == MPDU_RTS:
-            if (decoded == dst).any() and self.nav_until[dst] <= now + _EPS_S:
+            if dst in decoded and self.nav_until[dst] <= now + _EPS_S:
                 duration = mpdu.duration_s - self.sifs_s - self.cts_s
                 self.kernel.schedule(
                     now + self.sifs_s, self._respond, (dst, MPDU_CTS, mpdu.src, duration)
@@ -398,7 +403,7 @@ class DcfMac:
         # ACK or CTS: is its addressee waiting for it?
         if self.waiting[dst] is None or self.response[dst] is not sig:
             return
-        if not (decoded == dst).any():
+        if dst not in decoded:
             self._failed(dst)
         elif kind == MPDU_ACK:
             self._succeeded(dst)
@@ -423,11 +428,11 @@ class DcfMac:
         self._failed(i)
 
     # ------------------------------------------------------------------ outcomes
-    def _deliver_broadcast(self, frame: Frame, decoded: np.ndarray, t_tx: float) -> None:
-        self.metrics.receptions += decoded.size
+    def _deliver_broadcast(self, frame: Frame, decoded: list[int], t_tx: float) -> None:
+        self.metrics.receptions += len(decoded)
         now = self.kernel.now
         nodes = self.nodes
-        for r in decoded.tolist():
+        for r in decoded:
             nodes[r].receive(frame, now, t_tx)
 
     def _deliver_unicast(self, mpdu: Mpdu, t_tx: float) -> None:

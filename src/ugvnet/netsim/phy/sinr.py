@@ -70,7 +70,7 @@ class Signal:
     """One frame on the air as the PHY sees it.
 
     ``receivers`` are the nodes it reaches (increasing order), ``power_mw`` their received
-    powers; ``info`` is the MAC's description of the frame (opaque here).
+    powers (mW, same order); ``info`` is the MAC's description of the frame (opaque here).
     """
 
     serial: int
@@ -78,8 +78,8 @@ class Signal:
     t_start: float
     t_end: float
     rate_bps: float
-    receivers: np.ndarray
-    power_mw: np.ndarray
+    receivers: list[int]
+    power_mw: list[float]
     info: object
 
 
@@ -118,20 +118,21 @@ class SinrPhy:
             # any other channel is taken as a unit disk: a fixed power within range
             self.tx_power_mw = dbm_to_mw(cast(UnitDiskChannel, channel).tx_power_dbm)
         self.reach_m = self.search_radius_m(channel, config)
-        # per node: summed incoming power (mW), kept with Neumaier compensation because a
-        # frame leaving the air is subtracted: a strong near frame would otherwise leave a
+        # per node (Python lists: each frame touches a handful of entries, one at a time):
+        # summed incoming power (mW), kept with Neumaier compensation because a frame
+        # leaving the air is subtracted: a strong near frame would otherwise leave a
         # rounding residue larger than the noise floor (a few 1e-4 dB of error) behind it
-        self.power_mw = np.zeros(n)
-        self.power_comp_mw = np.zeros(n)
-        self.n_signals = np.zeros(n, dtype=np.int64)
+        self.power_mw = [0.0] * n
+        self.power_comp_mw = [0.0] * n
+        self.n_signals = [0] * n
         # per node: the frame it decodes (serial, -1 none), its power, threshold, still ok
-        self.lock = np.full(n, -1, dtype=np.int64)
-        self.lock_mw = np.zeros(n)
-        self.lock_thr = np.zeros(n)
-        self.lock_ok = np.zeros(n, dtype=bool)
+        self.lock = [-1] * n
+        self.lock_mw = [0.0] * n
+        self.lock_thr = [0.0] * n
+        self.lock_ok = [False] * n
         # per node: end of its own transmission and of the medium busy by CCA (s)
-        self.tx_until = np.full(n, -np.inf)
-        self.cca_until = np.full(n, -np.inf)
+        self.tx_until = [-math.inf] * n
+        self.cca_until = [-math.inf] * n
         self._serial = 0
         #: receptions lost to interference, half duplex or capture (counted once each)
         self.lost = 0
@@ -145,19 +146,6 @@ class SinrPhy:
         reach = channel.range_m * 10.0 ** (max(floor_db, 0.0) / (10.0 * channel.path_loss_exponent))
         return max(reach, channel.candidate_radius_m)
 
-    def _add_power(self, rx: np.ndarray, delta_mw: np.ndarray) -> np.ndarray:
-        """Add ``delta_mw`` to the power sums of nodes ``rx`` (Neumaier's compensated
-        summation); return their new totals (mW)."""
-        old = self.power_mw[rx]
-        new = old + delta_mw
-        lost = np.where(
-            np.abs(old) >= np.abs(delta_mw), (old - new) + delta_mw, (delta_mw - new) + old
-        )
-        comp = self.power_comp_mw[rx] + lost
-        self.power_mw[rx] = new
-        self.power_comp_mw[rx] = comp
-        return new + comp
-
     def sinr_ok(self, signal_mw: float, total_mw: float, rate_bps: float) -> bool:
         """The decoding rule at one instant: ``S / (N + I - S) >= threshold(rate)``."""
         return signal_mw >= self.threshold[rate_bps] * (self.noise_mw + total_mw - signal_mw)
@@ -165,80 +153,107 @@ class SinrPhy:
     # ------------------------------------------------------------------ start of a frame
     def start(
         self, sender: int, t: float, t_end: float, rate_bps: float, info: object
-    ) -> tuple[Signal, np.ndarray]:
+    ) -> tuple[Signal, list[int]]:
         """Put a frame on the air; return it and the nodes whose medium it makes busy
-        (the sender included)."""
-        rx, dist = self.topology.in_reach(sender, t, self.reach_m)
+        (the sender last, the others in increasing order)."""
+        rx_nodes, dist = self.topology.in_reach(sender, t, self.reach_m)
+        rx: list[int] = rx_nodes.tolist()
         if self.rician:
-            gain = cast(RicianChannel, self.channel).fading_gain(self.rng, rx.size)
+            gain = cast(RicianChannel, self.channel).fading_gain(self.rng, rx_nodes.size)
             ratio = np.maximum(dist, 1e-9) / self.range_m
-            p = self.power_at_range_mw * gain * ratio ** (-self.exponent)
+            p: list[float] = (self.power_at_range_mw * gain * ratio ** (-self.exponent)).tolist()
         else:
-            p = np.full(rx.size, self.tx_power_mw)
+            p = [self.tx_power_mw] * len(rx)
         self._serial += 1
-        sig = Signal(self._serial, sender, t, t_end, rate_bps, rx, p, info)
+        serial = self._serial
+        sig = Signal(serial, sender, t, t_end, rate_bps, rx, p, info)
+        lock = self.lock
         # half duplex: the sender abandons what it was decoding
-        if self.lock[sender] >= 0:
-            self.lock[sender] = -1
+        if lock[sender] >= 0:
+            lock[sender] = -1
             self.lost += 1
-        self.tx_until[sender] = t_end
-        if rx.size == 0:
-            return sig, np.array([sender])
-        total = self._add_power(rx, p)
-        self.n_signals[rx] += 1
+        tx_until = self.tx_until
+        tx_until[sender] = t_end
+        busy: list[int] = []
+        if not rx:
+            busy.append(sender)
+            return sig, busy
+        # one pass per receiver in plain Python: a frame reaches about ten nodes, where a
+        # numpy call per step would cost more than the arithmetic (docs/netsim.md)
+        n_signals = self.n_signals
+        lock_mw, lock_thr, lock_ok = self.lock_mw, self.lock_thr, self.lock_ok
+        cca_until = self.cca_until
         noise = self.noise_mw
-        locked = self.lock[rx] >= 0
-        lock_mw = self.lock_mw[rx]
-        # a frame being decoded fails once its SINR drops below its rate's threshold
-        failing = (
-            locked & self.lock_ok[rx] & (lock_mw < self.lock_thr[rx] * (noise + total - lock_mw))
-        )
-        if failing.any():
-            self.lock_ok[rx[failing]] = False
-        detect = (p >= self.preamble_min_mw) & (p >= self.preamble_sinr * (noise + total - p))
-        free = ~locked & (self.tx_until[rx] <= t)
-        if self.capture is not None:
-            captured = locked & detect & (p >= self.capture * lock_mw)
-            if captured.any():
-                self.lost += int(np.count_nonzero(self.lock_ok[rx[captured]]))
-                free |= captured
-        new = free & detect
-        if new.any():
-            r = rx[new]
-            pn = p[new]
-            thr = self.threshold[rate_bps]
-            self.lock[r] = sig.serial
-            self.lock_mw[r] = pn
-            self.lock_thr[r] = thr
-            self.lock_ok[r] = pn >= thr * (noise + total[new] - pn)
-        busy = (new & (p >= self.cca_pd_mw)) | (p >= self.cca_ed_mw)
-        busy_rx = rx[busy]
-        if busy_rx.size:
-            self.cca_until[busy_rx] = np.maximum(self.cca_until[busy_rx], t_end)
-        return sig, np.append(busy_rx, sender)
+        thr = self.threshold[rate_bps]
+        preamble_min, preamble_sinr = self.preamble_min_mw, self.preamble_sinr
+        cca_pd, cca_ed = self.cca_pd_mw, self.cca_ed_mw
+        capture = self.capture
+        for r, pr in zip(rx, p, strict=True):
+            total = self._add_power(r, pr)
+            n_signals[r] += 1
+            locked = lock[r] >= 0
+            if locked:
+                held = lock_mw[r]
+                # a frame being decoded fails once its SINR drops below its threshold
+                if lock_ok[r] and held < lock_thr[r] * (noise + total - held):
+                    lock_ok[r] = False
+            detect = pr >= preamble_min and pr >= preamble_sinr * (noise + total - pr)
+            free = not locked and tx_until[r] <= t
+            if locked and capture is not None and detect and pr >= capture * lock_mw[r]:
+                if lock_ok[r]:
+                    self.lost += 1
+                free = True
+            new = free and detect
+            if new:
+                lock[r] = serial
+                lock_mw[r] = pr
+                lock_thr[r] = thr
+                lock_ok[r] = pr >= thr * (noise + total - pr)
+            if (new and pr >= cca_pd) or pr >= cca_ed:
+                if cca_until[r] < t_end:
+                    cca_until[r] = t_end
+                busy.append(r)
+        busy.append(sender)
+        return sig, busy
+
+    def _add_power(self, r: int, delta_mw: float) -> float:
+        """Add ``delta_mw`` to node ``r``'s power sum (Neumaier's compensated summation);
+        return its new total (mW)."""
+        old = self.power_mw[r]
+        new = old + delta_mw
+        if abs(old) >= abs(delta_mw):
+            comp = self.power_comp_mw[r] + ((old - new) + delta_mw)
+        else:
+            comp = self.power_comp_mw[r] + ((delta_mw - new) + old)
+        self.power_mw[r] = new
+        self.power_comp_mw[r] = comp
+        return new + comp
 
     # ------------------------------------------------------------------ end of a frame
-    def end(self, sig: Signal) -> tuple[np.ndarray, np.ndarray]:
-        """The frame ``sig`` leaves the air: ``(decoded, errored)`` node arrays — nodes that
-        decoded it, and nodes that had locked onto it and lost it to interference."""
-        rx = sig.receivers
-        if rx.size == 0:
-            return rx, rx
-        left = self.n_signals[rx] - 1
-        self.n_signals[rx] = left
-        self._add_power(rx, -sig.power_mw)
-        # a node with no frame left hears nothing: clear what rounding left
-        silent = rx[left == 0]
-        self.power_mw[silent] = 0.0
-        self.power_comp_mw[silent] = 0.0
-        mine = self.lock[rx] == sig.serial
-        if not mine.any():
-            return rx[:0], rx[:0]
-        ok = self.lock_ok[rx]
-        decoded = rx[mine & ok]
-        errored = rx[mine & ~ok]
-        self.lock[rx[mine]] = -1
-        self.lost += errored.size
+    def end(self, sig: Signal) -> tuple[list[int], list[int]]:
+        """The frame ``sig`` leaves the air: ``(decoded, errored)`` nodes in increasing
+        order — nodes that decoded it, and nodes that had locked onto it and lost it to
+        interference."""
+        decoded: list[int] = []
+        errored: list[int] = []
+        n_signals, lock, lock_ok = self.n_signals, self.lock, self.lock_ok
+        serial = sig.serial
+        for r, pr in zip(sig.receivers, sig.power_mw, strict=True):
+            left = n_signals[r] - 1
+            n_signals[r] = left
+            if left == 0:
+                # a node with no frame left hears nothing: clear what rounding left
+                self.power_mw[r] = 0.0
+                self.power_comp_mw[r] = 0.0
+            else:
+                self._add_power(r, -pr)
+            if lock[r] == serial:
+                lock[r] = -1
+                if lock_ok[r]:
+                    decoded.append(r)
+                else:
+                    errored.append(r)
+        self.lost += len(errored)
         return decoded, errored
 
     def medium_free_at(self, node: int) -> float:
