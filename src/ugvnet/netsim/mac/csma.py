@@ -19,6 +19,7 @@ from ugvnet.netsim.channel import Channel
 from ugvnet.netsim.config import LinkConfig
 from ugvnet.netsim.frame import Frame, FrameRecorder
 from ugvnet.netsim.kernel import Kernel
+from ugvnet.netsim.mac.backoff import BackoffDraws
 from ugvnet.netsim.mac.ideal import IdealMac
 from ugvnet.netsim.metrics import MetricsCollector
 from ugvnet.netsim.phy.threshold import RangeCarrierSense
@@ -50,7 +51,7 @@ class CsmaMac(IdealMac):
         self.sense = RangeCarrierSense(topology, cs_range_m, link.slot_s)
         self.air_fixed_s = link.phy_preamble_s  # DIFS and backoff are simulated, not a mean
         # own stream for backoffs: spawning does not advance the channel generator's state
-        self.mac_rng = self.rng.spawn(1)[0]
+        self.backoff = BackoffDraws(self.rng.spawn(1)[0])
 
     def transmit(self, frame: Frame, t: float) -> None:
         """Contend for the medium for the current attempt of ``frame`` from ``t``."""
@@ -64,7 +65,7 @@ class CsmaMac(IdealMac):
         """Begin DCF access for the current attempt of ``frame`` at ``t``: draw its backoff
         from ``U{0..CW}``, CW = min((cw_min + 1) 2^attempts - 1, cw_max), then sense."""
         cw = min((self.cw_min + 1) * (1 << frame.attempts) - 1, self.cw_max)
-        slots = int(self.mac_rng.integers(0, cw + 1)) if cw > 0 else 0
+        slots = self.backoff.draw(cw)
         access = _Access(frame, slots)
         if t > self.kernel.now:
             self.kernel.schedule(t, self._sense, access)

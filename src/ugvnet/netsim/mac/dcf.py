@@ -63,6 +63,7 @@ from ugvnet.netsim.channel import Channel
 from ugvnet.netsim.config import LinkConfig
 from ugvnet.netsim.frame import CONTROL, DATA, Frame, FrameRecorder, FrameSink, dsss_airtime_s
 from ugvnet.netsim.kernel import Handle, Kernel
+from ugvnet.netsim.mac.backoff import BackoffDraws
 from ugvnet.netsim.metrics import MetricsCollector
 from ugvnet.netsim.phy.sinr import Signal, SinrPhy
 from ugvnet.netsim.topology import PositionTable
@@ -116,7 +117,7 @@ class DcfMac:
         self.pcap = pcap
         self.phy = SinrPhy(topology, channel, link.phy, rng)
         # own stream for backoffs: spawning does not advance the channel generator's state
-        self.rng = rng.spawn(1)[0]
+        self.backoff = BackoffDraws(rng.spawn(1)[0])
         self.nodes: Sequence[FrameSink] = []
         self.slot_s = cfg.slot_s
         self.sifs_s = cfg.sifs_s
@@ -225,7 +226,7 @@ class DcfMac:
         return self.eifs_s if self.eifs[i] else self.difs_s
 
     def _draw_backoff(self, i: int) -> None:
-        self.slots[i] = int(self.rng.integers(0, self.cw[i] + 1))
+        self.slots[i] = self.backoff.draw(self.cw[i])
         self.backoff_pending[i] = True
 
     def _access(self, i: int) -> None:
