@@ -143,7 +143,6 @@ class DcfMac:
         self.frame: list[Frame | None] = [None] * n
         self.cw = [cfg.cw_min] * n
         self.slots = [0] * n
-        self.backoff_pending = [False] * n
         self.timer: list[Handle | None] = [None] * n
         self.counting = [False] * n
         self.count_start = [0.0] * n
@@ -227,17 +226,20 @@ class DcfMac:
 
     def _draw_backoff(self, i: int) -> None:
         self.slots[i] = self.backoff.draw(self.cw[i])
-        self.backoff_pending[i] = True
 
     def _access(self, i: int) -> None:
         """Wait for an idle medium, then IFS, then the remaining backoff slots."""
+        # _idle_from and _ifs written out: this runs at every freeze and resume
         now = self.kernel.now
-        idle = self._idle_from(i)
+        idle = self.phy.medium_free_at(i)
+        nav = self.nav_until[i]
+        if nav > idle:
+            idle = nav
         if idle > now + _EPS_S:
             self.counting[i] = False
             self.timer[i] = self.kernel.schedule(idle, self._resume, i)
             return
-        start = idle + self._ifs(i)
+        start = idle + (self.eifs_s if self.eifs[i] else self.difs_s)
         if start < now:
             start = now
         self.count_start[i] = start
@@ -254,7 +256,6 @@ class DcfMac:
         self.timer[i] = None
         self.counting[i] = False
         self.slots[i] = 0
-        self.backoff_pending[i] = False
         if self.frame[i] is not None and self.waiting[i] is None:
             self._send(i)
 
