@@ -37,19 +37,37 @@ CCA
 Half duplex
     A node that starts to transmit abandons the frame it was decoding; a transmitting node
     locks onto nothing (the frames still add to its interference sum).
+
+Bookkeeping (cost only; both give the same bits)
+    A frame's start and end update every receiver's state with the same operations in the
+    same order, either vectorised over the receivers (numpy arrays) or in one plain-Python
+    pass (lists). A numpy call costs about 1 us whatever its size, so the vectorised form
+    (some 40 calls per frame) pays off only for many receivers: the Rician channel counts
+    powers down to the interference floor (about 1.3 km, most of a 2000 m x 1500 m area),
+    the unit disk only within range (about ten nodes at 125 nodes in that area). The
+    default ``"auto"`` picks the vectorised form when a node reaches at least
+    :data:`VECTOR_MIN_RECEIVERS` others on average at t = 0.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import cast
+from typing import Literal, cast
 
 import numpy as np
 
 from ugvnet.netsim.channel import Channel, RicianChannel, UnitDiskChannel
 from ugvnet.netsim.config import DSSS_RATES_BPS, PhyConfig
 from ugvnet.netsim.topology import PositionTable
+
+#: How the per-receiver bookkeeping of a frame runs (:class:`SinrPhy`).
+Bookkeeping = Literal["auto", "loop", "vector"]
+
+#: With ``bookkeeping="auto"`` the vectorised bookkeeping is used from this many nodes
+#: reached per frame on (mean at t = 0); below it the plain-Python loop is cheaper
+#: (docs/netsim.md, "Performance").
+VECTOR_MIN_RECEIVERS = 32
 
 #: Thermal noise over the 22 MHz DSSS channel with a 7 dB noise figure, dBm (ns-3 default).
 THERMAL_NOISE_DBM = -174.0 + 10.0 * math.log10(22e6) + 7.0
@@ -70,7 +88,8 @@ class Signal:
     """One frame on the air as the PHY sees it.
 
     ``receivers`` are the nodes it reaches (increasing order), ``power_mw`` their received
-    powers (mW, same order); ``info`` is the MAC's description of the frame (opaque here).
+    powers (mW, same order): lists under the loop bookkeeping, arrays under the vectorised
+    one (:class:`SinrPhy`); ``info`` is the MAC's description of the frame (opaque here).
     """
 
     serial: int
@@ -78,8 +97,8 @@ class Signal:
     t_start: float
     t_end: float
     rate_bps: float
-    receivers: list[int]
-    power_mw: list[float]
+    receivers: list[int] | np.ndarray
+    power_mw: list[float] | np.ndarray
     info: object
 
 
@@ -92,6 +111,7 @@ class SinrPhy:
         channel: Channel,
         config: PhyConfig,
         rng: np.random.Generator,
+        bookkeeping: Bookkeeping = "auto",
     ) -> None:
         n = topology.n_nodes
         self.topology = topology
@@ -118,24 +138,47 @@ class SinrPhy:
             # any other channel is taken as a unit disk: a fixed power within range
             self.tx_power_mw = dbm_to_mw(cast(UnitDiskChannel, channel).tx_power_dbm)
         self.reach_m = self.search_radius_m(channel, config)
-        # per node (Python lists: each frame touches a handful of entries, one at a time):
-        # summed incoming power (mW), kept with Neumaier compensation because a frame
-        # leaving the air is subtracted: a strong near frame would otherwise leave a
-        # rounding residue larger than the noise floor (a few 1e-4 dB of error) behind it
-        self.power_mw = [0.0] * n
-        self.power_comp_mw = [0.0] * n
-        self.n_signals = [0] * n
-        # per node: the frame it decodes (serial, -1 none), its power, threshold, still ok
-        self.lock = [-1] * n
-        self.lock_mw = [0.0] * n
-        self.lock_thr = [0.0] * n
-        self.lock_ok = [False] * n
-        # per node: end of its own transmission and of the medium busy by CCA (s)
-        self.tx_until = [-math.inf] * n
-        self.cca_until = [-math.inf] * n
+        if bookkeeping == "auto":
+            bookkeeping = (
+                "vector" if self._mean_reached(topology) >= VECTOR_MIN_RECEIVERS else "loop"
+            )
+        self.bookkeeping = bookkeeping
+        self.vectorised = bookkeeping == "vector"
+        # per node: summed incoming power (mW), kept with Neumaier compensation because a
+        # frame leaving the air is subtracted: a strong near frame would otherwise leave a
+        # rounding residue larger than the noise floor (a few 1e-4 dB of error) behind it;
+        # the number of frames it hears; the frame it decodes (serial, -1 none), its power,
+        # threshold and whether it is still decodable; the end of its own transmission and
+        # of the medium busy by CCA (s). numpy arrays for the vectorised bookkeeping, lists
+        # (cheap to read and write one entry at a time) for the loop.
+        if self.vectorised:
+            self.power_mw = np.zeros(n)
+            self.power_comp_mw = np.zeros(n)
+            self.n_signals = np.zeros(n, dtype=np.int64)
+            self.lock = np.full(n, -1, dtype=np.int64)
+            self.lock_mw = np.zeros(n)
+            self.lock_thr = np.zeros(n)
+            self.lock_ok = np.zeros(n, dtype=bool)
+            self.tx_until = np.full(n, -np.inf)
+            self.cca_until = np.full(n, -np.inf)
+        else:
+            self.power_mw = [0.0] * n
+            self.power_comp_mw = [0.0] * n
+            self.n_signals = [0] * n
+            self.lock = [-1] * n
+            self.lock_mw = [0.0] * n
+            self.lock_thr = [0.0] * n
+            self.lock_ok = [False] * n
+            self.tx_until = [-math.inf] * n
+            self.cca_until = [-math.inf] * n
         self._serial = 0
         #: receptions lost to interference, half duplex or capture (counted once each)
         self.lost = 0
+
+    def _mean_reached(self, topology: PositionTable) -> float:
+        """Mean number of other nodes within :attr:`reach_m` of a node at t = 0."""
+        n = topology.n_nodes
+        return sum(topology.in_reach(i, 0.0, self.reach_m)[0].size for i in range(n)) / n
 
     @staticmethod
     def search_radius_m(channel: Channel, config: PhyConfig) -> float:
@@ -156,39 +199,43 @@ class SinrPhy:
     ) -> tuple[Signal, list[int]]:
         """Put a frame on the air; return it and the nodes whose medium it makes busy
         (the sender last, the others in increasing order)."""
-        rx_nodes, dist = self.topology.in_reach(sender, t, self.reach_m)
-        rx: list[int] = rx_nodes.tolist()
+        rx, dist = self.topology.in_reach(sender, t, self.reach_m)
+        p: np.ndarray | None = None  # unit disk: the transmit power at every receiver
         if self.rician:
-            gain = cast(RicianChannel, self.channel).fading_gain(self.rng, rx_nodes.size)
+            gain = cast(RicianChannel, self.channel).fading_gain(self.rng, rx.size)
             ratio = np.maximum(dist, 1e-9) / self.range_m
-            p: list[float] = (self.power_at_range_mw * gain * ratio ** (-self.exponent)).tolist()
-        else:
-            p = [self.tx_power_mw] * len(rx)
+            p = self.power_at_range_mw * gain * ratio ** (-self.exponent)
         self._serial += 1
-        serial = self._serial
-        sig = Signal(serial, sender, t, t_end, rate_bps, rx, p, info)
-        lock = self.lock
         # half duplex: the sender abandons what it was decoding
-        if lock[sender] >= 0:
-            lock[sender] = -1
+        if self.lock[sender] >= 0:
+            self.lock[sender] = -1
             self.lost += 1
-        tx_until = self.tx_until
-        tx_until[sender] = t_end
-        busy: list[int] = []
-        if not rx:
-            busy.append(sender)
-            return sig, busy
-        # one pass per receiver in plain Python: a frame reaches about ten nodes, where a
-        # numpy call per step would cost more than the arithmetic (docs/netsim.md)
-        n_signals = self.n_signals
-        lock_mw, lock_thr, lock_ok = self.lock_mw, self.lock_thr, self.lock_ok
-        cca_until = self.cca_until
+        self.tx_until[sender] = t_end
+        if self.vectorised:
+            if p is None:
+                p = np.full(rx.size, self.tx_power_mw)
+            sig = Signal(self._serial, sender, t, t_end, rate_bps, rx, p, info)
+            busy = self._arrive_vector(sig) if rx.size else []
+        else:
+            power = [self.tx_power_mw] * rx.size if p is None else p.tolist()
+            sig = Signal(self._serial, sender, t, t_end, rate_bps, rx.tolist(), power, info)
+            busy = self._arrive_loop(sig) if rx.size else []
+        busy.append(sender)
+        return sig, busy
+
+    def _arrive_loop(self, sig: Signal) -> list[int]:
+        """:meth:`start`'s bookkeeping at the receivers, one pass per receiver in plain
+        Python; returns the receivers whose medium turns busy (increasing order)."""
+        t, t_end, serial = sig.t_start, sig.t_end, sig.serial
+        lock, lock_mw, lock_thr, lock_ok = self.lock, self.lock_mw, self.lock_thr, self.lock_ok
+        n_signals, tx_until, cca_until = self.n_signals, self.tx_until, self.cca_until
         noise = self.noise_mw
-        thr = self.threshold[rate_bps]
+        thr = self.threshold[sig.rate_bps]
         preamble_min, preamble_sinr = self.preamble_min_mw, self.preamble_sinr
         cca_pd, cca_ed = self.cca_pd_mw, self.cca_ed_mw
         capture = self.capture
-        for r, pr in zip(rx, p, strict=True):
+        busy: list[int] = []
+        for r, pr in zip(sig.receivers, sig.power_mw, strict=True):
             total = self._add_power(r, pr)
             n_signals[r] += 1
             locked = lock[r] >= 0
@@ -213,8 +260,43 @@ class SinrPhy:
                 if cca_until[r] < t_end:
                     cca_until[r] = t_end
                 busy.append(r)
-        busy.append(sender)
-        return sig, busy
+        return busy
+
+    def _arrive_vector(self, sig: Signal) -> list[int]:
+        """:meth:`_arrive_loop` vectorised over the receivers (the same operations)."""
+        rx = cast(np.ndarray, sig.receivers)
+        p = cast(np.ndarray, sig.power_mw)
+        t = sig.t_start
+        total = self._add_power_many(rx, p)
+        self.n_signals[rx] += 1
+        noise = self.noise_mw
+        locked = self.lock[rx] >= 0
+        lock_mw = self.lock_mw[rx]
+        failing = (
+            locked & self.lock_ok[rx] & (lock_mw < self.lock_thr[rx] * (noise + total - lock_mw))
+        )
+        if failing.any():
+            self.lock_ok[rx[failing]] = False
+        detect = (p >= self.preamble_min_mw) & (p >= self.preamble_sinr * (noise + total - p))
+        free = ~locked & (self.tx_until[rx] <= t)
+        if self.capture is not None:
+            captured = locked & detect & (p >= self.capture * lock_mw)
+            if captured.any():
+                self.lost += int(np.count_nonzero(self.lock_ok[rx[captured]]))
+                free |= captured
+        new = free & detect
+        if new.any():
+            r = rx[new]
+            pn = p[new]
+            thr = self.threshold[sig.rate_bps]
+            self.lock[r] = sig.serial
+            self.lock_mw[r] = pn
+            self.lock_thr[r] = thr
+            self.lock_ok[r] = pn >= thr * (noise + total[new] - pn)
+        busy_rx = rx[(new & (p >= self.cca_pd_mw)) | (p >= self.cca_ed_mw)]
+        if busy_rx.size:
+            self.cca_until[busy_rx] = np.maximum(self.cca_until[busy_rx], sig.t_end)
+        return busy_rx.tolist()
 
     def _add_power(self, r: int, delta_mw: float) -> float:
         """Add ``delta_mw`` to node ``r``'s power sum (Neumaier's compensated summation);
@@ -229,11 +311,28 @@ class SinrPhy:
         self.power_comp_mw[r] = comp
         return new + comp
 
+    def _add_power_many(self, rx: np.ndarray, delta_mw: np.ndarray) -> np.ndarray:
+        """:meth:`_add_power` for nodes ``rx`` at once."""
+        old = self.power_mw[rx]
+        new = old + delta_mw
+        lost = np.where(
+            np.abs(old) >= np.abs(delta_mw), (old - new) + delta_mw, (delta_mw - new) + old
+        )
+        comp = self.power_comp_mw[rx] + lost
+        self.power_mw[rx] = new
+        self.power_comp_mw[rx] = comp
+        return new + comp
+
     # ------------------------------------------------------------------ end of a frame
     def end(self, sig: Signal) -> tuple[list[int], list[int]]:
         """The frame ``sig`` leaves the air: ``(decoded, errored)`` nodes in increasing
         order — nodes that decoded it, and nodes that had locked onto it and lost it to
         interference."""
+        decoded, errored = self._leave_vector(sig) if self.vectorised else self._leave_loop(sig)
+        self.lost += len(errored)
+        return decoded, errored
+
+    def _leave_loop(self, sig: Signal) -> tuple[list[int], list[int]]:
         decoded: list[int] = []
         errored: list[int] = []
         n_signals, lock, lock_ok = self.n_signals, self.lock, self.lock_ok
@@ -253,8 +352,26 @@ class SinrPhy:
                     decoded.append(r)
                 else:
                     errored.append(r)
-        self.lost += len(errored)
         return decoded, errored
+
+    def _leave_vector(self, sig: Signal) -> tuple[list[int], list[int]]:
+        rx = cast(np.ndarray, sig.receivers)
+        if rx.size == 0:
+            return [], []
+        left = self.n_signals[rx] - 1
+        self.n_signals[rx] = left
+        self._add_power_many(rx, -cast(np.ndarray, sig.power_mw))
+        silent = rx[left == 0]
+        self.power_mw[silent] = 0.0
+        self.power_comp_mw[silent] = 0.0
+        mine = self.lock[rx] == sig.serial
+        if not mine.any():
+            return [], []
+        ok = self.lock_ok[rx]
+        decoded = rx[mine & ok]
+        errored = rx[mine & ~ok]
+        self.lock[rx[mine]] = -1
+        return decoded.tolist(), errored.tolist()
 
     def medium_free_at(self, node: int) -> float:
         """When the medium last turned (or will turn) idle at ``node`` by CCA (s)."""
