@@ -12,7 +12,8 @@ machine is shared: wall times are noisy, CPU times less so.
     python benchmarks/bench_netsim.py --profile 100     # cProfile of one 100-node run
     python benchmarks/bench_netsim.py --scaling         # whole AODV runs, N = 100 ... 2000
     python benchmarks/bench_netsim.py --search-scaling  # neighbour search alone, N up to 3200
-    python benchmarks/bench_netsim.py --macs [--nodes 50 125]  # every MAC, cost vs ideal
+    python benchmarks/bench_netsim.py --macs [--nodes 50 125] [--channel rician]  # MAC costs
+    python benchmarks/bench_netsim.py --bookkeeping  # SINR PHY: loop vs vectorised per frame
     python benchmarks/bench_netsim.py --protocols [--nodes 100] [--mac dcf]  # cost vs aodv
     python benchmarks/bench_netsim.py --digests     # result digests, to compare two trees
 
@@ -30,7 +31,13 @@ two trees (``PYTHONPATH`` set to each): a speed change must leave every line the
 
 ``--macs`` runs the same scenario (same seed, so the same trace and flow) under every MAC
 of :mod:`ugvnet.netsim.mac_registry` in one process and prints each one's CPU time, kernel
-events, PDR and its CPU ratio to ``ideal`` measured in the same run.
+events, PDR, CPU per frame on the air and its CPU ratio to ``ideal`` measured in the same
+run; ``--channel rician`` runs it on the paper campaign's channel (``dcf`` then counts
+interference from nodes up to about 1.3 km away).
+
+``--bookkeeping`` times the SINR PHY's two bookkeepings (:class:`~ugvnet.netsim.phy.sinr.SinrPhy`)
+per frame as the number of nodes a frame reaches grows (where ``VECTOR_MIN_RECEIVERS``
+comes from).
 
 ``--scaling`` runs whole AODV simulations at constant density (100 nodes per 3 km², the
 2000 m x 1500 m area grown with N at the same aspect, one CBR flow per 100 nodes, RWP at
@@ -190,24 +197,63 @@ def whole_run_scaling(sizes: list[int], duration_s: float, seed: int) -> None:
         )
 
 
-def mac_costs(sizes: list[int], duration_s: float, seeds: int, repeat: int) -> None:
+def mac_costs(
+    sizes: list[int], duration_s: float, seeds: int, repeat: int, channel: str = "unit-disk"
+) -> None:
     """CPU time of every registered MAC on the same runs, and its ratio to ``ideal``."""
     names = ["ideal"] + [m for m in mac_registry.available() if m != "ideal"]
+
+    def config(nodes: int, duration: float, seed: int, mac: str) -> SimulationConfig:
+        raw = scenario(nodes, duration, seed, mac).model_dump()
+        raw["channel"]["model"] = channel
+        return config_from_dict(raw)
+
     print(
         f"{'nodes':>5} {'seed':>4} {'mac':>6} {'events':>8} {'cpu s':>7} {'x ideal':>8} "
-        f"{'pdr':>5} {'frames':>7}"
+        f"{'pdr':>5} {'frames':>7} {'us/frame':>8}"
     )
     for nodes in sizes:
         for seed in range(1, seeds + 1):
-            simulate(scenario(nodes, 5.0, seed, "dcf"))  # warm imports and caches
+            simulate(config(nodes, 5.0, seed, "dcf"))  # warm imports and caches
             base = None
             for mac in names:
-                metrics, _wall, cpu = timed(scenario(nodes, duration_s, seed, mac), "auto", repeat)
+                metrics, _wall, cpu = timed(config(nodes, duration_s, seed, mac), "auto", repeat)
                 base = cpu if base is None else base
+                frames = metrics["frames_on_air"]
                 print(
                     f"{nodes:5d} {seed:4d} {mac:>6} {metrics['events']:8d} {cpu:7.2f} "
-                    f"{cpu / base:8.2f} {metrics['pdr']:5.2f} {metrics['frames_on_air']:7d}"
+                    f"{cpu / base:8.2f} {metrics['pdr']:5.2f} {frames:7d} "
+                    f"{cpu / frames * 1e6:8.1f}"
                 )
+
+
+def bookkeeping_costs(sizes: list[int], frames: int = 2000, repeat: int = 5) -> None:
+    """CPU per frame (start + end, neighbour search included) of the SINR PHY's loop and
+    vectorised bookkeeping when every frame reaches ``k`` nodes (static nodes within range
+    of each other, one frame at a time, so every receiver locks onto it and decodes it)."""
+    from ugvnet.mobility.static import StaticMobility
+    from ugvnet.netsim.channel import build_channel
+    from ugvnet.netsim.config import ChannelConfig, PhyConfig
+    from ugvnet.netsim.phy.sinr import SinrPhy
+
+    channel = build_channel(ChannelConfig())
+    print(f"{'receivers':>9} {'loop us':>8} {'vector us':>9}")
+    for k in sizes:
+        pos = np.random.default_rng(k).uniform(0.0, 150.0, size=(k + 1, 2))
+        cost = {}
+        for bookkeeping in ("loop", "vector"):
+            topo = PositionTable(StaticMobility(pos, 1e6), 1e6, 1.0, 250.0, search="all")
+            phy = SinrPhy(topo, channel, PhyConfig(), np.random.default_rng(1), bookkeeping)
+            best, t = math.inf, 0.0
+            for _ in range(repeat):
+                cpu0 = time.process_time()
+                for i in range(frames):
+                    sig, _busy = phy.start(i % (k + 1), t, t + 1e-4, 1e6, None)
+                    phy.end(sig)
+                    t += 2e-4
+                best = min(best, (time.process_time() - cpu0) / frames * 1e6)
+            cost[bookkeeping] = best
+        print(f"{k:9d} {cost['loop']:8.1f} {cost['vector']:9.1f}")
 
 
 def protocol_costs(sizes: list[int], duration_s: float, seeds: int, repeat: int, mac: str) -> None:
@@ -269,6 +315,10 @@ def main() -> None:
     parser.add_argument("--scaling-duration", type=float, default=30.0, help="s, --scaling")
     parser.add_argument("--search-scaling", action="store_true", help="neighbour search alone")
     parser.add_argument("--macs", action="store_true", help="cost of every MAC vs ideal")
+    parser.add_argument("--channel", default="unit-disk", help="channel model of --macs")
+    parser.add_argument(
+        "--bookkeeping", action="store_true", help="SINR PHY: loop vs vectorised, per frame"
+    )
     parser.add_argument("--protocols", action="store_true", help="cost of each protocol vs aodv")
     parser.add_argument("--mac", default="ideal", help="MAC of --protocols and --profile")
     parser.add_argument("--protocol", default="aodv", help="protocol of --profile")
@@ -283,8 +333,12 @@ def main() -> None:
         protocol_costs(args.nodes, args.duration, args.seeds, args.repeat, args.mac)
         return
 
+    if args.bookkeeping:
+        bookkeeping_costs([8, 16, 32, 64, 96, 128, 192])
+        return
+
     if args.macs:
-        mac_costs(args.nodes, args.duration, args.seeds, args.repeat)
+        mac_costs(args.nodes, args.duration, args.seeds, args.repeat, args.channel)
         return
 
     if args.scaling:

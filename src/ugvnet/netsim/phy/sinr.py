@@ -42,7 +42,7 @@ Bookkeeping (cost only; both give the same bits)
     A frame's start and end update every receiver's state with the same operations in the
     same order, either vectorised over the receivers (numpy arrays) or in one plain-Python
     pass (lists). A numpy call costs about 1 us whatever its size, so the vectorised form
-    (some 40 calls per frame) pays off only for many receivers: the Rician channel counts
+    (some 80 calls per frame) pays off only for many receivers: the Rician channel counts
     powers down to the interference floor (about 1.3 km, most of a 2000 m x 1500 m area),
     the unit disk only within range (about ten nodes at 125 nodes in that area). The
     default ``"auto"`` picks the vectorised form when a node reaches at least
@@ -66,8 +66,9 @@ Bookkeeping = Literal["auto", "loop", "vector"]
 
 #: With ``bookkeeping="auto"`` the vectorised bookkeeping is used from this many nodes
 #: reached per frame on (mean at t = 0); below it the plain-Python loop is cheaper
-#: (docs/netsim.md, "Performance").
-VECTOR_MIN_RECEIVERS = 32
+#: (``python benchmarks/bench_netsim.py --bookkeeping``: the two cost the same per frame
+#: at about 70-80 receivers).
+VECTOR_MIN_RECEIVERS = 80
 
 #: Thermal noise over the 22 MHz DSSS channel with a 7 dB noise figure, dBm (ns-3 default).
 THERMAL_NOISE_DBM = -174.0 + 10.0 * math.log10(22e6) + 7.0
