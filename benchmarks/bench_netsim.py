@@ -36,8 +36,9 @@ run; ``--channel rician`` runs it on the paper campaign's channel (``dcf`` then 
 interference from nodes up to about 1.3 km away).
 
 ``--bookkeeping`` times the SINR PHY's two bookkeepings (:class:`~ugvnet.netsim.phy.sinr.SinrPhy`)
-per frame as the number of nodes a frame reaches grows (where ``VECTOR_MIN_RECEIVERS``
-comes from).
+per frame as the number of nodes a frame reaches grows, every receiver decoding, then whole
+``dcf`` runs on the Rician channel under each (``--protocol``, ``--nodes``; where
+``VECTOR_MIN_RECEIVERS`` comes from).
 
 ``--scaling`` runs whole AODV simulations at constant density (100 nodes per 3 km², the
 2000 m x 1500 m area grown with N at the same aspect, one CBR flow per 100 nodes, RWP at
@@ -256,6 +257,32 @@ def bookkeeping_costs(sizes: list[int], frames: int = 2000, repeat: int = 5) -> 
         print(f"{k:9d} {cost['loop']:8.1f} {cost['vector']:9.1f}")
 
 
+def bookkeeping_runs(
+    sizes: list[int], duration_s: float, repeat: int, protocol: str, channel: str = "rician"
+) -> None:
+    """Whole ``dcf`` runs under each bookkeeping (the same results, checked): on the
+    Rician channel most receivers of a frame only add interference, which the loop does
+    cheaply, so its crossover lies higher than :func:`bookkeeping_costs` shows."""
+    from ugvnet.netsim.phy import sinr
+
+    print(f"{'nodes':>5} {'protocol':>11} {'loop cpu s':>10} {'vector cpu s':>12}")
+    auto = sinr.VECTOR_MIN_RECEIVERS
+    try:
+        for nodes in sizes:
+            raw = scenario(nodes, duration_s, 1, "dcf", protocol).model_dump()
+            raw["channel"]["model"] = channel
+            cfg = config_from_dict(raw)
+            cpu, kept = {}, []
+            for name, threshold in (("loop", math.inf), ("vector", 0)):
+                sinr.VECTOR_MIN_RECEIVERS = threshold  # what bookkeeping="auto" compares with
+                metrics, _wall, cpu[name] = timed(cfg, "auto", repeat)
+                kept.append({k: v for k, v in metrics.items() if k not in VOLATILE})
+            assert kept[0] == kept[1], "the bookkeepings disagree"
+            print(f"{nodes:5d} {protocol:>11} {cpu['loop']:10.2f} {cpu['vector']:12.2f}")
+    finally:
+        sinr.VECTOR_MIN_RECEIVERS = auto
+
+
 def protocol_costs(sizes: list[int], duration_s: float, seeds: int, repeat: int, mac: str) -> None:
     """CPU time of aodv, locpred and locpred-let on the same runs, and the ratio to aodv."""
     # the fourth row: AODV sending LocPred's Hello traffic (every node, every second)
@@ -321,7 +348,7 @@ def main() -> None:
     )
     parser.add_argument("--protocols", action="store_true", help="cost of each protocol vs aodv")
     parser.add_argument("--mac", default="ideal", help="MAC of --protocols and --profile")
-    parser.add_argument("--protocol", default="aodv", help="protocol of --profile")
+    parser.add_argument("--protocol", default="aodv", help="protocol of --profile, --bookkeeping")
     parser.add_argument("--digests", action="store_true", help="result digests of 12 runs")
     args = parser.parse_args()
 
@@ -335,6 +362,7 @@ def main() -> None:
 
     if args.bookkeeping:
         bookkeeping_costs([8, 16, 32, 64, 96, 128, 192])
+        bookkeeping_runs(args.nodes, args.duration, args.repeat, args.protocol)
         return
 
     if args.macs:

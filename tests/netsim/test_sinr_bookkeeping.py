@@ -64,8 +64,10 @@ def test_loop_and_vectorised_bookkeeping_give_identical_runs(tmp_path, monkeypat
 
 
 def test_auto_picks_the_loop_for_the_unit_disk_and_vectors_for_rician_reach() -> None:
+    # 250 nodes in 2000 m x 1500 m: about 16 within the unit disk's 250 m of a node, about
+    # 230 within the Rician reach (1.3 km)
     rng = np.random.default_rng(3)
-    positions = rng.uniform((0, 0), (2000, 1500), size=(125, 2))
+    positions = rng.uniform((0, 0), (2000, 1500), size=(250, 2))
     picked = {}
     for model in ("unit-disk", "rician"):
         channel = build_channel(ChannelConfig.model_validate({"model": model}))

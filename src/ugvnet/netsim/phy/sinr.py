@@ -42,10 +42,11 @@ Bookkeeping (cost only; both give the same bits)
     A frame's start and end update every receiver's state with the same operations in the
     same order, either vectorised over the receivers (numpy arrays) or in one plain-Python
     pass (lists). A numpy call costs about 1 us whatever its size, so the vectorised form
-    (some 80 calls per frame) pays off only for many receivers: the Rician channel counts
-    powers down to the interference floor (about 1.3 km, most of a 2000 m x 1500 m area),
-    the unit disk only within range (about ten nodes at 125 nodes in that area). The
-    default ``"auto"`` picks the vectorised form when a node reaches at least
+    (some 80 calls per frame) pays off only for many receivers: the unit disk reaches only
+    the nodes within range (about ten at 125 nodes in 2000 m x 1500 m); the Rician channel
+    counts powers down to the interference floor (about 1.3 km: ~117 of those 125 nodes,
+    most of them only adding interference, which the loop does cheaply). The default
+    ``"auto"`` picks the vectorised form when a node reaches at least
     :data:`VECTOR_MIN_RECEIVERS` others on average at t = 0.
 """
 
@@ -66,9 +67,11 @@ Bookkeeping = Literal["auto", "loop", "vector"]
 
 #: With ``bookkeeping="auto"`` the vectorised bookkeeping is used from this many nodes
 #: reached per frame on (mean at t = 0); below it the plain-Python loop is cheaper
-#: (``python benchmarks/bench_netsim.py --bookkeeping``: the two cost the same per frame
-#: at about 70-80 receivers).
-VECTOR_MIN_RECEIVERS = 80
+#: (``python benchmarks/bench_netsim.py --bookkeeping``: with every receiver decoding, the
+#: two cost the same per frame at about 70-80 receivers; in whole Rician runs, where most
+#: receivers only add interference, the loop is no slower at ~117 nodes reached per frame
+#: and the vectorised form is faster at ~187).
+VECTOR_MIN_RECEIVERS = 150
 
 #: Thermal noise over the 22 MHz DSSS channel with a 7 dB noise figure, dBm (ns-3 default).
 THERMAL_NOISE_DBM = -174.0 + 10.0 * math.log10(22e6) + 7.0
