@@ -53,6 +53,7 @@ propagation delay (receivers see a frame from its start to its end).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import cast
 
@@ -62,6 +63,7 @@ from ugvnet.netsim.channel import Channel
 from ugvnet.netsim.config import LinkConfig
 from ugvnet.netsim.frame import CONTROL, DATA, Frame, FrameRecorder, FrameSink, dsss_airtime_s
 from ugvnet.netsim.kernel import Handle, Kernel
+from ugvnet.netsim.mac.backoff import BackoffDraws
 from ugvnet.netsim.metrics import MetricsCollector
 from ugvnet.netsim.phy.sinr import Signal, SinrPhy
 from ugvnet.netsim.topology import PositionTable
@@ -115,7 +117,7 @@ class DcfMac:
         self.pcap = pcap
         self.phy = SinrPhy(topology, channel, link.phy, rng)
         # own stream for backoffs: spawning does not advance the channel generator's state
-        self.rng = rng.spawn(1)[0]
+        self.backoff = BackoffDraws(rng.spawn(1)[0])
         self.nodes: Sequence[FrameSink] = []
         self.slot_s = cfg.slot_s
         self.sifs_s = cfg.sifs_s
@@ -141,13 +143,12 @@ class DcfMac:
         self.frame: list[Frame | None] = [None] * n
         self.cw = [cfg.cw_min] * n
         self.slots = [0] * n
-        self.backoff_pending = [False] * n
         self.timer: list[Handle | None] = [None] * n
-        self.counting = np.zeros(n, dtype=bool)
+        self.counting = [False] * n
         self.count_start = [0.0] * n
         self.tx_at = [0.0] * n
-        self.nav_until = np.full(n, -np.inf)
-        self.eifs = np.zeros(n, dtype=bool)
+        self.nav_until = [-math.inf] * n
+        self.eifs = [False] * n
         self.short_retries = [0] * n
         self.long_retries = [0] * n
         self.use_rts = [False] * n
@@ -224,18 +225,21 @@ class DcfMac:
         return self.eifs_s if self.eifs[i] else self.difs_s
 
     def _draw_backoff(self, i: int) -> None:
-        self.slots[i] = int(self.rng.integers(0, self.cw[i] + 1))
-        self.backoff_pending[i] = True
+        self.slots[i] = self.backoff.draw(self.cw[i])
 
     def _access(self, i: int) -> None:
         """Wait for an idle medium, then IFS, then the remaining backoff slots."""
+        # _idle_from and _ifs written out: this runs at every freeze and resume
         now = self.kernel.now
-        idle = self._idle_from(i)
+        idle = self.phy.medium_free_at(i)
+        nav = self.nav_until[i]
+        if nav > idle:
+            idle = nav
         if idle > now + _EPS_S:
             self.counting[i] = False
             self.timer[i] = self.kernel.schedule(idle, self._resume, i)
             return
-        start = idle + self._ifs(i)
+        start = idle + (self.eifs_s if self.eifs[i] else self.difs_s)
         if start < now:
             start = now
         self.count_start[i] = start
@@ -252,7 +256,6 @@ class DcfMac:
         self.timer[i] = None
         self.counting[i] = False
         self.slots[i] = 0
-        self.backoff_pending[i] = False
         if self.frame[i] is not None and self.waiting[i] is None:
             self._send(i)
 
@@ -272,10 +275,11 @@ class DcfMac:
         self.counting[i] = False
         self._access(i)
 
-    def _freeze_all(self, nodes: np.ndarray, t: float) -> None:
-        hit = nodes[self.counting[nodes]]
-        for j in hit.tolist():
-            self._freeze(j, t)
+    def _freeze_all(self, nodes: list[int], t: float) -> None:
+        counting = self.counting
+        for j in nodes:
+            if counting[j]:
+                self._freeze(j, t)
 
     # ------------------------------------------------------------------ frames out
     def _send(self, i: int) -> None:
@@ -358,38 +362,41 @@ class DcfMac:
         decoded, errored = self.phy.end(sig)
         mpdu = cast(Mpdu, sig.info)  # this MAC puts only Mpdus on its PHY
         now = self.kernel.now
-        if errored.size:
-            self.eifs[errored] = True
-            self.counters["receptions_errored"] += errored.size
-            self.metrics.collisions += errored.size
+        eifs = self.eifs
+        if errored:
+            for r in errored:
+                eifs[r] = True
+            self.counters["receptions_errored"] += len(errored)
+            self.metrics.collisions += len(errored)
             # the IFS changed: counting nodes start over from the current medium state
             self._freeze_all(errored, now)
         dst = mpdu.dst
-        if decoded.size:
-            self.eifs[decoded] = False
+        if decoded:
+            for r in decoded:
+                eifs[r] = False
             if mpdu.duration_s > 0.0:
-                others = decoded[decoded != dst]
-                if others.size:
-                    self.nav_until[others] = np.maximum(
-                        self.nav_until[others], now + mpdu.duration_s
-                    )
+                nav_until = self.nav_until
+                nav_end = now + mpdu.duration_s
+                for r in decoded:
+                    if r != dst and nav_until[r] < nav_end:
+                        nav_until[r] = nav_end
             self._freeze_all(decoded, now)
         kind = mpdu.kind
         if kind == MPDU_DATA:
             if dst == BROADCAST:
-                if decoded.size:
+                if decoded:
                     assert mpdu.frame is not None  # a data MPDU carries its frame
                     self._deliver_broadcast(mpdu.frame, decoded, sig.t_start)
                 self._done(mpdu.src, now)
                 return
-            if (decoded == dst).any():
+            if dst in decoded:
                 self._deliver_unicast(mpdu, sig.t_start)
                 self.kernel.schedule(
                     now + self.sifs_s, self._respond, (dst, MPDU_ACK, mpdu.src, 0.0)
                 )
             return
         if kind == MPDU_RTS:
-            if (decoded == dst).any() and self.nav_until[dst] <= now + _EPS_S:
+            if dst in decoded and self.nav_until[dst] <= now + _EPS_S:
                 duration = mpdu.duration_s - self.sifs_s - self.cts_s
                 self.kernel.schedule(
                     now + self.sifs_s, self._respond, (dst, MPDU_CTS, mpdu.src, duration)
@@ -398,7 +405,7 @@ class DcfMac:
         # ACK or CTS: is its addressee waiting for it?
         if self.waiting[dst] is None or self.response[dst] is not sig:
             return
-        if not (decoded == dst).any():
+        if dst not in decoded:
             self._failed(dst)
         elif kind == MPDU_ACK:
             self._succeeded(dst)
@@ -423,11 +430,11 @@ class DcfMac:
         self._failed(i)
 
     # ------------------------------------------------------------------ outcomes
-    def _deliver_broadcast(self, frame: Frame, decoded: np.ndarray, t_tx: float) -> None:
-        self.metrics.receptions += decoded.size
+    def _deliver_broadcast(self, frame: Frame, decoded: list[int], t_tx: float) -> None:
+        self.metrics.receptions += len(decoded)
         now = self.kernel.now
         nodes = self.nodes
-        for r in decoded.tolist():
+        for r in decoded:
             nodes[r].receive(frame, now, t_tx)
 
     def _deliver_unicast(self, mpdu: Mpdu, t_tx: float) -> None:

@@ -37,19 +37,41 @@ CCA
 Half duplex
     A node that starts to transmit abandons the frame it was decoding; a transmitting node
     locks onto nothing (the frames still add to its interference sum).
+
+Bookkeeping (cost only; both give the same bits)
+    A frame's start and end update every receiver's state with the same operations in the
+    same order, either vectorised over the receivers (numpy arrays) or in one plain-Python
+    pass (lists). A numpy call costs about 1 us whatever its size, so the vectorised form
+    (some 80 calls per frame) pays off only for many receivers: the unit disk reaches only
+    the nodes within range (about ten at 125 nodes in 2000 m x 1500 m); the Rician channel
+    counts powers down to the interference floor (about 1.3 km: ~117 of those 125 nodes,
+    most of them only adding interference, which the loop does cheaply). The default
+    ``"auto"`` picks the vectorised form when a node reaches at least
+    :data:`VECTOR_MIN_RECEIVERS` others on average at t = 0.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import cast
+from typing import Literal, cast
 
 import numpy as np
 
 from ugvnet.netsim.channel import Channel, RicianChannel, UnitDiskChannel
 from ugvnet.netsim.config import DSSS_RATES_BPS, PhyConfig
 from ugvnet.netsim.topology import PositionTable
+
+#: How the per-receiver bookkeeping of a frame runs (:class:`SinrPhy`).
+Bookkeeping = Literal["auto", "loop", "vector"]
+
+#: With ``bookkeeping="auto"`` the vectorised bookkeeping is used from this many nodes
+#: reached per frame on (mean at t = 0); below it the plain-Python loop is cheaper
+#: (``python benchmarks/bench_netsim.py --bookkeeping``: with every receiver decoding, the
+#: two cost the same per frame at about 70-80 receivers; in whole Rician runs, where most
+#: receivers only add interference, the loop is no slower at ~117 nodes reached per frame
+#: and the vectorised form is faster at ~187).
+VECTOR_MIN_RECEIVERS = 150
 
 #: Thermal noise over the 22 MHz DSSS channel with a 7 dB noise figure, dBm (ns-3 default).
 THERMAL_NOISE_DBM = -174.0 + 10.0 * math.log10(22e6) + 7.0
@@ -70,7 +92,8 @@ class Signal:
     """One frame on the air as the PHY sees it.
 
     ``receivers`` are the nodes it reaches (increasing order), ``power_mw`` their received
-    powers; ``info`` is the MAC's description of the frame (opaque here).
+    powers (mW, same order): lists under the loop bookkeeping, arrays under the vectorised
+    one (:class:`SinrPhy`); ``info`` is the MAC's description of the frame (opaque here).
     """
 
     serial: int
@@ -78,8 +101,8 @@ class Signal:
     t_start: float
     t_end: float
     rate_bps: float
-    receivers: np.ndarray
-    power_mw: np.ndarray
+    receivers: list[int] | np.ndarray
+    power_mw: list[float] | np.ndarray
     info: object
 
 
@@ -92,6 +115,7 @@ class SinrPhy:
         channel: Channel,
         config: PhyConfig,
         rng: np.random.Generator,
+        bookkeeping: Bookkeeping = "auto",
     ) -> None:
         n = topology.n_nodes
         self.topology = topology
@@ -118,23 +142,47 @@ class SinrPhy:
             # any other channel is taken as a unit disk: a fixed power within range
             self.tx_power_mw = dbm_to_mw(cast(UnitDiskChannel, channel).tx_power_dbm)
         self.reach_m = self.search_radius_m(channel, config)
+        if bookkeeping == "auto":
+            bookkeeping = (
+                "vector" if self._mean_reached(topology) >= VECTOR_MIN_RECEIVERS else "loop"
+            )
+        self.bookkeeping = bookkeeping
+        self.vectorised = bookkeeping == "vector"
         # per node: summed incoming power (mW), kept with Neumaier compensation because a
         # frame leaving the air is subtracted: a strong near frame would otherwise leave a
-        # rounding residue larger than the noise floor (a few 1e-4 dB of error) behind it
-        self.power_mw = np.zeros(n)
-        self.power_comp_mw = np.zeros(n)
-        self.n_signals = np.zeros(n, dtype=np.int64)
-        # per node: the frame it decodes (serial, -1 none), its power, threshold, still ok
-        self.lock = np.full(n, -1, dtype=np.int64)
-        self.lock_mw = np.zeros(n)
-        self.lock_thr = np.zeros(n)
-        self.lock_ok = np.zeros(n, dtype=bool)
-        # per node: end of its own transmission and of the medium busy by CCA (s)
-        self.tx_until = np.full(n, -np.inf)
-        self.cca_until = np.full(n, -np.inf)
+        # rounding residue larger than the noise floor (a few 1e-4 dB of error) behind it;
+        # the number of frames it hears; the frame it decodes (serial, -1 none), its power,
+        # threshold and whether it is still decodable; the end of its own transmission and
+        # of the medium busy by CCA (s). numpy arrays for the vectorised bookkeeping, lists
+        # (cheap to read and write one entry at a time) for the loop.
+        if self.vectorised:
+            self.power_mw = np.zeros(n)
+            self.power_comp_mw = np.zeros(n)
+            self.n_signals = np.zeros(n, dtype=np.int64)
+            self.lock = np.full(n, -1, dtype=np.int64)
+            self.lock_mw = np.zeros(n)
+            self.lock_thr = np.zeros(n)
+            self.lock_ok = np.zeros(n, dtype=bool)
+            self.tx_until = np.full(n, -np.inf)
+            self.cca_until = np.full(n, -np.inf)
+        else:
+            self.power_mw = [0.0] * n
+            self.power_comp_mw = [0.0] * n
+            self.n_signals = [0] * n
+            self.lock = [-1] * n
+            self.lock_mw = [0.0] * n
+            self.lock_thr = [0.0] * n
+            self.lock_ok = [False] * n
+            self.tx_until = [-math.inf] * n
+            self.cca_until = [-math.inf] * n
         self._serial = 0
         #: receptions lost to interference, half duplex or capture (counted once each)
         self.lost = 0
+
+    def _mean_reached(self, topology: PositionTable) -> float:
+        """Mean number of other nodes within :attr:`reach_m` of a node at t = 0."""
+        n = topology.n_nodes
+        return sum(topology.in_reach(i, 0.0, self.reach_m)[0].size for i in range(n)) / n
 
     @staticmethod
     def search_radius_m(channel: Channel, config: PhyConfig) -> float:
@@ -145,19 +193,6 @@ class SinrPhy:
         reach = channel.range_m * 10.0 ** (max(floor_db, 0.0) / (10.0 * channel.path_loss_exponent))
         return max(reach, channel.candidate_radius_m)
 
-    def _add_power(self, rx: np.ndarray, delta_mw: np.ndarray) -> np.ndarray:
-        """Add ``delta_mw`` to the power sums of nodes ``rx`` (Neumaier's compensated
-        summation); return their new totals (mW)."""
-        old = self.power_mw[rx]
-        new = old + delta_mw
-        lost = np.where(
-            np.abs(old) >= np.abs(delta_mw), (old - new) + delta_mw, (delta_mw - new) + old
-        )
-        comp = self.power_comp_mw[rx] + lost
-        self.power_mw[rx] = new
-        self.power_comp_mw[rx] = comp
-        return new + comp
-
     def sinr_ok(self, signal_mw: float, total_mw: float, rate_bps: float) -> bool:
         """The decoding rule at one instant: ``S / (N + I - S) >= threshold(rate)``."""
         return signal_mw >= self.threshold[rate_bps] * (self.noise_mw + total_mw - signal_mw)
@@ -165,31 +200,82 @@ class SinrPhy:
     # ------------------------------------------------------------------ start of a frame
     def start(
         self, sender: int, t: float, t_end: float, rate_bps: float, info: object
-    ) -> tuple[Signal, np.ndarray]:
+    ) -> tuple[Signal, list[int]]:
         """Put a frame on the air; return it and the nodes whose medium it makes busy
-        (the sender included)."""
+        (the sender last, the others in increasing order)."""
         rx, dist = self.topology.in_reach(sender, t, self.reach_m)
+        p: np.ndarray | None = None  # unit disk: the transmit power at every receiver
         if self.rician:
             gain = cast(RicianChannel, self.channel).fading_gain(self.rng, rx.size)
             ratio = np.maximum(dist, 1e-9) / self.range_m
             p = self.power_at_range_mw * gain * ratio ** (-self.exponent)
-        else:
-            p = np.full(rx.size, self.tx_power_mw)
         self._serial += 1
-        sig = Signal(self._serial, sender, t, t_end, rate_bps, rx, p, info)
         # half duplex: the sender abandons what it was decoding
         if self.lock[sender] >= 0:
             self.lock[sender] = -1
             self.lost += 1
         self.tx_until[sender] = t_end
-        if rx.size == 0:
-            return sig, np.array([sender])
-        total = self._add_power(rx, p)
+        if self.vectorised:
+            if p is None:
+                p = np.full(rx.size, self.tx_power_mw)
+            sig = Signal(self._serial, sender, t, t_end, rate_bps, rx, p, info)
+            busy = self._arrive_vector(sig) if rx.size else []
+        else:
+            power = [self.tx_power_mw] * rx.size if p is None else p.tolist()
+            sig = Signal(self._serial, sender, t, t_end, rate_bps, rx.tolist(), power, info)
+            busy = self._arrive_loop(sig) if rx.size else []
+        busy.append(sender)
+        return sig, busy
+
+    def _arrive_loop(self, sig: Signal) -> list[int]:
+        """:meth:`start`'s bookkeeping at the receivers, one pass per receiver in plain
+        Python; returns the receivers whose medium turns busy (increasing order)."""
+        t, t_end, serial = sig.t_start, sig.t_end, sig.serial
+        lock, lock_mw, lock_thr, lock_ok = self.lock, self.lock_mw, self.lock_thr, self.lock_ok
+        n_signals, tx_until, cca_until = self.n_signals, self.tx_until, self.cca_until
+        noise = self.noise_mw
+        thr = self.threshold[sig.rate_bps]
+        preamble_min, preamble_sinr = self.preamble_min_mw, self.preamble_sinr
+        cca_pd, cca_ed = self.cca_pd_mw, self.cca_ed_mw
+        capture = self.capture
+        busy: list[int] = []
+        for r, pr in zip(sig.receivers, sig.power_mw, strict=True):
+            total = self._add_power(r, pr)
+            n_signals[r] += 1
+            locked = lock[r] >= 0
+            if locked:
+                held = lock_mw[r]
+                # a frame being decoded fails once its SINR drops below its threshold
+                if lock_ok[r] and held < lock_thr[r] * (noise + total - held):
+                    lock_ok[r] = False
+            detect = pr >= preamble_min and pr >= preamble_sinr * (noise + total - pr)
+            free = not locked and tx_until[r] <= t
+            if locked and capture is not None and detect and pr >= capture * lock_mw[r]:
+                if lock_ok[r]:
+                    self.lost += 1
+                free = True
+            new = free and detect
+            if new:
+                lock[r] = serial
+                lock_mw[r] = pr
+                lock_thr[r] = thr
+                lock_ok[r] = pr >= thr * (noise + total - pr)
+            if (new and pr >= cca_pd) or pr >= cca_ed:
+                if cca_until[r] < t_end:
+                    cca_until[r] = t_end
+                busy.append(r)
+        return busy
+
+    def _arrive_vector(self, sig: Signal) -> list[int]:
+        """:meth:`_arrive_loop` vectorised over the receivers (the same operations)."""
+        rx = cast(np.ndarray, sig.receivers)
+        p = cast(np.ndarray, sig.power_mw)
+        t = sig.t_start
+        total = self._add_power_many(rx, p)
         self.n_signals[rx] += 1
         noise = self.noise_mw
         locked = self.lock[rx] >= 0
         lock_mw = self.lock_mw[rx]
-        # a frame being decoded fails once its SINR drops below its rate's threshold
         failing = (
             locked & self.lock_ok[rx] & (lock_mw < self.lock_thr[rx] * (noise + total - lock_mw))
         )
@@ -206,40 +292,90 @@ class SinrPhy:
         if new.any():
             r = rx[new]
             pn = p[new]
-            thr = self.threshold[rate_bps]
+            thr = self.threshold[sig.rate_bps]
             self.lock[r] = sig.serial
             self.lock_mw[r] = pn
             self.lock_thr[r] = thr
             self.lock_ok[r] = pn >= thr * (noise + total[new] - pn)
-        busy = (new & (p >= self.cca_pd_mw)) | (p >= self.cca_ed_mw)
-        busy_rx = rx[busy]
+        busy_rx = rx[(new & (p >= self.cca_pd_mw)) | (p >= self.cca_ed_mw)]
         if busy_rx.size:
-            self.cca_until[busy_rx] = np.maximum(self.cca_until[busy_rx], t_end)
-        return sig, np.append(busy_rx, sender)
+            self.cca_until[busy_rx] = np.maximum(self.cca_until[busy_rx], sig.t_end)
+        return busy_rx.tolist()
+
+    def _add_power(self, r: int, delta_mw: float) -> float:
+        """Add ``delta_mw`` to node ``r``'s power sum (Neumaier's compensated summation);
+        return its new total (mW)."""
+        old = self.power_mw[r]
+        new = old + delta_mw
+        if abs(old) >= abs(delta_mw):
+            comp = self.power_comp_mw[r] + ((old - new) + delta_mw)
+        else:
+            comp = self.power_comp_mw[r] + ((delta_mw - new) + old)
+        self.power_mw[r] = new
+        self.power_comp_mw[r] = comp
+        return new + comp
+
+    def _add_power_many(self, rx: np.ndarray, delta_mw: np.ndarray) -> np.ndarray:
+        """:meth:`_add_power` for nodes ``rx`` at once."""
+        old = self.power_mw[rx]
+        new = old + delta_mw
+        lost = np.where(
+            np.abs(old) >= np.abs(delta_mw), (old - new) + delta_mw, (delta_mw - new) + old
+        )
+        comp = self.power_comp_mw[rx] + lost
+        self.power_mw[rx] = new
+        self.power_comp_mw[rx] = comp
+        return new + comp
 
     # ------------------------------------------------------------------ end of a frame
-    def end(self, sig: Signal) -> tuple[np.ndarray, np.ndarray]:
-        """The frame ``sig`` leaves the air: ``(decoded, errored)`` node arrays — nodes that
-        decoded it, and nodes that had locked onto it and lost it to interference."""
-        rx = sig.receivers
+    def end(self, sig: Signal) -> tuple[list[int], list[int]]:
+        """The frame ``sig`` leaves the air: ``(decoded, errored)`` nodes in increasing
+        order — nodes that decoded it, and nodes that had locked onto it and lost it to
+        interference."""
+        decoded, errored = self._leave_vector(sig) if self.vectorised else self._leave_loop(sig)
+        self.lost += len(errored)
+        return decoded, errored
+
+    def _leave_loop(self, sig: Signal) -> tuple[list[int], list[int]]:
+        decoded: list[int] = []
+        errored: list[int] = []
+        n_signals, lock, lock_ok = self.n_signals, self.lock, self.lock_ok
+        serial = sig.serial
+        for r, pr in zip(sig.receivers, sig.power_mw, strict=True):
+            left = n_signals[r] - 1
+            n_signals[r] = left
+            if left == 0:
+                # a node with no frame left hears nothing: clear what rounding left
+                self.power_mw[r] = 0.0
+                self.power_comp_mw[r] = 0.0
+            else:
+                self._add_power(r, -pr)
+            if lock[r] == serial:
+                lock[r] = -1
+                if lock_ok[r]:
+                    decoded.append(r)
+                else:
+                    errored.append(r)
+        return decoded, errored
+
+    def _leave_vector(self, sig: Signal) -> tuple[list[int], list[int]]:
+        rx = cast(np.ndarray, sig.receivers)
         if rx.size == 0:
-            return rx, rx
+            return [], []
         left = self.n_signals[rx] - 1
         self.n_signals[rx] = left
-        self._add_power(rx, -sig.power_mw)
-        # a node with no frame left hears nothing: clear what rounding left
+        self._add_power_many(rx, -cast(np.ndarray, sig.power_mw))
         silent = rx[left == 0]
         self.power_mw[silent] = 0.0
         self.power_comp_mw[silent] = 0.0
         mine = self.lock[rx] == sig.serial
         if not mine.any():
-            return rx[:0], rx[:0]
+            return [], []
         ok = self.lock_ok[rx]
         decoded = rx[mine & ok]
         errored = rx[mine & ~ok]
         self.lock[rx[mine]] = -1
-        self.lost += errored.size
-        return decoded, errored
+        return decoded.tolist(), errored.tolist()
 
     def medium_free_at(self, node: int) -> float:
         """When the medium last turned (or will turn) idle at ``node`` by CCA (s)."""
