@@ -54,7 +54,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal, cast
+from typing import Any, Literal, cast
 
 import numpy as np
 
@@ -72,6 +72,9 @@ Bookkeeping = Literal["auto", "loop", "vector"]
 #: receivers only add interference, the loop is no slower at ~117 nodes reached per frame
 #: and the vectorised form is faster at ~187).
 VECTOR_MIN_RECEIVERS = 150
+
+#: A per-node bookkeeping array: a numpy array (vectorised bookkeeping) or a list (loop).
+PerNode = Any
 
 #: Thermal noise over the 22 MHz DSSS channel with a 7 dB noise figure, dBm (ns-3 default).
 THERMAL_NOISE_DBM = -174.0 + 10.0 * math.log10(22e6) + 7.0
@@ -156,15 +159,15 @@ class SinrPhy:
         # of the medium busy by CCA (s). numpy arrays for the vectorised bookkeeping, lists
         # (cheap to read and write one entry at a time) for the loop.
         if self.vectorised:
-            self.power_mw = np.zeros(n)
-            self.power_comp_mw = np.zeros(n)
-            self.n_signals = np.zeros(n, dtype=np.int64)
-            self.lock = np.full(n, -1, dtype=np.int64)
-            self.lock_mw = np.zeros(n)
-            self.lock_thr = np.zeros(n)
-            self.lock_ok = np.zeros(n, dtype=bool)
-            self.tx_until = np.full(n, -np.inf)
-            self.cca_until = np.full(n, -np.inf)
+            self.power_mw: PerNode = np.zeros(n)
+            self.power_comp_mw: PerNode = np.zeros(n)
+            self.n_signals: PerNode = np.zeros(n, dtype=np.int64)
+            self.lock: PerNode = np.full(n, -1, dtype=np.int64)
+            self.lock_mw: PerNode = np.zeros(n)
+            self.lock_thr: PerNode = np.zeros(n)
+            self.lock_ok: PerNode = np.zeros(n, dtype=bool)
+            self.tx_until: PerNode = np.full(n, -np.inf)
+            self.cca_until: PerNode = np.full(n, -np.inf)
         else:
             self.power_mw = [0.0] * n
             self.power_comp_mw = [0.0] * n
