@@ -100,6 +100,9 @@ MAX_NODES = 200
 #: leaves the neighbours two intervals of silence, the whole neighbour lifetime: started
 #: together, 20 nodes lost 4-15 neighbours in the first 3 s (bench_live_timers, SCHED_RR).
 START_SPREAD_S = 1.0
+#: Seconds the capture gets after the last frame before it is stopped: over libpcap's
+#: 250 ms block timeout (TPACKET_V3), so the last block reaches the file.
+CAPTURE_DRAIN_S = 0.6
 #: Upper bound of ``link_delay_ms`` (ms): a MANET link, not a satellite hop.
 MAX_LINK_DELAY_MS = 10_000.0
 
@@ -778,6 +781,10 @@ class Emulation:
             plane.close()
         if self._capture is not None:
             if self._capture.poll() is None:
+                # libpcap hands dumpcap its packets in blocks retired after a read timeout
+                # (250 ms), and SIGTERM drops a block not yet retired: with every sender
+                # stopped, wait for the last one, or the final frames miss the capture
+                time.sleep(CAPTURE_DRAIN_S)
                 self._capture.send_signal(signal.SIGTERM)
                 try:
                     self._capture.wait(timeout=10.0)
