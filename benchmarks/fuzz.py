@@ -82,7 +82,7 @@ def _target(name: str):
     return {
         "cli_args": (t.cli_args(), t.run_cli),
         "config_files": (t.config_files(), t.check_config_file),
-        "simulation_pipeline": (t.mutated(t.VALID_SIMULATION), t.check_simulation_config),
+        "simulation_pipeline": (t.simulation_configs(), t.check_simulation_config),
         "tracking_config": (t.mutated(t.VALID_TRACKING), t.check_tracking_config),
         "campaign_config": (t.mutated(t.VALID_CAMPAIGN), t.check_campaign_config),
         "node_config": (t.mutated(t.VALID_NODE), t.check_node_config),
@@ -98,7 +98,7 @@ def _warm_up_cases(name: str) -> list:
     return {
         "cli_args": [["simulate"], ["track"], ["campaign", "run", "quick"], ["view", "."]],
         "config_files": [(command, make()) for command, make in t.VALID_FILES.items()],
-        "simulation_pipeline": [t.VALID_SIMULATION],
+        "simulation_pipeline": [t.VALID_SIMULATION, t.VALID_SIMULATION_NS3],
         "tracking_config": [t.VALID_TRACKING],
         "campaign_config": [t.VALID_CAMPAIGN],
         "node_config": [t.VALID_NODE],

@@ -207,6 +207,31 @@ VALID_SIMULATION = {
     "protocol": {"name": "aodv", "params": {"hello_interval_s": 1.0}},
     "area": {"width_m": 500.0, "height_m": 500.0},
 }
+#: The same scenario under ``dcf`` with every ns-3 3.44 AODV switch on (the departures that
+#: ``validate_ns3.py --ns3-aodv`` reproduces), so mutations reach those code paths too.
+VALID_SIMULATION_NS3 = {
+    **VALID_SIMULATION,
+    "link": {"mac": "dcf"},
+    "protocol": {
+        "name": "aodv",
+        "params": {
+            "hello_mode": "all",
+            "seq_on_break": "unchanged",
+            "rrep_forwarding": "every",
+            "link_failure_scope": "neighbour-list",
+            "hello_deferral": "after-rreq",
+            "hello_start_spread_s": 0.1,
+            "control_unicast": "via-route",
+        },
+    },
+}
+
+
+def simulation_configs() -> st.SearchStrategy[dict[str, Any]]:
+    """Mutations of the RFC scenario and of its ns-3-switches twin."""
+    return st.one_of(mutated(VALID_SIMULATION), mutated(VALID_SIMULATION_NS3))
+
+
 VALID_TRACKING = {"runs": 2, "duration_s": 60.0, "seed": 1, "estimators": ["ekf"], "particles": 50}
 VALID_NODE = {
     "protocol": {"name": "aodv", "params": {"hello_interval_s": 1.0}},

@@ -23,7 +23,7 @@ def test_cli_arguments(argv, tmp_path_factory) -> None:
         targets.run_cli(argv)
 
 
-@given(data=targets.mutated(targets.VALID_SIMULATION))
+@given(data=targets.simulation_configs())
 def test_simulation_pipeline_on_mutated_configs(data) -> None:
     targets.check_simulation_config(data)
 
