@@ -314,17 +314,17 @@ def protocol_costs(
         for seed in range(1, seeds + 1):
             for _label, name, params in runs:  # warm imports and caches
                 simulate(scenario(nodes, 5.0, seed, mac, name, params))
-            base = base_calls = None
-            for label, name, params in runs:
-                cfg = scenario(nodes, duration_s, seed, mac, name, params)
-                metrics, _wall, cpu = timed(cfg, "auto", repeat)
-                base = cpu if base is None else base
+            cfgs = [scenario(nodes, duration_s, seed, mac, n, p) for _, n, p in runs]
+            # every run timed before any is profiled: a cProfile run between timed ones
+            # left the later ones slower (aodv+hellos 3.27x instead of 2.55x, idle machine)
+            timings = [timed(cfg, "auto", repeat) for cfg in cfgs]
+            counts = [python_calls(cfg) for cfg in cfgs] if calls else []
+            base, base_calls = timings[0][2], (counts[0] if counts else 1)
+            for i, ((label, _name, _params), (metrics, _wall, cpu)) in enumerate(
+                zip(runs, timings, strict=True)
+            ):
                 frames = metrics["frames_on_air"]
-                extra = ""
-                if calls:
-                    n_calls = python_calls(cfg)
-                    base_calls = n_calls if base_calls is None else base_calls
-                    extra = f" {n_calls:10d} {n_calls / base_calls:7.2f}"
+                extra = f" {counts[i]:10d} {counts[i] / base_calls:7.2f}" if calls else ""
                 print(
                     f"{nodes:5d} {seed:4d} {mac:>5} {label:>11} {cpu:7.2f} {cpu / base:7.2f} "
                     f"{frames:7d} {cpu / frames * 1e6:8.1f} {metrics['pdr']:5.2f}{extra}",
