@@ -62,21 +62,13 @@ from typing import Any
 
 import numpy as np
 
+from ugvnet.routing.aodv.params import NS3_AODV_SWITCHES
+
 #: Ports: AODV (RFC 3561 §10) and the CBR sink (ugvnet's traffic.port default).
 AODV_PORT = 654
 #: Number of evenly spaced instants (0 .. duration) at which positions are compared, on top
 #: of every packet generation instant.
 MOTION_SAMPLES = 21
-#: ugvnet ``AodvParams`` that reproduce ns-3 3.44's departures from RFC 3561 (``--ns3-aodv``;
-#: docs/ns3-validation.md, "Packet by packet", items 2, 3, 6, 7 and 8).
-NS3_AODV_SWITCHES: dict[str, Any] = {
-    "seq_on_break": "unchanged",
-    "rrep_forwarding": "every",
-    "link_failure_scope": "neighbour-list",
-    "hello_deferral": "after-rreq",
-    "hello_start_spread_s": 0.1,
-    "control_unicast": "via-route",
-}
 #: Bump when the ns-3 side changes, so that cached results are not reused.
 NS3_SIDE_VERSION = 1
 #: ns-3 ARP variants (the ``--arp`` names): ``static`` fills every ARP cache with permanent

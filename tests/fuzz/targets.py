@@ -13,6 +13,7 @@ from typing import Any
 from hypothesis import strategies as st
 
 from ugvnet.errors import InputError
+from ugvnet.routing.aodv.params import NS3_AODV_SWITCHES
 
 # --------------------------------------------------------------------------- CLI arguments
 
@@ -214,15 +215,7 @@ VALID_SIMULATION_NS3 = {
     "link": {"mac": "dcf"},
     "protocol": {
         "name": "aodv",
-        "params": {
-            "hello_mode": "all",
-            "seq_on_break": "unchanged",
-            "rrep_forwarding": "every",
-            "link_failure_scope": "neighbour-list",
-            "hello_deferral": "after-rreq",
-            "hello_start_spread_s": 0.1,
-            "control_unicast": "via-route",
-        },
+        "params": {"hello_mode": "all", **NS3_AODV_SWITCHES},
     },
 }
 

@@ -20,6 +20,18 @@ LinkFailureScope = Literal["any", "neighbour-list"]
 HelloDeferral = Literal["rfc", "after-rreq"]
 ControlUnicast = Literal["direct", "via-route"]
 
+#: The ``AodvParams`` fields and values that reproduce ns-3 3.44's departures from RFC 3561
+#: (docs/ns3-validation.md, "Packet by packet", items 2, 3, 6, 7 and 8); the defaults stay
+#: the RFC's. ``benchmarks/validate_ns3.py --ns3-aodv`` and the fuzz targets use them.
+NS3_AODV_SWITCHES: dict[str, str | float] = {
+    "seq_on_break": "unchanged",
+    "rrep_forwarding": "every",
+    "link_failure_scope": "neighbour-list",
+    "hello_deferral": "after-rreq",
+    "hello_start_spread_s": 0.1,
+    "control_unicast": "via-route",
+}
+
 
 class AodvParams(StrictModel):
     """RFC 3561 §10 configuration parameters plus the few choices the RFC leaves open.
