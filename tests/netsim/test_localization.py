@@ -11,6 +11,7 @@ from ugvnet.netsim.localization import (
     BatchedLocalizer,
     LocalizationParams,
     estimate_events,
+    lifetime_errors,
     true_states,
 )
 
@@ -133,3 +134,68 @@ def test_the_services_estimator_takes_its_own_settings() -> None:
     with pytest.raises(InputError) as info:
         run({"particles": 30}, estimator="ekf")
     assert info.value.field == "estimator_params.ekf.particles"
+
+
+def _lifetime_error_by_walking(times, positions, t0, a, b, predicted, range_m, cap_s):
+    """One prediction's error, or None when censored, by walking the steps one by one
+    (the definition in :func:`lifetime_errors`' docstring, written as a scalar loop)."""
+    k = next((k for k, t in enumerate(times) if t >= t0), len(times))
+    start = k
+    for k in range(start, len(times)):
+        d = float(np.hypot(*(positions[k, a] - positions[k, b])))
+        if d > range_m:
+            if k == start:
+                crossing = times[k]
+            else:
+                d_prev = float(np.hypot(*(positions[k - 1, a] - positions[k - 1, b])))
+                frac = (range_m - d_prev) / (d - d_prev) if d > d_prev else 0.0
+                frac = min(max(frac, 0.0), 1.0)
+                crossing = times[k - 1] + frac * (times[k] - times[k - 1])
+            return min(predicted, cap_s) - min(max(crossing - t0, 0.0), cap_s)
+    if times[-1] - t0 >= cap_s:
+        return min(predicted, cap_s) - cap_s
+    return None
+
+
+@pytest.mark.parametrize("cap_s", [np.inf, 4.0])
+def test_lifetime_errors_match_a_step_by_step_walk(cap_s: float) -> None:
+    rng = np.random.default_rng(7)
+    times = np.arange(40) * 0.5
+    positions = np.cumsum(rng.normal(0.0, 40.0, (40, 6, 2)), axis=0) + 150.0
+    n_pred = 300  # many predictions about few links, as a run makes them
+    a = rng.integers(0, 6, n_pred)
+    b = (a + rng.integers(1, 6, n_pred)) % 6
+    t0 = rng.uniform(-1.0, 21.0, n_pred)
+    predicted = rng.uniform(0.0, 10.0, n_pred)
+    expected = [
+        _lifetime_error_by_walking(times, positions, *args, 250.0, cap_s)
+        for args in zip(t0, a, b, predicted, strict=True)
+    ]
+    for chunk in (2048, 2):  # links in one block or in many
+        errors, censored = lifetime_errors(
+            times, positions, t0, a, b, predicted, 250.0, cap_s, chunk=chunk
+        )
+        known = [e for e in expected if e is not None]
+        assert censored == len(expected) - len(known) > 0
+        np.testing.assert_allclose(errors, known, rtol=0, atol=1e-9)
+
+
+def test_lifetime_error_of_nodes_moving_apart_at_constant_speed() -> None:
+    # b moves away from a at 10 m/s from 200 m: out of the 250 m range at t = 5 s.
+    times = np.arange(0.0, 10.01, 1.0)
+    positions = np.zeros((times.size, 2, 2))
+    positions[:, 1, 0] = 200.0 + 10.0 * times
+    errors, censored = lifetime_errors(
+        times,
+        positions,
+        np.array([0.0, 2.5]),
+        np.array([0, 1]),
+        np.array([1, 0]),
+        np.array([4.0, 3.0]),
+        250.0,
+    )
+    assert censored == 0
+    np.testing.assert_allclose(errors, [4.0 - 5.0, 3.0 - 2.5], atol=1e-12)
+    assert lifetime_errors(
+        times, positions, np.zeros(0), np.zeros(0, int), np.zeros(0, int), np.zeros(0), 250.0
+    )[0].shape == (0,)

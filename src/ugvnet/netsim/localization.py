@@ -297,34 +297,56 @@ def lifetime_errors(
     clipped to ``cap_s``. A prediction whose link neither broke before the last step nor
     lasted ``cap_s`` is censored (no actual value): it is left out and counted.
 
-    Returns (errors (M,), number censored). Vectorised over predictions in chunks.
+    Returns (errors (M,), number censored), in prediction order.
+
+    A run makes many predictions about few links (a 100-node ``locpred-let`` run: about
+    70 000 predictions, one per Hello heard, on a few thousand links), so the distance
+    series (K,) and the "next step out of range at or after step k" table (K + 1,) are
+    computed once per distinct link, ``chunk`` links at a time, and each prediction only
+    looks its answer up: O(K x links + predictions) instead of O(K x predictions).
     """
     K = times_s.shape[0]
-    errors: list[np.ndarray] = []
-    censored = 0
-    for lo in range(0, pred_t_s.shape[0], chunk):
-        t0 = pred_t_s[lo : lo + chunk]
-        a, b = node_a[lo : lo + chunk], node_b[lo : lo + chunk]
-        d = np.linalg.norm(positions_m[:, a] - positions_m[:, b], axis=-1)  # (K, P)
-        k_start = np.searchsorted(times_s, t0, side="left")  # first step at or after t0
-        steps = np.arange(K)[:, None]
-        out_of_range = (d > range_m) & (steps >= k_start[None, :])
-        broke = out_of_range.any(axis=0)
-        k_out = np.argmax(out_of_range, axis=0)
-        k_prev = np.maximum(k_out - 1, 0)
-        cols = np.arange(t0.shape[0])
-        d0, d1 = d[k_prev, cols], d[k_out, cols]
-        tp, tk = times_s[k_prev], times_s[k_out]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            frac = np.where(d1 > d0, (range_m - d0) / (d1 - d0), 0.0)
-        crossing = np.where(k_out > k_start, tp + np.clip(frac, 0.0, 1.0) * (tk - tp), tk)
-        actual = np.where(broke, np.maximum(crossing - t0, 0.0), np.inf)
-        lasted_cap = ~broke & (times_s[-1] - t0 >= cap_s)
-        known = broke | lasted_cap
-        censored += int(np.sum(~known))
-        pred = np.minimum(predicted_s[lo : lo + chunk], cap_s)
-        errors.append((pred - np.minimum(actual, cap_s))[known])
-    return (np.concatenate(errors) if errors else np.zeros(0)), censored
+    n = positions_m.shape[1] if positions_m.ndim == 3 else 0
+    if pred_t_s.shape[0] == 0:
+        return np.zeros(0), 0
+    links, link_of = np.unique(
+        node_a.astype(np.int64) * n + node_b.astype(np.int64), return_inverse=True
+    )
+    link_of = link_of.reshape(-1)
+    d_out = np.empty(pred_t_s.shape[0])  # distance at the first step out of range
+    d_before = np.empty(pred_t_s.shape[0])  # ... and at the step before it
+    k_out = np.zeros(pred_t_s.shape[0], dtype=np.int64)  # 0 where the link never broke
+    broke = np.zeros(pred_t_s.shape[0], dtype=bool)
+    k_start = np.searchsorted(times_s, pred_t_s, side="left")  # first step at or after t0
+    order = np.argsort(link_of, kind="stable")
+    bounds = np.searchsorted(link_of[order], np.arange(0, links.shape[0] + chunk, chunk))
+    steps = np.arange(K)[:, None]
+    for c, lo in enumerate(range(0, links.shape[0], chunk)):
+        ids = links[lo : lo + chunk]
+        a, b = ids // n, ids % n
+        d = np.linalg.norm(positions_m[:, a] - positions_m[:, b], axis=-1)  # (K, L)
+        # next_out[k, l]: the first step >= k at which link l is out of range (K: none)
+        next_out = np.full((K + 1, ids.shape[0]), K, dtype=np.int64)
+        next_out[:K] = np.where(d > range_m, steps, K)
+        next_out = np.minimum.accumulate(next_out[::-1], axis=0)[::-1]
+        sel = order[bounds[c] : bounds[c + 1]]  # the predictions about these links
+        col = link_of[sel] - lo
+        first = next_out[k_start[sel], col]
+        hit = first < K
+        k = np.where(hit, first, 0)
+        broke[sel], k_out[sel] = hit, k
+        d_out[sel] = d[k, col]
+        d_before[sel] = d[np.maximum(k - 1, 0), col]
+    k_prev = np.maximum(k_out - 1, 0)
+    tp, tk = times_s[k_prev], times_s[k_out]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        frac = np.where(d_out > d_before, (range_m - d_before) / (d_out - d_before), 0.0)
+    crossing = np.where(k_out > k_start, tp + np.clip(frac, 0.0, 1.0) * (tk - tp), tk)
+    actual = np.where(broke, np.maximum(crossing - pred_t_s, 0.0), np.inf)
+    lasted_cap = ~broke & (times_s[-1] - pred_t_s >= cap_s)
+    known = broke | lasted_cap
+    pred = np.minimum(predicted_s, cap_s)
+    return (pred - np.minimum(actual, cap_s))[known], int(np.sum(~known))
 
 
 def _summary(x: np.ndarray) -> dict[str, Any]:
