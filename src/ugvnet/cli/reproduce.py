@@ -11,12 +11,17 @@ unless ``--reuse-stale`` keeps them (the report then marks them).
 from __future__ import annotations
 
 import sys
+import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any, TypeVar
 
 import typer
 
 from ugvnet.errors import InputError
+
+T = TypeVar("T")
 
 #: Tracking realizations: the paper averages over 100 (a few seconds).
 TRACKING_RUNS = 100
@@ -63,25 +68,32 @@ def reproduce(
     out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
 
-    typer.echo(f"tracking study (§5.1, Figs 4-6, preset {tracking_preset}) ...", err=True)
-    with Heartbeat(
-        "reproduce", lambda: f"tracking study (§5.1), {tracking_config.runs} realizations"
-    ):
-        run = run_stored_tracking(
-            tracking_config, tracking_preset, out / "tracking", write_tracking_outputs, reuse_stale
-        )
     typer.echo(
-        "  "
-        + ("run" if run.executed else "reused (stale, --reuse-stale)" if run.stale else "reused"),
+        f"tracking study (§5.1, Figs 4-6, preset {tracking_preset}), beside the campaign ...",
         err=True,
     )
-    tracking = tracking_report(out / "tracking")
+    tracking_run = _in_background(
+        "ugvnet-tracking-study",
+        lambda: run_stored_tracking(
+            tracking_config, tracking_preset, out / "tracking", write_tracking_outputs, reuse_stale
+        ),
+    )
 
     typer.echo(f"network campaign '{campaign.name}' (§5.2, Figs 7-14) ...", err=True)
     campaign_dir = out / "campaign"
     outcome = run_with_progress(
         campaign, campaign_dir, jobs, dask, resume_hint, reuse_stale=reuse_stale
     )
+    with Heartbeat(
+        "reproduce", lambda: f"tracking study (§5.1), {tracking_config.runs} realizations"
+    ):
+        run = tracking_run()
+    typer.echo(
+        "tracking study: "
+        + ("run" if run.executed else "reused (stale, --reuse-stale)" if run.stale else "reused"),
+        err=True,
+    )
+    tracking = tracking_report(out / "tracking")
     view_sections = []
     # The view's runs are recorded in worker processes while this one draws the figures.
     with _view_recording(campaign, outcome.runs, campaign_dir, jobs) as recording:
@@ -145,6 +157,36 @@ def reproduce(
         typer.echo(f"report: {index}")
         exit_on_failures(outcome)
     return index
+
+
+def _in_background(name: str, work: Callable[[], T]) -> Callable[[], T]:
+    """Start ``work()`` in a daemon thread; the returned function waits for it and returns
+    its value (or raises its exception).
+
+    ``reproduce`` runs the tracking study this way while the campaign's workers start and
+    run: the parent process is otherwise idle then, and the study (a few seconds of NumPy
+    and Agg figures, :mod:`ugvnet.report.tracking_figures` uses no pyplot state) no longer
+    leaves a core idle before the campaign. A daemon thread, so Ctrl-C during the campaign
+    does not wait for it; an interrupted study leaves no ``record.json`` and is rerun
+    (:func:`~ugvnet.experiments.tracking_run.run_stored_tracking`)."""
+    box: dict[str, Any] = {}
+
+    def target() -> None:
+        try:
+            box["value"] = work()
+        except BaseException as exc:  # noqa: BLE001 - re-raised in the waiting thread
+            box["error"] = exc
+
+    thread = threading.Thread(target=target, name=name, daemon=True)
+    thread.start()
+
+    def wait() -> T:
+        thread.join()
+        if "error" in box:
+            raise box["error"]
+        return box["value"]
+
+    return wait
 
 
 def _view_recording(campaign, runs, campaign_dir: Path, jobs: int | None):
