@@ -199,7 +199,7 @@ def estimate_events(state: GaussianState) -> list[LocationEstimate]:
     step makes N x 7 tuples, and a per-node comprehension spent 1.6x as long on them."""
     n, dim = state.x.shape
     rows = map(tuple, state.P.reshape(n * dim, dim).tolist())
-    covariances = zip(*[rows] * dim)  # the same iterator dim times: dim rows per node
+    covariances = zip(*[rows] * dim, strict=True)  # one iterator dim times: dim rows a node
     return list(map(LocationEstimate, map(tuple, state.x.tolist()), covariances))
 
 
