@@ -29,9 +29,6 @@ from collections import Counter
 from typing import Any
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
-from scipy.spatial import cKDTree
 
 from ugvnet.routing.base import DataPacket, DropReason
 
@@ -218,6 +215,10 @@ def component_labels(positions_m: np.ndarray, range_m: float) -> np.ndarray:
     """Connected-component label of each node in the unit-disk graph of ``positions_m``
     (N, 2): nodes are linked when at most ``range_m`` apart (k-d tree + sparse graph)."""
     n = positions_m.shape[0]
+    from scipy.sparse import coo_matrix  # here: every configuration load imports this module
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
     pairs = cKDTree(positions_m).query_pairs(range_m, output_type="ndarray")
     graph = coo_matrix(
         (np.ones(len(pairs), dtype=np.int8), (pairs[:, 0], pairs[:, 1])), shape=(n, n)

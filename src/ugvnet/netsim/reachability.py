@@ -57,9 +57,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from pydantic import Field
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
-from scipy.spatial import cKDTree
 
 from ugvnet.config_io import StrictModel
 from ugvnet.netsim.metrics import DENSE_REACHABILITY_MAX_NODES
@@ -185,6 +182,8 @@ def _pairs_per_sample(samples: np.ndarray, radius_m: float) -> Iterator[tuple[np
             k, a, b = np.nonzero((np.abs(z[:, :, None] - z[:, None, :]) <= radius_m) & upper)
             yield lo + k, a, b
     else:
+        from scipy.spatial import cKDTree  # here: every configuration load imports this module
+
         for sample, pos in enumerate(samples):
             pairs = cKDTree(pos).query_pairs(radius_m, output_type="ndarray")
             yield np.full(len(pairs), sample), pairs[:, 0], pairs[:, 1]
@@ -194,6 +193,9 @@ def _block_labels(rows: list[np.ndarray], cols: list[np.ndarray], blocks: int, n
     """Per-block connected-component labels, shape ``(blocks, n)``, each block's from 0, of
     one graph whose node ``k * n + v`` is node ``v`` of block ``k`` (edges stay in a block,
     so its components are the blocks' components; one sparse call for all of them)."""
+    from scipy.sparse import coo_matrix  # here: keeps SciPy out of every CLI start
+    from scipy.sparse.csgraph import connected_components
+
     r = np.concatenate(rows) if rows else np.zeros(0, dtype=np.int64)
     c = np.concatenate(cols) if cols else np.zeros(0, dtype=np.int64)
     graph = coo_matrix((np.ones(r.size, dtype=np.int8), (r, c)), shape=(blocks * n,) * 2)
