@@ -49,13 +49,7 @@ def reproduce(
     from ugvnet.cli.options import check_output_dir
     from ugvnet.estimation.config import load_tracking_config
     from ugvnet.experiments.config import load_campaign
-    from ugvnet.experiments.tracking_run import run_stored_tracking
     from ugvnet.progress import Heartbeat
-    from ugvnet.report import html as H
-    from ugvnet.report.campaign_report import campaign_report, claims_table, versions_section
-    from ugvnet.report.tracking_figures import write_tracking_outputs
-    from ugvnet.report.tracking_report import tracking_report
-    from ugvnet.report.verdicts import LEVELS
 
     if tracking_runs is not None and not 1 <= tracking_runs <= 1_000_000:
         raise InputError("--tracking-runs", tracking_runs, "a whole number from 1 to 1000000")
@@ -74,9 +68,7 @@ def reproduce(
     )
     tracking_run = _in_background(
         "ugvnet-tracking-study",
-        lambda: run_stored_tracking(
-            tracking_config, tracking_preset, out / "tracking", write_tracking_outputs, reuse_stale
-        ),
+        lambda: _stored_tracking(tracking_config, tracking_preset, out / "tracking", reuse_stale),
     )
 
     typer.echo(f"network campaign '{campaign.name}' (§5.2, Figs 7-14) ...", err=True)
@@ -93,6 +85,13 @@ def reproduce(
         + ("run" if run.executed else "reused (stale, --reuse-stale)" if run.stale else "reused"),
         err=True,
     )
+    # Imported only now (the tracking thread has loaded Matplotlib and SciPy meanwhile), so
+    # that the campaign's workers start without waiting for them.
+    from ugvnet.report import html as H
+    from ugvnet.report.campaign_report import campaign_report, claims_table, versions_section
+    from ugvnet.report.tracking_report import tracking_report
+    from ugvnet.report.verdicts import LEVELS
+
     tracking = tracking_report(out / "tracking")
     view_sections = []
     # The view's runs are recorded in worker processes while this one draws the figures.
@@ -157,6 +156,16 @@ def reproduce(
         typer.echo(f"report: {index}")
         exit_on_failures(outcome)
     return index
+
+
+def _stored_tracking(config, preset: str, folder: Path, reuse_stale: bool):
+    """:func:`~ugvnet.experiments.tracking_run.run_stored_tracking` with the report's
+    figures; its imports (SciPy's statistics, Matplotlib: seconds) happen here, in the
+    tracking thread, not before the campaign starts."""
+    from ugvnet.experiments.tracking_run import run_stored_tracking
+    from ugvnet.report.tracking_figures import write_tracking_outputs
+
+    return run_stored_tracking(config, preset, folder, write_tracking_outputs, reuse_stale)
 
 
 def _in_background(name: str, work: Callable[[], T]) -> Callable[[], T]:
