@@ -159,3 +159,19 @@ def test_a_campaign_with_failed_runs_exits_1_with_the_count(tmp_path, monkeypatc
     assert info.value.code == 1
     err = capsys.readouterr().err
     assert "1 of 3 runs failed" in err and "Traceback" not in err
+
+
+def test_workers_freeze_the_preloaded_modules_and_collect_young_garbage_less_often() -> None:
+    import gc
+
+    from ugvnet.experiments.backends import WORKER_GC_THRESHOLD, stop_pool, worker_pool
+
+    pool = worker_pool(1)
+    try:
+        threshold = pool.submit(gc.get_threshold).result(timeout=120)
+        frozen = pool.submit(gc.get_freeze_count).result(timeout=120)
+    finally:
+        stop_pool(pool, finished=True)
+    # the older generations keep this interpreter's thresholds; only the young one waits longer
+    assert threshold == (WORKER_GC_THRESHOLD, *gc.get_threshold()[1:])
+    assert frozen > 10_000  # the simulator's modules, preloaded by the forkserver

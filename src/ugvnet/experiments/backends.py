@@ -122,13 +122,26 @@ def _die_with(parent_pid: int) -> None:
     threading.Thread(target=watch, name="ugvnet-parent-watch", daemon=True).start()
 
 
+#: A worker's youngest-generation garbage-collection threshold (CPython's default: 700
+#: container allocations). A ``locpred-let`` run allocates about 1100 tuples per filter
+#: step (each node's estimate, which its router keeps until the next), so with the default
+#: a 125-node run collected 358 times young, 32 times middle-aged and twice fully: 0.29 s
+#: of its 5 s of CPU; with this threshold, twice young, 0.04 s (``gc.callbacks`` timed with
+#: the process clock; ``locpred`` 0.07 -> 0 s, ``aodv`` 0.01 -> 0 s). The cyclic garbage
+#: waits a little longer: at most this many objects.
+WORKER_GC_THRESHOLD = 50_000
+
+
 def _init_worker(parent_pid: int) -> None:
     """Worker initializer: :func:`_die_with` the campaign process, then freeze what is
     loaded (the preloaded modules, about 1e5 objects) out of the cyclic garbage collector,
     so its full collections during a run stop walking them: 0.15 -> 0.04 s of a 100-node
-    ``locpred-let`` run (measured with ``gc.callbacks``). Nothing frozen is ever garbage."""
+    ``locpred-let`` run (measured with ``gc.callbacks``). Nothing frozen is ever garbage.
+    Then raise the young generation's threshold to :data:`WORKER_GC_THRESHOLD`. Neither
+    changes a result: runs never depend on when memory is reclaimed."""
     _die_with(parent_pid)
     gc.freeze()
+    gc.set_threshold(WORKER_GC_THRESHOLD, *gc.get_threshold()[1:])
 
 
 class Backend(ABC):
