@@ -133,3 +133,26 @@ def test_help_lists_quick_and_full(flag) -> None:
         text=True,
     )
     assert flag in proc.stdout
+
+
+def test_background_work_returns_its_value_or_raises_its_error_when_awaited() -> None:
+    import threading
+
+    from ugvnet.cli.reproduce import _in_background
+    from ugvnet.errors import InputError
+
+    release = threading.Event()
+
+    def work() -> str:
+        release.wait(30)
+        return threading.current_thread().name
+
+    wait = _in_background("ugvnet-test-work", work)
+    release.set()  # the caller went on while the work waited
+    assert wait() == "ugvnet-test-work"
+
+    def failing() -> None:
+        raise InputError("--tracking-runs", 0, "a whole number from 1 to 1000000")
+
+    with pytest.raises(InputError, match="tracking-runs"):
+        _in_background("ugvnet-test-failing", failing)()
