@@ -208,12 +208,15 @@ SamplePositions()
 }
 
 // ---- optional per-packet event log (the "events" spec key; validate_ns3.py --fates) ----
-// One line per event: "T t node WHAT" an IPv4 datagram handed to the Wi-Fi device, "X t node
+// One line per event: "T t node WHAT" an IPv4 datagram handed to the Wi-Fi device, "L t node
+// WHAT via TO" one handed to the loopback instead (no valid route to node TO: AODV defers
+// it and may start a discovery for TO), "X t node
 // reason D index" an IPv4 drop of a data packet (Ipv4L3Protocol::DropReason), "M t node
 // reason WHAT to RECEIVER" a Wi-Fi MPDU dropped by the MAC (WifiMacDropReason, the
 // receiver's node or -1 for a broadcast). WHAT is "D index src
-// dst" for data, "Q orig dst id hop dst_seq unknown" for an RREQ, "P dst orig hop dst_seq
-// class" for an RREP (class: dest, inter or fwd), "E" RERR, "K" RREP-ACK, "H" Hello.
+// dst" for data, "Q orig dst id hop dst_seq unknown ttl" for an RREQ (ttl: the IP TTL),
+// "P dst orig hop dst_seq class" for an RREP (class: dest, inter or fwd), "E" RERR, "K"
+// RREP-ACK, "H" Hello.
 // Connecting trace sources draws no random numbers: the run is the same as without them.
 std::ofstream g_events;
 std::map<Mac48Address, uint32_t> g_mac_node; // a device's MAC address -> its node
@@ -267,7 +270,7 @@ Describe(Ptr<Packet> p, uint32_t node, bool received)
         p->RemoveHeader(q);
         o << "Q " << NodeOfAddress(q.GetOrigin()) << " " << NodeOfAddress(q.GetDst()) << " "
           << q.GetId() << " " << int(q.GetHopCount()) << " " << q.GetDstSeqno() << " "
-          << q.GetUnknownSeqno();
+          << q.GetUnknownSeqno() << " " << int(ip.GetTtl());
         break;
     }
     case aodv::AODVTYPE_RREP: {
@@ -307,19 +310,57 @@ Describe(Ptr<Packet> p, uint32_t node, bool received)
     return o.str();
 }
 
+// The routing-table entry of NODE's AODV for address TO as "flag expire_s hops" (flag UP,
+// DOWN or IN_SEARCH), or "none": read from PrintRoutingTable, which changes nothing.
+std::string
+RouteEntryText(uint32_t node, Ipv4Address to)
+{
+    Ptr<Ipv4RoutingProtocol> routing = g_nodes.Get(node)->GetObject<Ipv4>()->GetRoutingProtocol();
+    Ptr<aodv::RoutingProtocol> aodv = DynamicCast<aodv::RoutingProtocol>(routing);
+    if (!aodv)
+    {
+        return "none";
+    }
+    std::ostringstream table;
+    aodv->PrintRoutingTable(Create<OutputStreamWrapper>(&table), Time::S);
+    std::ostringstream name;
+    name << to;
+    std::istringstream lines(table.str());
+    std::string line;
+    while (std::getline(lines, line))
+    {
+        std::istringstream f(line);
+        std::string dst, gw, iface, flag, expire, hops;
+        if (f >> dst >> gw >> iface >> flag >> expire >> hops && dst == name.str())
+        {
+            return flag + " " + expire + " " + hops;
+        }
+    }
+    return "none";
+}
+
 void
 EventTx(std::string context, Ptr<const Packet> packet, Ptr<Ipv4> ipv4, uint32_t interface)
 {
-    if (interface == 0) // the loopback: AODV defers a packet without a route through it
+    uint32_t node = NodeOfContext(context);
+    Ipv4Header ip;
+    packet->PeekHeader(ip);
+    std::string what = Describe(packet->Copy(), node, false);
+    if (what.empty())
     {
         return;
     }
-    uint32_t node = NodeOfContext(context);
-    std::string what = Describe(packet->Copy(), node, false);
-    if (!what.empty())
+    if (interface == 0)
     {
-        g_events << "T " << Simulator::Now().GetSeconds() << " " << node << " " << what << "\n";
+        // The loopback: RouteOutput found no valid route to the IPv4 destination, so the
+        // datagram loops back to RouteInput and DeferredRouteOutput queues it (and calls
+        // SendRequest unless a discovery for that address is under way).
+        g_events << "L " << Simulator::Now().GetSeconds() << " " << node << " " << what
+                 << " via " << NodeOfAddress(ip.GetDestination()) << " "
+                 << RouteEntryText(node, ip.GetDestination()) << "\n";
+        return;
     }
+    g_events << "T " << Simulator::Now().GetSeconds() << " " << node << " " << what << "\n";
 }
 
 void
