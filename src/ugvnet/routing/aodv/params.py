@@ -19,9 +19,10 @@ RrepForwarding = Literal["rfc", "every"]
 LinkFailureScope = Literal["any", "neighbour-list"]
 HelloDeferral = Literal["rfc", "after-rreq"]
 ControlUnicast = Literal["direct", "via-route"]
+NeighbourRouteUpdate = Literal["rfc", "every-message"]
 
 #: The ``AodvParams`` fields and values that reproduce ns-3 3.44's departures from RFC 3561
-#: (docs/ns3-validation.md, "Packet by packet", items 2, 3, 6, 7 and 8); the defaults stay
+#: (docs/ns3-validation.md, "Packet by packet", items 2, 3, 6, 7, 8 and 10); the defaults stay
 #: the RFC's. ``benchmarks/validate_ns3.py --ns3-aodv`` and the fuzz targets use them.
 NS3_AODV_SWITCHES: dict[str, str | float] = {
     "seq_on_break": "unchanged",
@@ -30,6 +31,8 @@ NS3_AODV_SWITCHES: dict[str, str | float] = {
     "hello_deferral": "after-rreq",
     "hello_start_spread_s": 0.1,
     "control_unicast": "via-route",
+    "neighbour_route_update": "every-message",
+    "rrep_ack_for_neighbour": True,
 }
 
 
@@ -124,8 +127,36 @@ class AodvParams(StrictModel):
         (``DeferredRouteOutput``) and a route discovery for the neighbour starts
         (``SendRequest``); it goes out when a route appears and is dropped if the
         discovery fails. (ns-3 then sends it along that route; ugvnet sends it to the
-        neighbour.) RREP-ACKs stay direct (ns-3 has a route to their receiver: it has just
-        heard it). Only for comparisons with ns-3.
+        neighbour.) RREP-ACKs (§6.8) likewise; with ``neighbour_route_update = "rfc"``
+        the RREP they answer has just made the route to their receiver valid, so they go
+        at once. Only for comparisons with ns-3.
+    ``neighbour_route_update``
+        How a message from a neighbour updates the route entry for that neighbour.
+        ``"rfc"`` (default): an RREQ (§6.5) or RREP (§6.7) from it creates or refreshes a
+        valid one-hop route without a valid sequence number, revalidating a lost one;
+        Hellos as §6.9. ``"every-message"``: as ns-3 3.44, where ``RecvAodv`` calls
+        ``UpdateRouteToNeighbor`` for every AODV message (RREQ, duplicate or not, RREP,
+        Hello, RERR, RREP-ACK): with no entry it makes a valid one-hop entry without a
+        valid sequence number for ACTIVE_ROUTE_TIMEOUT; an entry that is one hop and has
+        a valid sequence number (a Hello made it) only gets its lifetime raised to at
+        least ACTIVE_ROUTE_TIMEOUT and keeps its state, so one that had expired or broken
+        *stays invalid*; any other entry becomes a valid one-hop route without a valid
+        sequence number, lifetime at least ACTIVE_ROUTE_TIMEOUT. Only a Hello
+        (``ProcessHello``: valid, lifetime at least ALLOWED_HELLO_LOSS * HELLO_INTERVAL,
+        also for an invalid entry), a first RREQ from the neighbour (``RecvRequest``:
+        valid, no valid sequence number, lifetime exactly ACTIVE_ROUTE_TIMEOUT) and an
+        RREP-ACK (``RecvReplyAck``: marked valid) revalidate it. With ``control_unicast =
+        "via-route"`` an RREP, RERR or RREP-ACK for such a neighbour then waits for a
+        route discovery for it: the trigger of most of ns-3's route discoveries by nodes
+        that are not a flow's source (docs/ns3-validation.md, item 10). Only for
+        comparisons with ns-3.
+    ``rrep_ack_for_neighbour``
+        Set the A flag on an intermediate node's RREP (§6.6.2) when the destination is
+        one hop away, as ns-3 3.44's ``SendReplyByIntermediateNode`` does ("we are
+        probably facing a unidirectional link"); the receiver answers with an RREP-ACK
+        (§6.8). ns-3 prepares the RREP-ACK timer on a copy of the route entry and never
+        starts it, so a missing RREP-ACK blacklists nobody here either (unlike
+        ``rrep_ack_required``). Off by default. Only for comparisons with ns-3.
     ``delete_period_k``
         K in DELETE_PERIOD = K * max(ACTIVE_ROUTE_TIMEOUT, HELLO_INTERVAL) (§10, K = 5).
     ``local_repair``
@@ -180,6 +211,8 @@ class AodvParams(StrictModel):
     hello_deferral: HelloDeferral = "rfc"
     hello_start_spread_s: float = Field(0.0, ge=0.0, le=3600.0)
     control_unicast: ControlUnicast = "direct"
+    neighbour_route_update: NeighbourRouteUpdate = "rfc"
+    rrep_ack_for_neighbour: bool = False
 
     @model_validator(mode="after")
     def _consistent(self) -> AodvParams:

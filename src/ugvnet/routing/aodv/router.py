@@ -226,6 +226,8 @@ class AodvRouter(Router):
         # control_unicast = "via-route" (AodvParams): neighbour -> [(payload, ttl)] waiting
         self._control_via_route = p.control_unicast == "via-route"
         self._control_waiting: dict[int, list[tuple[bytes, int]]] = {}
+        # neighbour_route_update = "every-message" (AodvParams): ns-3's UpdateRouteToNeighbor
+        self._ns3_neighbour_routes = p.neighbour_route_update == "every-message"
         # duplicates may skip decoding only when no subclass wants to see them
         self._fast_duplicates = type(self).on_duplicate_rreq is AodvRouter.on_duplicate_rreq
 
@@ -489,6 +491,8 @@ class AodvRouter(Router):
             fwd.precursors.add(rev.next_hop)
             rev.precursors.add(fwd.next_hop)
             rrep = _rrep_from_route(now, fwd, rreq.dest, rreq.orig)
+            if fwd.hop_count == 1 and p.rrep_ack_for_neighbour:  # ns-3 (AodvParams)
+                rrep = replace(rrep, ack_required=True)
             self.stats["rrep_sent"] += 1
             actions += self._send_rrep(now, rrep, rev.next_hop, None, rev.hop_count)
             if rreq.gratuitous:  # §6.6.3: tell the destination the way to the originator
@@ -596,6 +600,8 @@ class AodvRouter(Router):
     # ================================================================== events
     def _on_control(self, now: float, event: ControlReceived) -> list[Action]:
         sender = event.sender
+        if self._ns3_neighbour_routes:  # ns-3's RecvAodv, before it parses the message
+            self._ns3_update_route_to_neighbour(now, sender)
         # decoded and classified once per transmission, shared by all its receivers
         heard = hear_shared(event.payload)
         if self._fast_duplicates:
@@ -893,7 +899,8 @@ class AodvRouter(Router):
                 self.stats["rreq_blacklisted"] += 1
                 return False
             del self.blacklist[sender]
-        self._touch_neighbour_route(now, sender)
+        if not self._ns3_neighbour_routes:
+            self._touch_neighbour_route(now, sender)
         return True
 
     def _recv_rreq(self, now: float, rreq: Rreq, sender: int, ttl: int) -> list[Action]:
@@ -903,6 +910,8 @@ class AodvRouter(Router):
             self.stats["rreq_duplicates"] += 1
             return self.on_duplicate_rreq(now, rreq, sender, ttl)
         self.rreq_cache.add(rreq.orig, rreq.rreq_id, now)
+        if self._ns3_neighbour_routes:
+            return self._ns3_first_rreq(now, rreq, sender, ttl)
         if self._ns3_neighbours:  # ns-3's RecvRequest lists the sender of a first RREQ
             listed = self._ns3_list(sender, now, self._hello_lifetime_s)
             return listed + self.on_first_rreq(now, rreq, sender, ttl)
@@ -931,10 +940,14 @@ class AodvRouter(Router):
     def _recv_rrep(self, now: float, rrep: Rrep, sender: int) -> list[Action]:
         self.stats["rrep_received"] += 1
         actions: list[Action] = []
+        if not self._ns3_neighbour_routes:
+            self._touch_neighbour_route(now, sender)
         if rrep.ack_required:  # §6.8
             self.stats["rrep_ack_sent"] += 1
-            actions.append(SendControl(encode(RrepAck()), sender, 1, jitter=False))
-        self._touch_neighbour_route(now, sender)
+            if self._control_via_route:
+                actions += self._unicast_via_route(now, encode(RrepAck()), sender, 1)
+            else:
+                actions.append(SendControl(encode(RrepAck()), sender, 1, jitter=False))
         if rrep.dest == self.address or rrep.hop_count >= 255:
             return actions
         hop = rrep.hop_count + 1
@@ -994,6 +1007,10 @@ class AodvRouter(Router):
 
     def _recv_rrep_ack(self, now: float, ack: RrepAck, sender: int) -> list[Action]:
         self.stats["rrep_ack_received"] += 1
+        if self._ns3_neighbour_routes:  # ns-3's RecvReplyAck marks the entry valid
+            entry = self.routes.get(sender, now)
+            if entry is not None:
+                entry.state = ROUTE_VALID
         if sender in self._acks_pending:
             self._acks_pending.discard(sender)
             return [CancelTimer(("rrep_ack", sender))]
@@ -1067,7 +1084,10 @@ class AodvRouter(Router):
             usable = entry.state is ROUTE_VALID and entry.lifetime_s >= now  # is_valid
             entry.dest_seq, entry.valid_seq = hello.dest_seq, True
             entry.state, entry.next_hop, entry.hop_count = ROUTE_VALID, sender, 1
-            entry.lifetime_s = max(entry.lifetime_s, until) if usable else until
+            if usable or self._ns3_neighbour_routes:  # ns-3's ProcessHello: max, always
+                entry.lifetime_s = max(entry.lifetime_s, until)
+            else:
+                entry.lifetime_s = until
         if sender in self.discoveries or sender in self._buffer:  # (_route_available's test)
             actions += self._route_available(now, sender)
         more = self.on_hello(now, sender, hello)
@@ -1259,6 +1279,47 @@ class AodvRouter(Router):
             entry.state, entry.next_hop, entry.hop_count = ROUTE_VALID, neighbour, 1
             entry.valid_seq = False
             entry.lifetime_s = until
+
+    def _ns3_update_route_to_neighbour(self, now: float, neighbour: int) -> None:
+        """``neighbour_route_update = "every-message"``: ns-3 3.44's
+        ``RoutingProtocol::UpdateRouteToNeighbor``, run for every AODV message heard. A
+        one-hop entry with a valid sequence number only has its lifetime raised to
+        ACTIVE_ROUTE_TIMEOUT and keeps its state (an invalid one stays invalid); no
+        entry, or any other, becomes a valid one-hop route without a valid sequence
+        number for at least ACTIVE_ROUTE_TIMEOUT."""
+        until = now + self._art
+        entry = self.routes.get(neighbour, now)
+        if entry is None:
+            self.routes.put(RouteEntry(neighbour, 0, False, ROUTE_VALID, 1, neighbour, until))
+        elif entry.valid_seq and entry.hop_count == 1:
+            entry.lifetime_s = max(entry.lifetime_s, until)
+        else:
+            entry.state, entry.next_hop, entry.hop_count = ROUTE_VALID, neighbour, 1
+            entry.valid_seq = False
+            entry.lifetime_s = max(entry.lifetime_s, until)
+
+    def _ns3_first_rreq(self, now: float, rreq: Rreq, sender: int, ttl: int) -> list[Action]:
+        """A first RREQ with ``neighbour_route_update = "every-message"``. ns-3 3.44's
+        ``RecvRequest`` updates the reverse route, then makes the sender's entry a valid
+        one-hop route without a valid sequence number and a lifetime of exactly
+        ACTIVE_ROUTE_TIMEOUT, then answers or forwards. Here the sender's entry is set
+        first (the answer goes to the sender) and again after the reverse route when the
+        sender is the originator, so that the entry ends as ns-3 leaves it."""
+        self._ns3_neighbour_from_rreq(now, sender)
+        actions: list[Action] = []
+        if self._ns3_neighbours:  # ns-3's RecvRequest lists the sender of a first RREQ
+            actions = self._ns3_list(sender, now, self._hello_lifetime_s)
+        actions += self.on_first_rreq(now, rreq, sender, ttl)
+        if rreq.orig == sender:
+            self._ns3_neighbour_from_rreq(now, sender)
+        return actions
+
+    def _ns3_neighbour_from_rreq(self, now: float, neighbour: int) -> None:
+        entry = self.routes.get(neighbour, now)
+        if entry is not None:  # made by _ns3_update_route_to_neighbour for this message
+            entry.state, entry.next_hop, entry.hop_count = ROUTE_VALID, neighbour, 1
+            entry.valid_seq = False
+            entry.lifetime_s = now + self._art
 
     def _route_available(self, now: float, dest: int) -> list[Action]:
         """A valid route to ``dest`` may exist now: end its discovery, send its buffer."""
