@@ -363,18 +363,51 @@ def test_via_route_message_is_dropped_when_the_discovery_fails() -> None:
     assert controls(later, Rrep) == []
 
 
-@pytest.mark.parametrize(("params", "waits"), [(AodvParams(), False), (VIA_ROUTE, True)])
-def test_unicast_rerr_to_a_precursor_without_a_route(params, waits) -> None:
-    """A RERR for a single precursor (§6.11: unicast) whose one-hop entry has expired:
-    sent directly by default; with ``via-route`` it waits and node 1 is discovered."""
+def relay_with_precursor_1_for_9(params):
+    """Node 2 relays for 9 (next hop 3) with node 1 as the single precursor; its one-hop
+    entry for node 1 (from the RREQ at 0 s) lasts ACTIVE_ROUTE_TIMEOUT (3 s)."""
     r = AodvRouter(2, params)
     rx(r, 0.0, Rreq(1, 9, 0, 0, 1, hop_count=0, unknown_seq=True), sender=1, ttl=5)
     rx(r, 0.1, Rrep(dest=9, dest_seq=5, orig=0, lifetime_ms=6000, hop_count=1), 3)
-    assert r.routes.valid(9, 3.5).precursors == {1} and r.routes.valid(1, 3.5) is None
+    assert r.routes.valid(9, 0.1).precursors == {1}
+    return r
+
+
+def rerrs_to(actions):
+    return [
+        a.next_hop
+        for a in actions
+        if isinstance(a, SendControl) and isinstance(decode(a.payload), Rerr)
+    ]
+
+
+@pytest.mark.parametrize(("params", "sent"), [(AodvParams(), [1]), (VIA_ROUTE, [])])
+def test_unicast_rerr_to_a_precursor_without_a_route(params, sent) -> None:
+    """A RERR for a single precursor (§6.11: unicast) whose one-hop entry has expired:
+    sent directly by default. With ``via-route`` nothing is sent and nothing discovered:
+    ns-3's ``SendRerrMessage`` unicasts only ``if (m_routingTable.LookupValidRoute
+    (precursors.front(), toPrecursor))`` and otherwise returns."""
+    r = relay_with_precursor_1_for_9(params)
+    assert r.routes.valid(1, 3.5) is None
     out = r.handle(3.5, LinkFailure(3, payload=b"\x00"))
-    rerrs = [a for a in out if isinstance(a, SendControl) and isinstance(decode(a.payload), Rerr)]
-    assert [a.next_hop for a in rerrs] == ([] if waits else [1])
-    assert bool(rreq_for(out, 1)) is waits
+    assert rerrs_to(out) == sent and not rreq_for(out, 1)
+
+
+def test_via_route_rerr_looks_up_its_route_when_it_leaves() -> None:
+    """ns-3's ``SendRerrMessage`` schedules the unicast after a 0..10 ms jitter; the socket
+    then passes ``RouteOutput``. Here the RERR leaves at the end of the event (a timer at
+    the same instant): with the route to the precursor still valid then, it goes out; if
+    another event of that instant invalidated it, the RERR waits for a discovery."""
+    r = relay_with_precursor_1_for_9(VIA_ROUTE)
+    out = r.handle(1.0, LinkFailure(3, payload=b"\x00"))
+    assert rerrs_to(out) == [] and SetTimer(("rerr_later", 1), 1.0) in out
+    assert rerrs_to(r.handle(1.0, TimerExpired(("rerr_later", 1)))) == [1]
+
+    r = relay_with_precursor_1_for_9(VIA_ROUTE)
+    r.handle(1.0, LinkFailure(3, payload=b"\x00"))
+    r.handle(1.0, LinkFailure(1, payload=b"\x00"))  # the same instant: 1 is lost too
+    out = r.handle(1.0, TimerExpired(("rerr_later", 1)))
+    assert rerrs_to(out) == [] and len(rreq_for(out, 1)) == 1
 
 
 def test_via_route_sends_at_once_with_a_valid_route() -> None:

@@ -129,7 +129,11 @@ class AodvParams(StrictModel):
         discovery fails. (ns-3 then sends it along that route; ugvnet sends it to the
         neighbour.) RREP-ACKs (§6.8) likewise; with ``neighbour_route_update = "rfc"``
         the RREP they answer has just made the route to their receiver valid, so they go
-        at once. Only for comparisons with ns-3.
+        at once. A RERR of §6.11 case (i) or (iii) for a single precursor follows ns-3's
+        ``SendRerrMessage``: not sent at all without a valid route to the precursor, else
+        its route is looked up again when it leaves (ns-3: after a 0..10 ms jitter; here
+        at the end of the event), and it waits if the route has gone meanwhile. Only for
+        comparisons with ns-3.
     ``neighbour_route_update``
         How a message from a neighbour updates the route entry for that neighbour.
         ``"rfc"`` (default): an RREQ (§6.5) or RREP (§6.7) from it creates or refreshes a

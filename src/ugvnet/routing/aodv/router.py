@@ -226,6 +226,7 @@ class AodvRouter(Router):
         # control_unicast = "via-route" (AodvParams): neighbour -> [(payload, ttl)] waiting
         self._control_via_route = p.control_unicast == "via-route"
         self._control_waiting: dict[int, list[tuple[bytes, int]]] = {}
+        self._rerr_later: dict[int, list[bytes]] = {}  # precursor -> RERRs (via-route)
         # neighbour_route_update = "every-message" (AodvParams): ns-3's UpdateRouteToNeighbor
         self._ns3_neighbour_routes = p.neighbour_route_update == "every-message"
         # duplicates may skip decoding only when no subclass wants to see them
@@ -743,6 +744,8 @@ class AodvRouter(Router):
             return self._ns3_purge(now)
         if tag == "reboot":
             return self._reboot_timer(now)
+        if tag == "rerr_later":  # control_unicast = "via-route"
+            return self._rerr_timer(now, parts[1])
         if tag == "rrep_ack":
             neighbour = parts[1]
             if neighbour in self._acks_pending:  # §6.8: no RREP-ACK in NEXT_HOP_WAIT
@@ -1216,10 +1219,46 @@ class AodvRouter(Router):
             notify.discard(exclude)
         if not notify:
             return []
+        if self._control_via_route and len(notify) == 1:
+            return self._rerr_to_one_precursor(now, entries, notify, no_delete)
         actions = self._send_rerr(now, [(e.dest, e.dest_seq) for e in entries], notify, no_delete)
         if actions and not no_delete:
             for e in entries:
                 e.precursors = set()
+        return actions
+
+    def _rerr_to_one_precursor(
+        self, now: float, entries: list[RouteEntry], notify: set[int], no_delete: bool
+    ) -> list[Action]:
+        """``control_unicast = "via-route"``: a RERR of case (i) or (iii) for a single
+        precursor, as ns-3 3.44's ``SendRerrMessage`` sends it: nothing at all when there
+        is no valid route to the precursor now; else the RERR leaves after a jitter and
+        goes through ``RouteOutput`` then, so a route to the precursor invalidated in
+        between (typically by the same ``Neighbors::Purge``, which closes every expired
+        neighbour at once) makes it wait for a discovery of the precursor. Here the route
+        is looked up again at the end of the current event (:meth:`_rerr_timer`), as the
+        router draws no jitter of its own."""
+        (neighbour,) = notify
+        if self.routes.valid(neighbour, now) is None:
+            return []
+        if not self._rerr_allowed(now):  # as in _send_rerr
+            self.stats["rerr_rate_limited"] += 1
+            return []
+        self._rerr_times.append(now)
+        unreachable = [(e.dest, e.dest_seq) for e in entries]
+        later = self._rerr_later.setdefault(neighbour, [])
+        for start in range(0, len(unreachable), 255):
+            later.append(encode(Rerr(tuple(unreachable[start : start + 255]), no_delete)))
+            self.stats["rerr_sent"] += 1
+        if not no_delete:
+            for e in entries:
+                e.precursors = set()
+        return [SetTimer(("rerr_later", neighbour), now)]
+
+    def _rerr_timer(self, now: float, neighbour: int) -> list[Action]:
+        actions: list[Action] = []
+        for payload in self._rerr_later.pop(neighbour, ()):
+            actions += self._unicast_via_route(now, payload, neighbour, 1)
         return actions
 
     def _rerr_allowed(self, now: float) -> bool:
