@@ -877,11 +877,52 @@ def ugvnet_fates(result: Any) -> dict[str, Any]:
         else:
             fate["lost_unrecorded"] += 1
     r = result.metrics["router"]
+    sources = {src for src, _ in result.flows}
+    by_source = sum(x.stats.get("rreq_sent", 0) for x in result.routers if x.address in sources)
     return fate | {
         "reasons": reasons,
         "rrep_originated": r.get("rrep_sent", 0) + r.get("rrep_gratuitous_sent", 0),
         "rrep_forwarded": r.get("rrep_forwarded", 0),
+        "rreq_originated_by_source": by_source,
+        "rreq_originated_by_others": r.get("rreq_sent", 0) - by_source,
     }
+
+
+#: What made ns-3 originate an RREQ (:func:`ns3_rreq_causes`).
+RREQ_CAUSES = ("data", "rrep", "rerr", "rrep_ack", "retry", "other")
+_DEFERRED_KIND = {"D": "data", "P": "rrep", "E": "rerr", "K": "rrep_ack"}
+
+
+def ns3_rreq_causes(lines: list[list[str]], sources: set[int]) -> dict[str, int]:
+    """ns-3's RREQ originations (a node transmits an RREQ of its own with hop count 0;
+    every ring and retry counts, as ugvnet's ``rreq_sent`` does) by what started them, from
+    the event log. ``SendRequest`` schedules its broadcast 0..10 ms after it is called, so
+    an origination within 10.5 ms after the same node handed a datagram for that
+    destination to the loopback (``L``: ``RouteOutput`` had no valid route and
+    ``DeferredRouteOutput`` queued it) was started by that datagram: data, an RREP, a RERR
+    or an RREP-ACK. Otherwise one within 11.2 s (the longest wait, 2.8 s * 2^2) of the
+    node's previous RREQ for the same destination is a later ring or retry of that
+    discovery (``RouteRequestTimerExpire``); the rest is ``other`` (for example a
+    ``SendRequest`` postponed by the RREQ rate limit). Keys: ``source_`` (a node in
+    ``sources``) or ``other_``, then a :data:`RREQ_CAUSES` entry."""
+    deferred: dict[tuple[int, int], tuple[float, str]] = {}
+    last: dict[tuple[int, int], float] = {}
+    counts = {f"{who}_{c}": 0 for who in ("source", "other") for c in RREQ_CAUSES}
+    for f in lines:
+        if f[0] == "L":
+            via = int(f[f.index("via") + 1])
+            deferred[int(f[2]), via] = (float(f[1]), _DEFERRED_KIND.get(f[3], "other"))
+        elif f[0] == "T" and f[3] == "Q" and f[7] == "0" and int(f[4]) == int(f[2]):
+            t, key = float(f[1]), (int(f[2]), int(f[5]))
+            cause = "other"
+            earlier = deferred.get(key)
+            if earlier is not None and t - earlier[0] <= 0.0105:
+                cause = earlier[1]
+            elif key in last and t - last[key] <= 11.2 + 0.02:
+                cause = "retry"
+            last[key] = t
+            counts[f"{'source' if key[0] in sources else 'other'}_{cause}"] += 1
+    return counts
 
 
 def ns3_fates(events: Path, spec: dict[str, Any], received: list[int]) -> dict[str, Any]:
@@ -900,8 +941,8 @@ def ns3_fates(events: Path, spec: dict[str, Any], received: list[int]) -> dict[s
     retry_drops: dict[str, int] = {}
     asked_seq = 0
     flow_pairs = {tuple(f) for f in flows}
-    for line in events.read_text().splitlines():
-        f = line.split()
+    lines = [line.split() for line in events.read_text().splitlines()]
+    for f in lines:
         kind, node = f[0], int(f[2])
         if kind == "T" and f[3] == "D" and source[int(f[4])] == node:
             left.add(int(f[4]))
@@ -936,6 +977,7 @@ def ns3_fates(events: Path, spec: dict[str, Any], received: list[int]) -> dict[s
         "rrep_forwarded": rrep["fwd"],
         "mac_retry_limit_drops": retry_drops,
         "max_dest_seq_asked": asked_seq,
+        "rreq_causes": ns3_rreq_causes(lines, {f[0] for f in flows}),
     }
 
 
@@ -1132,6 +1174,17 @@ def format_fates(runs: list[dict[str, Any]], arp: str) -> str:
         cells = [str(r["nodes"]), str(r["seed"])]
         cells += [f"{u[k]} / {n[k]}" for k in (*FATES, "rrep_originated", "rrep_forwarded")]
         cells += [str(n["max_dest_seq_asked"]), str(n.get("same_as_cached", "-"))]
+        lines.append("| " + " | ".join(cells) + " |")
+    head = ["N", "seed", "RREQs originated by the source", "by other nodes"]
+    head += [f"others, ns-3: {c.replace('_', '-')}" for c in RREQ_CAUSES]
+    lines += ["", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in runs:
+        u, c = r["ugvnet"]["fates"], r[f"ns3_{arp}"]["fates"]["rreq_causes"]
+        cells = [str(r["nodes"]), str(r["seed"])]
+        for who, key in (("source", "source"), ("others", "other")):
+            ns3 = sum(c[f"{key}_{k}"] for k in RREQ_CAUSES)
+            cells.append(f"{u[f'rreq_originated_by_{who}']} / {ns3}")
+        cells += [str(c[f"other_{k}"]) for k in RREQ_CAUSES]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
