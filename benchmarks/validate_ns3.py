@@ -208,12 +208,15 @@ SamplePositions()
 }
 
 // ---- optional per-packet event log (the "events" spec key; validate_ns3.py --fates) ----
-// One line per event: "T t node WHAT" an IPv4 datagram handed to the Wi-Fi device, "X t node
+// One line per event: "T t node WHAT" an IPv4 datagram handed to the Wi-Fi device, "L t node
+// WHAT via TO" one handed to the loopback instead (no valid route to node TO: AODV defers
+// it and may start a discovery for TO), "X t node
 // reason D index" an IPv4 drop of a data packet (Ipv4L3Protocol::DropReason), "M t node
 // reason WHAT to RECEIVER" a Wi-Fi MPDU dropped by the MAC (WifiMacDropReason, the
 // receiver's node or -1 for a broadcast). WHAT is "D index src
-// dst" for data, "Q orig dst id hop dst_seq unknown" for an RREQ, "P dst orig hop dst_seq
-// class" for an RREP (class: dest, inter or fwd), "E" RERR, "K" RREP-ACK, "H" Hello.
+// dst" for data, "Q orig dst id hop dst_seq unknown ttl" for an RREQ (ttl: the IP TTL),
+// "P dst orig hop dst_seq class" for an RREP (class: dest, inter or fwd), "E" RERR, "K"
+// RREP-ACK, "H" Hello.
 // Connecting trace sources draws no random numbers: the run is the same as without them.
 std::ofstream g_events;
 std::map<Mac48Address, uint32_t> g_mac_node; // a device's MAC address -> its node
@@ -267,7 +270,7 @@ Describe(Ptr<Packet> p, uint32_t node, bool received)
         p->RemoveHeader(q);
         o << "Q " << NodeOfAddress(q.GetOrigin()) << " " << NodeOfAddress(q.GetDst()) << " "
           << q.GetId() << " " << int(q.GetHopCount()) << " " << q.GetDstSeqno() << " "
-          << q.GetUnknownSeqno();
+          << q.GetUnknownSeqno() << " " << int(ip.GetTtl());
         break;
     }
     case aodv::AODVTYPE_RREP: {
@@ -307,19 +310,57 @@ Describe(Ptr<Packet> p, uint32_t node, bool received)
     return o.str();
 }
 
+// The routing-table entry of NODE's AODV for address TO as "flag expire_s hops" (flag UP,
+// DOWN or IN_SEARCH), or "none": read from PrintRoutingTable, which changes nothing.
+std::string
+RouteEntryText(uint32_t node, Ipv4Address to)
+{
+    Ptr<Ipv4RoutingProtocol> routing = g_nodes.Get(node)->GetObject<Ipv4>()->GetRoutingProtocol();
+    Ptr<aodv::RoutingProtocol> aodv = DynamicCast<aodv::RoutingProtocol>(routing);
+    if (!aodv)
+    {
+        return "none";
+    }
+    std::ostringstream table;
+    aodv->PrintRoutingTable(Create<OutputStreamWrapper>(&table), Time::S);
+    std::ostringstream name;
+    name << to;
+    std::istringstream lines(table.str());
+    std::string line;
+    while (std::getline(lines, line))
+    {
+        std::istringstream f(line);
+        std::string dst, gw, iface, flag, expire, hops;
+        if (f >> dst >> gw >> iface >> flag >> expire >> hops && dst == name.str())
+        {
+            return flag + " " + expire + " " + hops;
+        }
+    }
+    return "none";
+}
+
 void
 EventTx(std::string context, Ptr<const Packet> packet, Ptr<Ipv4> ipv4, uint32_t interface)
 {
-    if (interface == 0) // the loopback: AODV defers a packet without a route through it
+    uint32_t node = NodeOfContext(context);
+    Ipv4Header ip;
+    packet->PeekHeader(ip);
+    std::string what = Describe(packet->Copy(), node, false);
+    if (what.empty())
     {
         return;
     }
-    uint32_t node = NodeOfContext(context);
-    std::string what = Describe(packet->Copy(), node, false);
-    if (!what.empty())
+    if (interface == 0)
     {
-        g_events << "T " << Simulator::Now().GetSeconds() << " " << node << " " << what << "\n";
+        // The loopback: RouteOutput found no valid route to the IPv4 destination, so the
+        // datagram loops back to RouteInput and DeferredRouteOutput queues it (and calls
+        // SendRequest unless a discovery for that address is under way).
+        g_events << "L " << Simulator::Now().GetSeconds() << " " << node << " " << what
+                 << " via " << NodeOfAddress(ip.GetDestination()) << " "
+                 << RouteEntryText(node, ip.GetDestination()) << "\n";
+        return;
     }
+    g_events << "T " << Simulator::Now().GetSeconds() << " " << node << " " << what << "\n";
 }
 
 void
@@ -836,11 +877,52 @@ def ugvnet_fates(result: Any) -> dict[str, Any]:
         else:
             fate["lost_unrecorded"] += 1
     r = result.metrics["router"]
+    sources = {src for src, _ in result.flows}
+    by_source = sum(x.stats.get("rreq_sent", 0) for x in result.routers if x.address in sources)
     return fate | {
         "reasons": reasons,
         "rrep_originated": r.get("rrep_sent", 0) + r.get("rrep_gratuitous_sent", 0),
         "rrep_forwarded": r.get("rrep_forwarded", 0),
+        "rreq_originated_by_source": by_source,
+        "rreq_originated_by_others": r.get("rreq_sent", 0) - by_source,
     }
+
+
+#: What made ns-3 originate an RREQ (:func:`ns3_rreq_causes`).
+RREQ_CAUSES = ("data", "rrep", "rerr", "rrep_ack", "retry", "other")
+_DEFERRED_KIND = {"D": "data", "P": "rrep", "E": "rerr", "K": "rrep_ack"}
+
+
+def ns3_rreq_causes(lines: list[list[str]], sources: set[int]) -> dict[str, int]:
+    """ns-3's RREQ originations (a node transmits an RREQ of its own with hop count 0;
+    every ring and retry counts, as ugvnet's ``rreq_sent`` does) by what started them, from
+    the event log. ``SendRequest`` schedules its broadcast 0..10 ms after it is called, so
+    an origination within 10.5 ms after the same node handed a datagram for that
+    destination to the loopback (``L``: ``RouteOutput`` had no valid route and
+    ``DeferredRouteOutput`` queued it) was started by that datagram: data, an RREP, a RERR
+    or an RREP-ACK. Otherwise one within 11.2 s (the longest wait, 2.8 s * 2^2) of the
+    node's previous RREQ for the same destination is a later ring or retry of that
+    discovery (``RouteRequestTimerExpire``); the rest is ``other`` (for example a
+    ``SendRequest`` postponed by the RREQ rate limit). Keys: ``source_`` (a node in
+    ``sources``) or ``other_``, then a :data:`RREQ_CAUSES` entry."""
+    deferred: dict[tuple[int, int], tuple[float, str]] = {}
+    last: dict[tuple[int, int], float] = {}
+    counts = {f"{who}_{c}": 0 for who in ("source", "other") for c in RREQ_CAUSES}
+    for f in lines:
+        if f[0] == "L":
+            via = int(f[f.index("via") + 1])
+            deferred[int(f[2]), via] = (float(f[1]), _DEFERRED_KIND.get(f[3], "other"))
+        elif f[0] == "T" and f[3] == "Q" and f[7] == "0" and int(f[4]) == int(f[2]):
+            t, key = float(f[1]), (int(f[2]), int(f[5]))
+            cause = "other"
+            earlier = deferred.get(key)
+            if earlier is not None and t - earlier[0] <= 0.0105:
+                cause = earlier[1]
+            elif key in last and t - last[key] <= 11.2 + 0.02:
+                cause = "retry"
+            last[key] = t
+            counts[f"{'source' if key[0] in sources else 'other'}_{cause}"] += 1
+    return counts
 
 
 def ns3_fates(events: Path, spec: dict[str, Any], received: list[int]) -> dict[str, Any]:
@@ -859,8 +941,8 @@ def ns3_fates(events: Path, spec: dict[str, Any], received: list[int]) -> dict[s
     retry_drops: dict[str, int] = {}
     asked_seq = 0
     flow_pairs = {tuple(f) for f in flows}
-    for line in events.read_text().splitlines():
-        f = line.split()
+    lines = [line.split() for line in events.read_text().splitlines()]
+    for f in lines:
         kind, node = f[0], int(f[2])
         if kind == "T" and f[3] == "D" and source[int(f[4])] == node:
             left.add(int(f[4]))
@@ -895,6 +977,7 @@ def ns3_fates(events: Path, spec: dict[str, Any], received: list[int]) -> dict[s
         "rrep_forwarded": rrep["fwd"],
         "mac_retry_limit_drops": retry_drops,
         "max_dest_seq_asked": asked_seq,
+        "rreq_causes": ns3_rreq_causes(lines, {f[0] for f in flows}),
     }
 
 
@@ -1091,6 +1174,17 @@ def format_fates(runs: list[dict[str, Any]], arp: str) -> str:
         cells = [str(r["nodes"]), str(r["seed"])]
         cells += [f"{u[k]} / {n[k]}" for k in (*FATES, "rrep_originated", "rrep_forwarded")]
         cells += [str(n["max_dest_seq_asked"]), str(n.get("same_as_cached", "-"))]
+        lines.append("| " + " | ".join(cells) + " |")
+    head = ["N", "seed", "RREQs originated by the source", "by other nodes"]
+    head += [f"others, ns-3: {c.replace('_', '-')}" for c in RREQ_CAUSES]
+    lines += ["", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in runs:
+        u, c = r["ugvnet"]["fates"], r[f"ns3_{arp}"]["fates"]["rreq_causes"]
+        cells = [str(r["nodes"]), str(r["seed"])]
+        for who, key in (("source", "source"), ("others", "other")):
+            ns3 = sum(c[f"{key}_{k}"] for k in RREQ_CAUSES)
+            cells.append(f"{u[f'rreq_originated_by_{who}']} / {ns3}")
+        cells += [str(c[f"other_{k}"]) for k in RREQ_CAUSES]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 

@@ -226,6 +226,9 @@ class AodvRouter(Router):
         # control_unicast = "via-route" (AodvParams): neighbour -> [(payload, ttl)] waiting
         self._control_via_route = p.control_unicast == "via-route"
         self._control_waiting: dict[int, list[tuple[bytes, int]]] = {}
+        self._rerr_later: dict[int, list[bytes]] = {}  # precursor -> RERRs (via-route)
+        # neighbour_route_update = "every-message" (AodvParams): ns-3's UpdateRouteToNeighbor
+        self._ns3_neighbour_routes = p.neighbour_route_update == "every-message"
         # duplicates may skip decoding only when no subclass wants to see them
         self._fast_duplicates = type(self).on_duplicate_rreq is AodvRouter.on_duplicate_rreq
 
@@ -489,6 +492,8 @@ class AodvRouter(Router):
             fwd.precursors.add(rev.next_hop)
             rev.precursors.add(fwd.next_hop)
             rrep = _rrep_from_route(now, fwd, rreq.dest, rreq.orig)
+            if fwd.hop_count == 1 and p.rrep_ack_for_neighbour:  # ns-3 (AodvParams)
+                rrep = replace(rrep, ack_required=True)
             self.stats["rrep_sent"] += 1
             actions += self._send_rrep(now, rrep, rev.next_hop, None, rev.hop_count)
             if rreq.gratuitous:  # §6.6.3: tell the destination the way to the originator
@@ -596,6 +601,8 @@ class AodvRouter(Router):
     # ================================================================== events
     def _on_control(self, now: float, event: ControlReceived) -> list[Action]:
         sender = event.sender
+        if self._ns3_neighbour_routes:  # ns-3's RecvAodv, before it parses the message
+            self._ns3_update_route_to_neighbour(now, sender)
         # decoded and classified once per transmission, shared by all its receivers
         heard = hear_shared(event.payload)
         if self._fast_duplicates:
@@ -737,6 +744,8 @@ class AodvRouter(Router):
             return self._ns3_purge(now)
         if tag == "reboot":
             return self._reboot_timer(now)
+        if tag == "rerr_later":  # control_unicast = "via-route"
+            return self._rerr_timer(now, parts[1])
         if tag == "rrep_ack":
             neighbour = parts[1]
             if neighbour in self._acks_pending:  # §6.8: no RREP-ACK in NEXT_HOP_WAIT
@@ -893,7 +902,8 @@ class AodvRouter(Router):
                 self.stats["rreq_blacklisted"] += 1
                 return False
             del self.blacklist[sender]
-        self._touch_neighbour_route(now, sender)
+        if not self._ns3_neighbour_routes:
+            self._touch_neighbour_route(now, sender)
         return True
 
     def _recv_rreq(self, now: float, rreq: Rreq, sender: int, ttl: int) -> list[Action]:
@@ -903,6 +913,8 @@ class AodvRouter(Router):
             self.stats["rreq_duplicates"] += 1
             return self.on_duplicate_rreq(now, rreq, sender, ttl)
         self.rreq_cache.add(rreq.orig, rreq.rreq_id, now)
+        if self._ns3_neighbour_routes:
+            return self._ns3_first_rreq(now, rreq, sender, ttl)
         if self._ns3_neighbours:  # ns-3's RecvRequest lists the sender of a first RREQ
             listed = self._ns3_list(sender, now, self._hello_lifetime_s)
             return listed + self.on_first_rreq(now, rreq, sender, ttl)
@@ -931,10 +943,14 @@ class AodvRouter(Router):
     def _recv_rrep(self, now: float, rrep: Rrep, sender: int) -> list[Action]:
         self.stats["rrep_received"] += 1
         actions: list[Action] = []
+        if not self._ns3_neighbour_routes:
+            self._touch_neighbour_route(now, sender)
         if rrep.ack_required:  # §6.8
             self.stats["rrep_ack_sent"] += 1
-            actions.append(SendControl(encode(RrepAck()), sender, 1, jitter=False))
-        self._touch_neighbour_route(now, sender)
+            if self._control_via_route:
+                actions += self._unicast_via_route(now, encode(RrepAck()), sender, 1)
+            else:
+                actions.append(SendControl(encode(RrepAck()), sender, 1, jitter=False))
         if rrep.dest == self.address or rrep.hop_count >= 255:
             return actions
         hop = rrep.hop_count + 1
@@ -994,6 +1010,10 @@ class AodvRouter(Router):
 
     def _recv_rrep_ack(self, now: float, ack: RrepAck, sender: int) -> list[Action]:
         self.stats["rrep_ack_received"] += 1
+        if self._ns3_neighbour_routes:  # ns-3's RecvReplyAck marks the entry valid
+            entry = self.routes.get(sender, now)
+            if entry is not None:
+                entry.state = ROUTE_VALID
         if sender in self._acks_pending:
             self._acks_pending.discard(sender)
             return [CancelTimer(("rrep_ack", sender))]
@@ -1067,7 +1087,10 @@ class AodvRouter(Router):
             usable = entry.state is ROUTE_VALID and entry.lifetime_s >= now  # is_valid
             entry.dest_seq, entry.valid_seq = hello.dest_seq, True
             entry.state, entry.next_hop, entry.hop_count = ROUTE_VALID, sender, 1
-            entry.lifetime_s = max(entry.lifetime_s, until) if usable else until
+            if usable or self._ns3_neighbour_routes:  # ns-3's ProcessHello: max, always
+                entry.lifetime_s = max(entry.lifetime_s, until)
+            else:
+                entry.lifetime_s = until
         if sender in self.discoveries or sender in self._buffer:  # (_route_available's test)
             actions += self._route_available(now, sender)
         more = self.on_hello(now, sender, hello)
@@ -1196,10 +1219,46 @@ class AodvRouter(Router):
             notify.discard(exclude)
         if not notify:
             return []
+        if self._control_via_route and len(notify) == 1:
+            return self._rerr_to_one_precursor(now, entries, notify, no_delete)
         actions = self._send_rerr(now, [(e.dest, e.dest_seq) for e in entries], notify, no_delete)
         if actions and not no_delete:
             for e in entries:
                 e.precursors = set()
+        return actions
+
+    def _rerr_to_one_precursor(
+        self, now: float, entries: list[RouteEntry], notify: set[int], no_delete: bool
+    ) -> list[Action]:
+        """``control_unicast = "via-route"``: a RERR of case (i) or (iii) for a single
+        precursor, as ns-3 3.44's ``SendRerrMessage`` sends it: nothing at all when there
+        is no valid route to the precursor now; else the RERR leaves after a jitter and
+        goes through ``RouteOutput`` then, so a route to the precursor invalidated in
+        between (typically by the same ``Neighbors::Purge``, which closes every expired
+        neighbour at once) makes it wait for a discovery of the precursor. Here the route
+        is looked up again at the end of the current event (:meth:`_rerr_timer`), as the
+        router draws no jitter of its own."""
+        (neighbour,) = notify
+        if self.routes.valid(neighbour, now) is None:
+            return []
+        if not self._rerr_allowed(now):  # as in _send_rerr
+            self.stats["rerr_rate_limited"] += 1
+            return []
+        self._rerr_times.append(now)
+        unreachable = [(e.dest, e.dest_seq) for e in entries]
+        later = self._rerr_later.setdefault(neighbour, [])
+        for start in range(0, len(unreachable), 255):
+            later.append(encode(Rerr(tuple(unreachable[start : start + 255]), no_delete)))
+            self.stats["rerr_sent"] += 1
+        if not no_delete:
+            for e in entries:
+                e.precursors = set()
+        return [SetTimer(("rerr_later", neighbour), now)]
+
+    def _rerr_timer(self, now: float, neighbour: int) -> list[Action]:
+        actions: list[Action] = []
+        for payload in self._rerr_later.pop(neighbour, ()):
+            actions += self._unicast_via_route(now, payload, neighbour, 1)
         return actions
 
     def _rerr_allowed(self, now: float) -> bool:
@@ -1259,6 +1318,47 @@ class AodvRouter(Router):
             entry.state, entry.next_hop, entry.hop_count = ROUTE_VALID, neighbour, 1
             entry.valid_seq = False
             entry.lifetime_s = until
+
+    def _ns3_update_route_to_neighbour(self, now: float, neighbour: int) -> None:
+        """``neighbour_route_update = "every-message"``: ns-3 3.44's
+        ``RoutingProtocol::UpdateRouteToNeighbor``, run for every AODV message heard. A
+        one-hop entry with a valid sequence number only has its lifetime raised to
+        ACTIVE_ROUTE_TIMEOUT and keeps its state (an invalid one stays invalid); no
+        entry, or any other, becomes a valid one-hop route without a valid sequence
+        number for at least ACTIVE_ROUTE_TIMEOUT."""
+        until = now + self._art
+        entry = self.routes.get(neighbour, now)
+        if entry is None:
+            self.routes.put(RouteEntry(neighbour, 0, False, ROUTE_VALID, 1, neighbour, until))
+        elif entry.valid_seq and entry.hop_count == 1:
+            entry.lifetime_s = max(entry.lifetime_s, until)
+        else:
+            entry.state, entry.next_hop, entry.hop_count = ROUTE_VALID, neighbour, 1
+            entry.valid_seq = False
+            entry.lifetime_s = max(entry.lifetime_s, until)
+
+    def _ns3_first_rreq(self, now: float, rreq: Rreq, sender: int, ttl: int) -> list[Action]:
+        """A first RREQ with ``neighbour_route_update = "every-message"``. ns-3 3.44's
+        ``RecvRequest`` updates the reverse route, then makes the sender's entry a valid
+        one-hop route without a valid sequence number and a lifetime of exactly
+        ACTIVE_ROUTE_TIMEOUT, then answers or forwards. Here the sender's entry is set
+        first (the answer goes to the sender) and again after the reverse route when the
+        sender is the originator, so that the entry ends as ns-3 leaves it."""
+        self._ns3_neighbour_from_rreq(now, sender)
+        actions: list[Action] = []
+        if self._ns3_neighbours:  # ns-3's RecvRequest lists the sender of a first RREQ
+            actions = self._ns3_list(sender, now, self._hello_lifetime_s)
+        actions += self.on_first_rreq(now, rreq, sender, ttl)
+        if rreq.orig == sender:
+            self._ns3_neighbour_from_rreq(now, sender)
+        return actions
+
+    def _ns3_neighbour_from_rreq(self, now: float, neighbour: int) -> None:
+        entry = self.routes.get(neighbour, now)
+        if entry is not None:  # made by _ns3_update_route_to_neighbour for this message
+            entry.state, entry.next_hop, entry.hop_count = ROUTE_VALID, neighbour, 1
+            entry.valid_seq = False
+            entry.lifetime_s = now + self._art
 
     def _route_available(self, now: float, dest: int) -> list[Action]:
         """A valid route to ``dest`` may exist now: end its discovery, send its buffer."""
