@@ -16,6 +16,8 @@ from collections.abc import Hashable
 from dataclasses import dataclass
 from enum import StrEnum
 
+from ugvnet.routing._frozen import slot_init
+
 BROADCAST = -1
 AODV_PORT = 654
 
@@ -33,6 +35,7 @@ class DropReason(StrEnum):
     LOOP = "loop"  # would revisit a node (local forwarding guard)
 
 
+@slot_init
 @dataclass(frozen=True, slots=True)
 class DataPacket:
     """An application datagram (CBR over UDP) as routers see it: an immutable header.
@@ -116,6 +119,7 @@ _set_datagram = DataPacket.__dict__["datagram"].__set__
 
 
 # ----------------------------------------------------------------------------- events
+@slot_init
 @dataclass(frozen=True, slots=True)
 class ControlReceived:
     """A routing-protocol message arrived from neighbour ``sender`` with IP TTL ``ttl``."""
@@ -125,6 +129,7 @@ class ControlReceived:
     ttl: int
 
 
+@slot_init
 @dataclass(frozen=True, slots=True)
 class DataReceived:
     """A data packet arrived from neighbour ``sender`` (to deliver or forward)."""
@@ -133,6 +138,7 @@ class DataReceived:
     sender: int
 
 
+@slot_init
 @dataclass(frozen=True, slots=True)
 class AppSend:
     """The local application hands a packet to the network layer."""
@@ -140,6 +146,7 @@ class AppSend:
     packet: DataPacket
 
 
+@slot_init
 @dataclass(frozen=True, slots=True)
 class TimerExpired:
     """A timer set earlier with :class:`SetTimer` fired."""
@@ -147,6 +154,7 @@ class TimerExpired:
     key: Hashable
 
 
+@slot_init
 @dataclass(frozen=True, slots=True)
 class LinkFailure:
     """Link-layer feedback: a unicast to ``next_hop`` could not be delivered.
@@ -160,6 +168,7 @@ class LinkFailure:
     payload: bytes | None = None
 
 
+@slot_init
 @dataclass(frozen=True, slots=True)
 class LocationEstimate:
     """The node's own position/velocity estimate from its on-board filter.
@@ -177,6 +186,7 @@ Event = ControlReceived | DataReceived | AppSend | TimerExpired | LinkFailure | 
 
 
 # ----------------------------------------------------------------------------- actions
+@slot_init
 @dataclass(frozen=True, slots=True)
 class SendControl:
     """Transmit a control message to ``next_hop`` (or :data:`BROADCAST`) with IP TTL ``ttl``.
@@ -190,6 +200,7 @@ class SendControl:
     jitter: bool = True
 
 
+@slot_init
 @dataclass(frozen=True, slots=True)
 class SendData:
     """Transmit a data packet to neighbour ``next_hop``."""
@@ -198,6 +209,7 @@ class SendData:
     next_hop: int
 
 
+@slot_init
 @dataclass(frozen=True, slots=True)
 class Deliver:
     """Hand a packet addressed to this node to the local application."""
@@ -205,6 +217,7 @@ class Deliver:
     packet: DataPacket
 
 
+@slot_init
 @dataclass(frozen=True, slots=True)
 class Drop:
     """Discard a data packet, with the reason counted in the metrics."""
@@ -213,6 +226,7 @@ class Drop:
     reason: DropReason
 
 
+@slot_init
 @dataclass(frozen=True, slots=True)
 class SetTimer:
     """Fire :class:`TimerExpired` with ``key`` at absolute time ``at_s``.
@@ -224,6 +238,7 @@ class SetTimer:
     at_s: float
 
 
+@slot_init
 @dataclass(frozen=True, slots=True)
 class CancelTimer:
     """Cancel the pending timer with ``key`` (no-op if none)."""

@@ -46,6 +46,7 @@ from dataclasses import dataclass
 from enum import IntEnum
 from typing import Any
 
+from ugvnet.routing._frozen import slot_init
 from ugvnet.routing.base import BROADCAST
 
 # ----------------------------------------------------------------------------- addresses
@@ -147,6 +148,7 @@ class MessageType(IntEnum):
 HELLO_INTERVAL_EXTENSION = 1
 
 
+@slot_init
 @dataclass(frozen=True, slots=True)
 class Extension:
     """One RFC 3561 §9 extension: ``type`` (1-255) and 0 to 255 bytes of ``data``.
@@ -178,6 +180,7 @@ def _check_seq(name: str, value: int) -> None:
         raise ValueError(f"{name} {value} outside 0..{SEQ_MAX}")
 
 
+@slot_init
 @dataclass(frozen=True, slots=True)
 class Rreq:
     """Route Request (§5.1). Flags: J join, R repair, G gratuitous RREP wanted, D only
@@ -200,6 +203,7 @@ class Rreq:
     extensions: Extensions = ()
 
 
+@slot_init
 @dataclass(frozen=True, slots=True)
 class Rrep:
     """Route Reply (§5.2). Flags: R repair, A acknowledgment (RREP-ACK) required.
@@ -217,6 +221,7 @@ class Rrep:
     extensions: Extensions = ()
 
 
+@slot_init
 @dataclass(frozen=True, slots=True)
 class Rerr:
     """Route Error (§5.3): the ``(destination, sequence number)`` pairs that became
@@ -234,6 +239,7 @@ class Rerr:
             _check_seq("unreachable destination sequence number", seq)
 
 
+@slot_init
 @dataclass(frozen=True, slots=True)
 class RrepAck:
     """Route Reply Acknowledgment (§5.4): answers an RREP that had the A flag set."""
@@ -461,6 +467,7 @@ def peek_rreq_key(payload: bytes) -> tuple[int, int] | None:
     return None
 
 
+@slot_init
 @dataclass(frozen=True, slots=True)
 class Heard:
     """A received payload as a router needs it before acting on it (:func:`hear`).

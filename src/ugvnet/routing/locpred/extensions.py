@@ -32,6 +32,8 @@ import math
 import struct
 from dataclasses import dataclass
 
+from ugvnet.routing._frozen import slot_init
+
 #: Extension type of :class:`PathMetric` (RREQ, RREP).
 PATH_METRIC_TYPE = 100
 #: Extension type of :class:`KinematicState` (Hello).
@@ -47,6 +49,7 @@ class ExtensionDecodeError(ValueError):
     """The data of a LocPred extension has the wrong length or invalid values."""
 
 
+@slot_init
 @dataclass(frozen=True, slots=True)
 class PathMetric:
     """Bottleneck quality of the path a RREQ or RREP has travelled so far.
@@ -96,6 +99,7 @@ class PathMetric:
 EMPTY_PATH = PathMetric(_UINT32_MAX, math.inf)
 
 
+@slot_init
 @dataclass(frozen=True, slots=True)
 class KinematicState:
     """A node's estimated position (m), velocity (m/s) and uncertainty summary at ``time_s``,
