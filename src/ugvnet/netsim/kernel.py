@@ -26,6 +26,8 @@ import math
 from collections.abc import Callable
 from typing import Any
 
+_heappush = heapq.heappush  # (a module global: one lookup fewer per scheduled event)
+
 
 class Handle(list):
     """A scheduled callback, returned by :meth:`Kernel.schedule`; :meth:`cancel` it.
@@ -72,9 +74,9 @@ class Kernel:
         :class:`Handle` cancels it."""
         if at_s < self.now:
             raise ValueError(f"cannot schedule at {at_s} s, before now ({self.now} s)")
-        self._seq += 1
-        entry = Handle((at_s, self._seq, callback, arg))
-        heapq.heappush(self._heap, entry)
+        seq = self._seq = self._seq + 1
+        entry = Handle((at_s, seq, callback, arg))
+        _heappush(self._heap, entry)
         return entry
 
     def run(self, until_s: float = math.inf) -> None:
@@ -88,16 +90,15 @@ class Kernel:
         processed = self.events_processed
         while heap:
             entry = pop(heap)  # (one pop, not a peek then a pop: the horizon comes once)
-            t = entry[0]
+            t, _, callback, arg = entry
             if t > until_s:
                 heapq.heappush(heap, entry)  # the same entry back: order and seq unchanged
                 break
-            callback = entry[2]
             if callback is None:
                 continue
             self.now = t
             processed += 1
-            callback(entry[3])
+            callback(arg)
         self.events_processed = processed
         if math.isfinite(until_s) and (not heap or heap[0][0] > until_s):
             self.now = max(self.now, until_s)

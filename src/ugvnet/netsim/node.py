@@ -90,6 +90,7 @@ class NodeDriver:
         "busy",
         "timers",
         "_fire_cb",
+        "_router_handle",
     )
 
     def __init__(
@@ -113,6 +114,7 @@ class NodeDriver:
         self.busy = False
         self.timers: dict[Hashable, Handle] = {}
         self._fire_cb = self._fire  # one bound method for every timer, not one per timer
+        self._router_handle = router.handle  # (bound once: every timer and frame calls it)
 
     # ------------------------------------------------------------------ events in
     def start(self, now: float) -> None:
@@ -138,7 +140,7 @@ class NodeDriver:
         else:
             assert frame.payload is not None  # a control frame carries its message
             event = ControlReceived(frame.payload, frame.sender, frame.ttl)
-        actions = self.router.handle(now, event)
+        actions = self._router_handle(now, event)
         if actions:
             self.dispatch(actions, now)
 
@@ -153,7 +155,7 @@ class NodeDriver:
     def _fire(self, key: Hashable) -> None:
         del self.timers[key]
         now = self.kernel.now
-        actions = self.router.handle(now, TimerExpired(key))
+        actions = self._router_handle(now, TimerExpired(key))
         if actions:
             self.dispatch(actions, now)
 

@@ -347,8 +347,15 @@ class LocPredRouter(AodvRouter):
 
     @staticmethod
     def _with_metric(extensions: Extensions, metric: PathMetric) -> Extensions:
+        data = metric.encode()
+        if not extensions:  # originated here
+            return (Extension(PATH_METRIC_TYPE, data),)
+        if len(extensions) == 1 and extensions[0].type == PATH_METRIC_TYPE:  # forwarded
+            if extensions[0].data == data:  # unchanged: _with_extensions keeps the message
+                return extensions
+            return (Extension(PATH_METRIC_TYPE, data),)
         kept = tuple(e for e in extensions if e.type != PATH_METRIC_TYPE)
-        return kept + (Extension(PATH_METRIC_TYPE, metric.encode()),)
+        return kept + (Extension(PATH_METRIC_TYPE, data),)
 
     def _remember_option(
         self, dest: int, neighbour: int, metric: PathMetric, hops: int, now: float
