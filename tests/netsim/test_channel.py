@@ -54,3 +54,18 @@ def test_unit_disk_boundary_is_inclusive() -> None:
     ch = UnitDiskChannel(250.0)
     got = ch.receive_mask(np.array([249.999, 250.0, 250.001]), np.random.default_rng(0))
     assert got.tolist() == [True, True, False]
+
+
+def test_rician_gain_draws_real_parts_then_imaginary_parts_from_the_stream() -> None:
+    # the PHY and the campaign's results depend on this order: |h|^2 with
+    # h = sqrt(K/(K+1)) + sqrt(1/(2(K+1))) (x + i y), x the first `size` normals drawn
+    k, size = 6.0, 37
+    ch = RicianChannel(250.0, k_factor=k, path_loss_exponent=3.0)
+    ref = np.random.default_rng(3)
+    x = ref.standard_normal(size)
+    y = ref.standard_normal(size)
+    h = math.sqrt(k / (k + 1)) + math.sqrt(1 / (2 * (k + 1))) * (x + 1j * y)
+    rng = np.random.default_rng(3)
+    g = ch.fading_gain(rng, size)
+    np.testing.assert_allclose(g, np.abs(h) ** 2, rtol=1e-12)
+    assert rng.standard_normal() == ref.standard_normal()  # the same draws consumed

@@ -119,8 +119,12 @@ class RicianChannel(Channel):
 
     def fading_gain(self, rng: np.random.Generator, size: int) -> np.ndarray:
         """``size`` independent Rician power gains with unit mean."""
-        re = self._los + self._scatter * rng.standard_normal(size)
-        im = self._scatter * rng.standard_normal(size)
+        # one call for both components: a Generator's standard normals come one at a time
+        # from the stream, so this is the real parts' ``size`` draws then the imaginary
+        # parts' (the values two calls of ``size`` give; tests/netsim/test_channel.py)
+        scattered = self._scatter * rng.standard_normal(2 * size)
+        re = self._los + scattered[:size]
+        im = scattered[size:]
         return re * re + im * im
 
     def receive_mask(self, distances_m: np.ndarray, rng: np.random.Generator) -> np.ndarray:

@@ -237,7 +237,8 @@ class DcfMac:
             idle = nav
         if idle > now + _EPS_S:
             self.counting[i] = False
-            self.timer[i] = self.kernel.schedule(idle, self._resume, i)
+            # try again when it turns idle (this method replaces the timer either way)
+            self.timer[i] = self.kernel.schedule(idle, self._access, i)
             return
         start = idle + (self.eifs_s if self.eifs[i] else self.difs_s)
         if start < now:
@@ -247,10 +248,6 @@ class DcfMac:
         self.tx_at[i] = tx_at
         self.counting[i] = True
         self.timer[i] = self.kernel.schedule(tx_at, self._backoff_done, i)
-
-    def _resume(self, i: int) -> None:
-        self.timer[i] = None
-        self._access(i)
 
     def _backoff_done(self, i: int) -> None:
         self.timer[i] = None

@@ -232,8 +232,16 @@ class SinrPhy:
 
     def _arrive_loop(self, sig: Signal) -> list[int]:
         """:meth:`start`'s bookkeeping at the receivers, one pass per receiver in plain
-        Python; returns the receivers whose medium turns busy (increasing order)."""
+        Python; returns the receivers whose medium turns busy (increasing order).
+
+        The same operations as :meth:`_arrive_vector`, written out for speed: the
+        compensated sum of :meth:`_add_power` inline (``abs(old) >= pr`` as two comparisons,
+        ``pr`` being positive), and a receiver that is not decoding and gets the frame below
+        both the preamble minimum and the energy-detection threshold (most receivers on the
+        Rician channel) leaves the pass after its power sum: it can neither lock onto the
+        frame nor turn busy."""
         t, t_end, serial = sig.t_start, sig.t_end, sig.serial
+        power_mw, power_comp_mw = self.power_mw, self.power_comp_mw
         lock, lock_mw, lock_thr, lock_ok = self.lock, self.lock_mw, self.lock_thr, self.lock_ok
         n_signals, tx_until, cca_until = self.n_signals, self.tx_until, self.cca_until
         noise = self.noise_mw
@@ -243,7 +251,15 @@ class SinrPhy:
         capture = self.capture
         busy: list[int] = []
         for r, pr in zip(sig.receivers, sig.power_mw, strict=True):
-            total = self._add_power(r, pr)
+            old = power_mw[r]
+            new = old + pr
+            if old >= pr or -old >= pr:
+                comp = power_comp_mw[r] + ((old - new) + pr)
+            else:
+                comp = power_comp_mw[r] + ((pr - new) + old)
+            power_mw[r] = new
+            power_comp_mw[r] = comp
+            total = new + comp
             n_signals[r] += 1
             locked = lock[r] >= 0
             if locked:
@@ -251,19 +267,21 @@ class SinrPhy:
                 # a frame being decoded fails once its SINR drops below its threshold
                 if lock_ok[r] and held < lock_thr[r] * (noise + total - held):
                     lock_ok[r] = False
+            elif pr < preamble_min and pr < cca_ed:
+                continue  # no detection, no energy detection: nothing else changes
             detect = pr >= preamble_min and pr >= preamble_sinr * (noise + total - pr)
             free = not locked and tx_until[r] <= t
             if locked and capture is not None and detect and pr >= capture * lock_mw[r]:
                 if lock_ok[r]:
                     self.lost += 1
                 free = True
-            new = free and detect
-            if new:
+            new_lock = free and detect
+            if new_lock:
                 lock[r] = serial
                 lock_mw[r] = pr
                 lock_thr[r] = thr
                 lock_ok[r] = pr >= thr * (noise + total - pr)
-            if (new and pr >= cca_pd) or pr >= cca_ed:
+            if (new_lock and pr >= cca_pd) or pr >= cca_ed:
                 if cca_until[r] < t_end:
                     cca_until[r] = t_end
                 busy.append(r)
@@ -340,8 +358,11 @@ class SinrPhy:
         return decoded, errored
 
     def _leave_loop(self, sig: Signal) -> tuple[list[int], list[int]]:
+        # _add_power(r, -pr) inline: with delta = -pr, ``abs(old) >= abs(delta)`` is
+        # ``old >= pr or -old >= pr`` (pr > 0)
         decoded: list[int] = []
         errored: list[int] = []
+        power_mw, power_comp_mw = self.power_mw, self.power_comp_mw
         n_signals, lock, lock_ok = self.n_signals, self.lock, self.lock_ok
         serial = sig.serial
         for r, pr in zip(sig.receivers, sig.power_mw, strict=True):
@@ -349,10 +370,16 @@ class SinrPhy:
             n_signals[r] = left
             if left == 0:
                 # a node with no frame left hears nothing: clear what rounding left
-                self.power_mw[r] = 0.0
-                self.power_comp_mw[r] = 0.0
+                power_mw[r] = 0.0
+                power_comp_mw[r] = 0.0
             else:
-                self._add_power(r, -pr)
+                old = power_mw[r]
+                new = old - pr
+                if old >= pr or -old >= pr:
+                    power_comp_mw[r] += (old - new) - pr
+                else:
+                    power_comp_mw[r] += (-pr - new) + old
+                power_mw[r] = new
             if lock[r] == serial:
                 lock[r] = -1
                 if lock_ok[r]:
