@@ -122,10 +122,16 @@ class RicianChannel(Channel):
         # one call for both components: a Generator's standard normals come one at a time
         # from the stream, so this is the real parts' ``size`` draws then the imaginary
         # parts' (the values two calls of ``size`` give; tests/netsim/test_channel.py)
-        scattered = self._scatter * rng.standard_normal(2 * size)
-        re = self._los + scattered[:size]
+        # in place (the same operations): los + scatter * x, then re * re + im * im
+        scattered = rng.standard_normal(2 * size)
+        scattered *= self._scatter
+        re = scattered[:size]
+        re += self._los
         im = scattered[size:]
-        return re * re + im * im
+        re *= re
+        im *= im
+        re += im
+        return re
 
     def receive_mask(self, distances_m: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         gain = self.fading_gain(rng, distances_m.size)

@@ -211,7 +211,8 @@ class PositionTable:
 
     def in_reach(self, sender: int, t_s: float, reach_m: float) -> tuple[np.ndarray, np.ndarray]:
         """Nodes other than ``sender`` within ``reach_m`` of it at ``t_s`` and their
-        distances in metres; both arrays in increasing node order."""
+        distances in metres; both arrays in increasing node order, new on every call (the
+        caller may modify them)."""
         t = self._clamp(t_s)
         zs = self._z(sender, t)
         if self.search == "all":

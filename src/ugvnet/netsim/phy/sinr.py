@@ -53,7 +53,7 @@ Bookkeeping (cost only; both give the same bits)
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Literal, cast
 
 import numpy as np
@@ -96,7 +96,9 @@ class Signal:
 
     ``receivers`` are the nodes it reaches (increasing order), ``power_mw`` their received
     powers (mW, same order): lists under the loop bookkeeping, arrays under the vectorised
-    one (:class:`SinrPhy`); ``info`` is the MAC's description of the frame (opaque here).
+    one (:class:`SinrPhy`); ``info`` is the MAC's description of the frame (opaque here);
+    ``lockers`` the receivers that locked onto it when it started (increasing order; loop
+    bookkeeping only), the only nodes that can still be decoding it when it ends.
     """
 
     serial: int
@@ -107,6 +109,7 @@ class Signal:
     receivers: list[int] | np.ndarray
     power_mw: list[float] | np.ndarray
     info: object
+    lockers: list[int] = field(default_factory=list)
 
 
 class SinrPhy:
@@ -210,8 +213,13 @@ class SinrPhy:
         p: np.ndarray | None = None  # unit disk: the transmit power at every receiver
         if self.rician:
             gain = cast(RicianChannel, self.channel).fading_gain(self.rng, rx.size)
-            ratio = np.maximum(dist, 1e-9) / self.range_m
-            p = self.power_at_range_mw * gain * ratio ** (-self.exponent)
+            # P_R * g * (max(d, 1e-9) / R) ** -n with the same operations in the same order,
+            # in place where an array is new (``in_reach`` and ``fading_gain`` return new ones)
+            ratio = np.maximum(dist, 1e-9, out=dist)
+            ratio /= self.range_m
+            gain *= self.power_at_range_mw
+            gain *= ratio ** (-self.exponent)
+            p = gain
         self._serial += 1
         # half duplex: the sender abandons what it was decoding
         if self.lock[sender] >= 0:
@@ -250,6 +258,7 @@ class SinrPhy:
         cca_pd, cca_ed = self.cca_pd_mw, self.cca_ed_mw
         capture = self.capture
         busy: list[int] = []
+        lockers = sig.lockers
         for r, pr in zip(sig.receivers, sig.power_mw, strict=True):
             old = power_mw[r]
             new = old + pr
@@ -281,6 +290,7 @@ class SinrPhy:
                 lock_mw[r] = pr
                 lock_thr[r] = thr
                 lock_ok[r] = pr >= thr * (noise + total - pr)
+                lockers.append(r)
             if (new_lock and pr >= cca_pd) or pr >= cca_ed:
                 if cca_until[r] < t_end:
                     cca_until[r] = t_end
@@ -364,7 +374,6 @@ class SinrPhy:
         errored: list[int] = []
         power_mw, power_comp_mw = self.power_mw, self.power_comp_mw
         n_signals, lock, lock_ok = self.n_signals, self.lock, self.lock_ok
-        serial = sig.serial
         for r, pr in zip(sig.receivers, sig.power_mw, strict=True):
             left = n_signals[r] - 1
             n_signals[r] = left
@@ -380,6 +389,10 @@ class SinrPhy:
                 else:
                     power_comp_mw[r] += (-pr - new) + old
                 power_mw[r] = new
+        # only a node that locked onto the frame at its start can be decoding it now (it may
+        # have dropped it since: half duplex, capture)
+        serial = sig.serial
+        for r in sig.lockers:
             if lock[r] == serial:
                 lock[r] = -1
                 if lock_ok[r]:
