@@ -12,7 +12,7 @@ machine is shared: wall times are noisy, CPU times less so.
     python benchmarks/bench_netsim.py --profile 100     # cProfile of one 100-node run
     python benchmarks/bench_netsim.py --scaling         # whole AODV runs, N = 100 ... 2000
     python benchmarks/bench_netsim.py --search-scaling  # neighbour search alone, N up to 3200
-    python benchmarks/bench_netsim.py --macs [--nodes 50 125] [--channel rician]  # MAC costs
+    python benchmarks/bench_netsim.py --macs [--nodes 50 125] [--channel rician] [--calls]
     python benchmarks/bench_netsim.py --bookkeeping  # SINR PHY: loop vs vectorised per frame
     python benchmarks/bench_netsim.py --protocols [--nodes 100] [--mac dcf] [--calls]  # vs aodv
     python benchmarks/bench_netsim.py --digests     # result digests, to compare two trees
@@ -36,7 +36,9 @@ two trees (``PYTHONPATH`` set to each): a speed change must leave every line the
 of :mod:`ugvnet.netsim.mac_registry` in one process and prints each one's CPU time, kernel
 events, PDR, CPU per frame on the air and its CPU ratio to ``ideal`` measured in the same
 run; ``--channel rician`` runs it on the paper campaign's channel (``dcf`` then counts
-interference from nodes up to about 1.3 km away).
+interference from nodes up to about 1.3 km away). ``--calls`` adds each MAC's Python
+function calls (one more run under ``cProfile``, as for ``--protocols``) and their ratio
+to ``ideal``'s.
 
 ``--bookkeeping`` times the SINR PHY's two bookkeepings (:class:`~ugvnet.netsim.phy.sinr.SinrPhy`)
 per frame as the number of nodes a frame reaches grows, every receiver decoding, then whole
@@ -202,9 +204,15 @@ def whole_run_scaling(sizes: list[int], duration_s: float, seed: int) -> None:
 
 
 def mac_costs(
-    sizes: list[int], duration_s: float, seeds: int, repeat: int, channel: str = "unit-disk"
+    sizes: list[int],
+    duration_s: float,
+    seeds: int,
+    repeat: int,
+    channel: str = "unit-disk",
+    calls: bool = False,
 ) -> None:
-    """CPU time of every registered MAC on the same runs, and its ratio to ``ideal``."""
+    """CPU time of every registered MAC on the same runs, and its ratio to ``ideal``; with
+    ``calls``, also the Python function calls of one more run of each and their ratio."""
     names = ["ideal"] + [m for m in mac_registry.available() if m != "ideal"]
 
     def config(nodes: int, duration: float, seed: int, mac: str) -> SimulationConfig:
@@ -214,20 +222,24 @@ def mac_costs(
 
     print(
         f"{'nodes':>5} {'seed':>4} {'mac':>6} {'events':>8} {'cpu s':>7} {'x ideal':>8} "
-        f"{'pdr':>5} {'frames':>7} {'us/frame':>8}"
+        f"{'pdr':>5} {'frames':>7} {'us/frame':>8}" + (f" {'calls':>10} {'x ideal':>8}" * calls)
     )
     for nodes in sizes:
         for seed in range(1, seeds + 1):
             simulate(config(nodes, 5.0, seed, "dcf"))  # warm imports and caches
-            base = None
-            for mac in names:
-                metrics, _wall, cpu = timed(config(nodes, duration_s, seed, mac), "auto", repeat)
-                base = cpu if base is None else base
+            cfgs = [config(nodes, duration_s, seed, mac) for mac in names]
+            # every run timed before any is profiled (as protocol_costs)
+            timings = [timed(cfg, "auto", repeat) for cfg in cfgs]
+            counts = [python_calls(cfg) for cfg in cfgs] if calls else []
+            base = timings[0][2]
+            for i, (mac, (metrics, _wall, cpu)) in enumerate(zip(names, timings, strict=True)):
                 frames = metrics["frames_on_air"]
+                extra = f" {counts[i]:10d} {counts[i] / counts[0]:8.2f}" if calls else ""
                 print(
                     f"{nodes:5d} {seed:4d} {mac:>6} {metrics['events']:8d} {cpu:7.2f} "
                     f"{cpu / base:8.2f} {metrics['pdr']:5.2f} {frames:7d} "
-                    f"{cpu / frames * 1e6:8.1f}"
+                    f"{cpu / frames * 1e6:8.1f}{extra}",
+                    flush=True,
                 )
 
 
@@ -366,7 +378,9 @@ def main() -> None:
         "--bookkeeping", action="store_true", help="SINR PHY: loop vs vectorised, per frame"
     )
     parser.add_argument("--protocols", action="store_true", help="cost of each protocol vs aodv")
-    parser.add_argument("--calls", action="store_true", help="--protocols: count Python calls")
+    parser.add_argument(
+        "--calls", action="store_true", help="--protocols, --macs: count Python calls"
+    )
     parser.add_argument("--mac", default="ideal", help="MAC of --protocols and --profile")
     parser.add_argument("--protocol", default="aodv", help="protocol of --profile, --bookkeeping")
     parser.add_argument("--digests", action="store_true", help="result digests of 12 runs")
@@ -386,7 +400,7 @@ def main() -> None:
         return
 
     if args.macs:
-        mac_costs(args.nodes, args.duration, args.seeds, args.repeat, args.channel)
+        mac_costs(args.nodes, args.duration, args.seeds, args.repeat, args.channel, args.calls)
         return
 
     if args.scaling:
