@@ -14,8 +14,24 @@ from ugvnet.netsim.config import ChannelConfig, PhyConfig, config_from_dict
 from ugvnet.netsim.simulation import simulate
 from ugvnet.netsim.topology import PositionTable
 
+#: Capture on; and the same with energy detection below the preamble minimum and preamble
+#: CCA above it, so that frames too weak to lock onto still turn a receiver busy, and
+#: receivers that lock onto a frame need not turn busy (the loop's early exit for weak
+#: receivers must keep both).
+PHYS = (
+    {"capture_margin_db": 4.0},
+    {
+        "capture_margin_db": 4.0,
+        "cca_ed_dbm": -90.0,
+        "preamble_min_dbm": -80.0,
+        "cca_preamble_dbm": -78.0,
+    },
+)
 
-def _run(tmp_path, monkeypatch, channel: dict, min_receivers: int) -> tuple[str, bytes, dict]:
+
+def _run(
+    tmp_path, monkeypatch, channel: dict, min_receivers: int, phy: dict = PHYS[0]
+) -> tuple[str, bytes, dict]:
     chosen = []
     init = sinr.SinrPhy.__init__
 
@@ -36,7 +52,7 @@ def _run(tmp_path, monkeypatch, channel: dict, min_receivers: int) -> tuple[str,
             "link": {
                 "mac": "dcf",
                 "dcf": {"rts_threshold_bytes": 300},
-                "phy": {"capture_margin_db": 4.0},
+                "phy": phy,
             },
             "traffic": {"pairs": 3, "rate_pps": 20.0},
             "protocol": {"name": "aodv", "params": {"hello_mode": "all"}},
@@ -50,10 +66,17 @@ def _run(tmp_path, monkeypatch, channel: dict, min_receivers: int) -> tuple[str,
     return which, pcap.read_bytes(), m
 
 
-@pytest.mark.parametrize("channel", [{"model": "unit-disk"}, {"model": "rician", "k_factor": 2.0}])
-def test_loop_and_vectorised_bookkeeping_give_identical_runs(tmp_path, monkeypatch, channel):
-    loop = _run(tmp_path, monkeypatch, channel, 10**9)
-    vector = _run(tmp_path, monkeypatch, channel, 0)
+@pytest.mark.parametrize(
+    ("channel", "phy"),
+    [
+        ({"model": "unit-disk"}, PHYS[0]),
+        ({"model": "rician", "k_factor": 2.0}, PHYS[0]),
+        ({"model": "rician", "k_factor": 2.0}, PHYS[1]),
+    ],
+)
+def test_loop_and_vectorised_bookkeeping_give_identical_runs(tmp_path, monkeypatch, channel, phy):
+    loop = _run(tmp_path, monkeypatch, channel, 10**9, phy)
+    vector = _run(tmp_path, monkeypatch, channel, 0, phy)
     assert (loop[0], vector[0]) == ("loop", "vector")
     assert loop[1] == vector[1] and len(loop[1]) > 24
     assert json.dumps(loop[2], sort_keys=True) == json.dumps(vector[2], sort_keys=True)

@@ -257,6 +257,7 @@ class SinrPhy:
         preamble_min, preamble_sinr = self.preamble_min_mw, self.preamble_sinr
         cca_pd, cca_ed = self.cca_pd_mw, self.cca_ed_mw
         capture = self.capture
+        weak_mw = min(preamble_min, cca_ed)  # below both: cannot lock, cannot turn busy
         busy: list[int] = []
         lockers = sig.lockers
         for r, pr in zip(sig.receivers, sig.power_mw, strict=True):
@@ -268,16 +269,16 @@ class SinrPhy:
                 comp = power_comp_mw[r] + ((pr - new) + old)
             power_mw[r] = new
             power_comp_mw[r] = comp
-            total = new + comp
             n_signals[r] += 1
             locked = lock[r] >= 0
+            if not locked and pr < weak_mw:
+                continue  # no detection, no energy detection: nothing else changes
+            total = new + comp
             if locked:
                 held = lock_mw[r]
                 # a frame being decoded fails once its SINR drops below its threshold
                 if lock_ok[r] and held < lock_thr[r] * (noise + total - held):
                     lock_ok[r] = False
-            elif pr < preamble_min and pr < cca_ed:
-                continue  # no detection, no energy detection: nothing else changes
             detect = pr >= preamble_min and pr >= preamble_sinr * (noise + total - pr)
             free = not locked and tx_until[r] <= t
             if locked and capture is not None and detect and pr >= capture * lock_mw[r]:
