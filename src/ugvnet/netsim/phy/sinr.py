@@ -68,9 +68,10 @@ Bookkeeping = Literal["auto", "loop", "vector"]
 #: With ``bookkeeping="auto"`` the vectorised bookkeeping is used from this many nodes
 #: reached per frame on (mean at t = 0); below it the plain-Python loop is cheaper
 #: (``python benchmarks/bench_netsim.py --bookkeeping``: with every receiver decoding, the
-#: two cost the same per frame at about 70-80 receivers; in whole Rician runs, where most
-#: receivers only add interference, the loop is no slower at ~117 nodes reached per frame
-#: and the vectorised form is faster at ~187).
+#: two cost the same per frame at about 90-100 receivers; in whole Rician runs (30 s,
+#: ``aodv``), where most receivers only add interference and leave the loop early, the
+#: loop is faster at ~117 nodes reached per frame, the two cost the same at ~187 and the
+#: vectorised form is 1.2x faster at ~280).
 VECTOR_MIN_RECEIVERS = 150
 
 #: A per-node bookkeeping array: a numpy array (vectorised bookkeeping) or a list (loop).
