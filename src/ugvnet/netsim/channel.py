@@ -119,10 +119,11 @@ class RicianChannel(Channel):
 
     def fading_gain(self, rng: np.random.Generator, size: int) -> np.ndarray:
         """``size`` independent Rician power gains with unit mean."""
-        # one call for both components: a Generator's standard normals come one at a time
-        # from the stream, so this is the real parts' ``size`` draws then the imaginary
-        # parts' (the values two calls of ``size`` give; tests/netsim/test_channel.py)
-        # in place (the same operations): los + scatter * x, then re * re + im * im
+        # One draw call for both components: a Generator's standard normals come one at a
+        # time from the stream, so these are the real parts' ``size`` values then the
+        # imaginary parts' (what two calls of ``size`` give; tests/netsim/test_channel.py).
+        # Then, in place, the same operations: re = los + scatter x, im = scatter y,
+        # re * re + im * im.
         scattered = rng.standard_normal(2 * size)
         scattered *= self._scatter
         re = scattered[:size]
