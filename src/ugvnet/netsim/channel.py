@@ -119,9 +119,20 @@ class RicianChannel(Channel):
 
     def fading_gain(self, rng: np.random.Generator, size: int) -> np.ndarray:
         """``size`` independent Rician power gains with unit mean."""
-        re = self._los + self._scatter * rng.standard_normal(size)
-        im = self._scatter * rng.standard_normal(size)
-        return re * re + im * im
+        # One draw call for both components: a Generator's standard normals come one at a
+        # time from the stream, so these are the real parts' ``size`` values then the
+        # imaginary parts' (what two calls of ``size`` give; tests/netsim/test_channel.py).
+        # Then, in place, the same operations: re = los + scatter x, im = scatter y,
+        # re * re + im * im.
+        scattered = rng.standard_normal(2 * size)
+        scattered *= self._scatter
+        re = scattered[:size]
+        re += self._los
+        im = scattered[size:]
+        re *= re
+        im *= im
+        re += im
+        return re
 
     def receive_mask(self, distances_m: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         gain = self.fading_gain(rng, distances_m.size)

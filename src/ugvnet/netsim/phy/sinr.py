@@ -53,7 +53,7 @@ Bookkeeping (cost only; both give the same bits)
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Literal, cast
 
 import numpy as np
@@ -68,9 +68,10 @@ Bookkeeping = Literal["auto", "loop", "vector"]
 #: With ``bookkeeping="auto"`` the vectorised bookkeeping is used from this many nodes
 #: reached per frame on (mean at t = 0); below it the plain-Python loop is cheaper
 #: (``python benchmarks/bench_netsim.py --bookkeeping``: with every receiver decoding, the
-#: two cost the same per frame at about 70-80 receivers; in whole Rician runs, where most
-#: receivers only add interference, the loop is no slower at ~117 nodes reached per frame
-#: and the vectorised form is faster at ~187).
+#: two cost the same per frame at about 90-100 receivers; in whole Rician runs (30 s,
+#: ``aodv``), where most receivers only add interference and leave the loop early, the
+#: loop is faster at ~117 nodes reached per frame, the two cost the same at ~187 and the
+#: vectorised form is 1.2x faster at ~280).
 VECTOR_MIN_RECEIVERS = 150
 
 #: A per-node bookkeeping array: a numpy array (vectorised bookkeeping) or a list (loop).
@@ -96,7 +97,9 @@ class Signal:
 
     ``receivers`` are the nodes it reaches (increasing order), ``power_mw`` their received
     powers (mW, same order): lists under the loop bookkeeping, arrays under the vectorised
-    one (:class:`SinrPhy`); ``info`` is the MAC's description of the frame (opaque here).
+    one (:class:`SinrPhy`); ``info`` is the MAC's description of the frame (opaque here);
+    ``lockers`` the receivers that locked onto it when it started (increasing order; loop
+    bookkeeping only), the only nodes that can still be decoding it when it ends.
     """
 
     serial: int
@@ -107,6 +110,7 @@ class Signal:
     receivers: list[int] | np.ndarray
     power_mw: list[float] | np.ndarray
     info: object
+    lockers: list[int] = field(default_factory=list)
 
 
 class SinrPhy:
@@ -210,8 +214,13 @@ class SinrPhy:
         p: np.ndarray | None = None  # unit disk: the transmit power at every receiver
         if self.rician:
             gain = cast(RicianChannel, self.channel).fading_gain(self.rng, rx.size)
-            ratio = np.maximum(dist, 1e-9) / self.range_m
-            p = self.power_at_range_mw * gain * ratio ** (-self.exponent)
+            # P_R * g * (max(d, 1e-9) / R) ** -n with the same operations in the same order,
+            # in place where an array is new (``in_reach`` and ``fading_gain`` return new ones)
+            ratio = np.maximum(dist, 1e-9, out=dist)
+            ratio /= self.range_m
+            gain *= self.power_at_range_mw
+            gain *= ratio ** (-self.exponent)
+            p = gain
         self._serial += 1
         # half duplex: the sender abandons what it was decoding
         if self.lock[sender] >= 0:
@@ -232,8 +241,16 @@ class SinrPhy:
 
     def _arrive_loop(self, sig: Signal) -> list[int]:
         """:meth:`start`'s bookkeeping at the receivers, one pass per receiver in plain
-        Python; returns the receivers whose medium turns busy (increasing order)."""
+        Python; returns the receivers whose medium turns busy (increasing order).
+
+        The same operations as :meth:`_arrive_vector`, written out for speed: the
+        compensated sum of :meth:`_add_power` inline (``abs(old) >= pr`` as two comparisons,
+        ``pr`` being positive), and a receiver that is not decoding and gets the frame below
+        both the preamble minimum and the energy-detection threshold (most receivers on the
+        Rician channel) leaves the pass after its power sum: it can neither lock onto the
+        frame nor turn busy."""
         t, t_end, serial = sig.t_start, sig.t_end, sig.serial
+        power_mw, power_comp_mw = self.power_mw, self.power_comp_mw
         lock, lock_mw, lock_thr, lock_ok = self.lock, self.lock_mw, self.lock_thr, self.lock_ok
         n_signals, tx_until, cca_until = self.n_signals, self.tx_until, self.cca_until
         noise = self.noise_mw
@@ -241,11 +258,23 @@ class SinrPhy:
         preamble_min, preamble_sinr = self.preamble_min_mw, self.preamble_sinr
         cca_pd, cca_ed = self.cca_pd_mw, self.cca_ed_mw
         capture = self.capture
+        weak_mw = min(preamble_min, cca_ed)  # below both: cannot lock, cannot turn busy
         busy: list[int] = []
+        lockers = sig.lockers
         for r, pr in zip(sig.receivers, sig.power_mw, strict=True):
-            total = self._add_power(r, pr)
+            old = power_mw[r]
+            new = old + pr
+            if old >= pr or -old >= pr:
+                comp = power_comp_mw[r] + ((old - new) + pr)
+            else:
+                comp = power_comp_mw[r] + ((pr - new) + old)
+            power_mw[r] = new
+            power_comp_mw[r] = comp
             n_signals[r] += 1
             locked = lock[r] >= 0
+            if not locked and pr < weak_mw:
+                continue  # no detection, no energy detection: nothing else changes
+            total = new + comp
             if locked:
                 held = lock_mw[r]
                 # a frame being decoded fails once its SINR drops below its threshold
@@ -257,13 +286,14 @@ class SinrPhy:
                 if lock_ok[r]:
                     self.lost += 1
                 free = True
-            new = free and detect
-            if new:
+            new_lock = free and detect
+            if new_lock:
                 lock[r] = serial
                 lock_mw[r] = pr
                 lock_thr[r] = thr
                 lock_ok[r] = pr >= thr * (noise + total - pr)
-            if (new and pr >= cca_pd) or pr >= cca_ed:
+                lockers.append(r)
+            if (new_lock and pr >= cca_pd) or pr >= cca_ed:
                 if cca_until[r] < t_end:
                     cca_until[r] = t_end
                 busy.append(r)
@@ -340,19 +370,31 @@ class SinrPhy:
         return decoded, errored
 
     def _leave_loop(self, sig: Signal) -> tuple[list[int], list[int]]:
+        # _add_power(r, -pr) inline: with delta = -pr, ``abs(old) >= abs(delta)`` is
+        # ``old >= pr or -old >= pr`` (pr > 0)
         decoded: list[int] = []
         errored: list[int] = []
+        power_mw, power_comp_mw = self.power_mw, self.power_comp_mw
         n_signals, lock, lock_ok = self.n_signals, self.lock, self.lock_ok
-        serial = sig.serial
         for r, pr in zip(sig.receivers, sig.power_mw, strict=True):
             left = n_signals[r] - 1
             n_signals[r] = left
             if left == 0:
                 # a node with no frame left hears nothing: clear what rounding left
-                self.power_mw[r] = 0.0
-                self.power_comp_mw[r] = 0.0
+                power_mw[r] = 0.0
+                power_comp_mw[r] = 0.0
             else:
-                self._add_power(r, -pr)
+                old = power_mw[r]
+                new = old - pr
+                if old >= pr or -old >= pr:
+                    power_comp_mw[r] += (old - new) - pr
+                else:
+                    power_comp_mw[r] += (-pr - new) + old
+                power_mw[r] = new
+        # only a node that locked onto the frame at its start can be decoding it now (it may
+        # have dropped it since: half duplex, capture)
+        serial = sig.serial
+        for r in sig.lockers:
             if lock[r] == serial:
                 lock[r] = -1
                 if lock_ok[r]:
