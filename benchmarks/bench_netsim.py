@@ -299,10 +299,14 @@ def bookkeeping_runs(
 
 
 def python_calls(cfg: SimulationConfig) -> int:
-    """Python function calls of one run (``cProfile``; the same for the same code and seed)."""
+    """Python function calls of one run (``cProfile``; the same for the same code and seed).
+
+    Summed over the profiler's raw entries, one per code object: ``pstats`` keys functions
+    by (file, line, name), under which every generated dataclass ``__init__`` is
+    ``<string>:1(__init__)``, so its ``total_calls`` keeps only one of them."""
     prof = cProfile.Profile()
     prof.runcall(simulate, cfg)
-    return pstats.Stats(prof).total_calls
+    return sum(entry.callcount for entry in prof.getstats())
 
 
 def protocol_costs(
