@@ -49,7 +49,10 @@ per frame as the number of nodes a frame reaches grows, every receiver decoding,
 2000 m x 1500 m area grown with N at the same aspect, one CBR flow per 100 nodes, RWP at
 45 m/s, 30 s), each in a fresh child process, and prints its CPU time, frames on the air,
 CPU per frame and the child's peak resident memory (``ru_maxrss``), with the CPU per frame
-relative to the smallest size.
+relative to the smallest size. Each size runs ``--repeat`` times (each in its own child; the
+runs are identical but for timing) and the least CPU time is kept, with the largest peak
+memory: a 100-node run costs only about 0.2 s, and on this virtual machine single runs of it
+varied by 1.5x, which alone moved the 2000-node ratio between 1.3 and 1.9.
 
 ``--search-scaling`` isolates the neighbour search: at the density of 100 nodes in 2000 m x 1500 m
 (the area grows with N), 2.5 frame-reach queries per node and second (cell building
@@ -173,8 +176,9 @@ def scaled_scenario(nodes: int, duration_s: float, seed: int) -> SimulationConfi
     )
 
 
-def whole_run_scaling(sizes: list[int], duration_s: float, seed: int) -> None:
-    """CPU per frame on the air and peak memory of whole AODV runs at constant density."""
+def whole_run_scaling(sizes: list[int], duration_s: float, seed: int, repeat: int) -> None:
+    """CPU per frame on the air and peak memory of whole AODV runs at constant density, the
+    least CPU time of ``repeat`` runs per size (each in a fresh process)."""
     import json
     import subprocess
     import sys
@@ -189,10 +193,16 @@ def whole_run_scaling(sizes: list[int], duration_s: float, seed: int) -> None:
         code = _SCALING_CHILD.format(
             bench_dir=str(Path(__file__).parent), nodes=n, duration_s=duration_s, seed=seed
         )
-        out = subprocess.run(
-            [sys.executable, "-c", code], capture_output=True, text=True, check=True
-        ).stdout
-        r = json.loads(out)
+        runs = [
+            json.loads(
+                subprocess.run(
+                    [sys.executable, "-c", code], capture_output=True, text=True, check=True
+                ).stdout
+            )
+            for _ in range(max(1, repeat))
+        ]
+        r = dict(min(runs, key=lambda run: run["cpu_s"]))
+        r["peak_mib"] = max(run["peak_mib"] for run in runs)  # the worst of the runs
         per_frame = r["cpu_s"] / r["frames"] * 1e6
         first = per_frame if first is None else first
         print(
@@ -408,7 +418,7 @@ def main() -> None:
         return
 
     if args.scaling:
-        whole_run_scaling(args.sizes, args.scaling_duration, 1)
+        whole_run_scaling(args.sizes, args.scaling_duration, 1, args.repeat)
         return
 
     if args.search_scaling:
