@@ -15,11 +15,15 @@ import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import typer
 
 from ugvnet.errors import InputError
+
+if TYPE_CHECKING:  # (imported in the tracking thread at run time: SciPy, Matplotlib)
+    from ugvnet.estimation.config import TrackingConfig
+    from ugvnet.experiments.tracking_run import TrackingRun
 
 T = TypeVar("T")
 
@@ -158,7 +162,9 @@ def reproduce(
     return index
 
 
-def _stored_tracking(config, preset: str, folder: Path, reuse_stale: bool):
+def _stored_tracking(
+    config: TrackingConfig, preset: str, folder: Path, reuse_stale: bool
+) -> TrackingRun:
     """:func:`~ugvnet.experiments.tracking_run.run_stored_tracking` with the report's
     figures; its imports (SciPy's statistics, Matplotlib: seconds) happen here, in the
     tracking thread, not before the campaign starts."""
