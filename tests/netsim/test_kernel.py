@@ -84,3 +84,36 @@ def test_a_handle_cancels_only_its_own_entry_and_cancelling_twice_is_harmless() 
     assert seen == [2] and kernel.events_processed == 1
     second.cancel()  # after it ran: nothing to undo
     assert seen == [2]
+
+
+def test_a_rescheduled_handle_runs_again_ordered_as_a_new_entry_scheduled_then() -> None:
+    # A timer that re-arms itself at its own firing time through reschedule() must take
+    # the place that a fresh schedule() at that moment would: after every entry already
+    # waiting for the same instant, before the entries scheduled after it.
+    kernel = Kernel()
+    seen: list[str] = []
+    handles = {}
+
+    def rearm(name: str) -> None:
+        seen.append(name)
+        if seen.count(name) == 1:
+            kernel.schedule(2.0, seen.append, "scheduled-before")
+            assert kernel.reschedule(handles[name], 2.0) is handles[name]
+            kernel.schedule(2.0, seen.append, "scheduled-after")
+
+    kernel.schedule(2.0, seen.append, "waiting")
+    handles["timer"] = kernel.schedule(1.0, rearm, "timer")
+    kernel.run()
+    assert seen == ["timer", "waiting", "scheduled-before", "timer", "scheduled-after"]
+    assert kernel.events_processed == 5
+
+
+def test_reschedule_refuses_the_past_and_cancelled_handles() -> None:
+    kernel = Kernel()
+    handle = kernel.schedule(1.0, lambda _: None)
+    kernel.run()
+    with pytest.raises(ValueError):
+        kernel.reschedule(handle, 0.5)
+    handle.cancel()
+    with pytest.raises(ValueError):
+        kernel.reschedule(handle, 2.0)

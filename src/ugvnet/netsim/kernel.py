@@ -79,6 +79,25 @@ class Kernel:
         _heappush(self._heap, entry)
         return entry
 
+    def reschedule(self, handle: Handle, at_s: float) -> Handle:
+        """Run the callback of ``handle``, which has just run (it is no longer on the heap),
+        once more at ``at_s`` with the same argument; returns ``handle``.
+
+        Ordered exactly as ``schedule(at_s, callback, arg)`` called now would be (the next
+        ``seq``), without building a new entry: a timer that finds its work not yet due and
+        re-arms itself (the routers' neighbour-expiry timers, most of their timer events)
+        reuses its entry. Only the owner of a handle that is running calls this.
+        """
+        if at_s < self.now:
+            raise ValueError(f"cannot schedule at {at_s} s, before now ({self.now} s)")
+        if handle[2] is None:
+            raise ValueError("cannot reschedule a cancelled handle")
+        seq = self._seq = self._seq + 1
+        handle[0] = at_s
+        handle[1] = seq
+        _heappush(self._heap, handle)
+        return handle
+
     def run(self, until_s: float = math.inf) -> None:
         """Process events in (time, insertion) order while their time is <= ``until_s``.
 

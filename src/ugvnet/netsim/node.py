@@ -152,12 +152,24 @@ class NodeDriver:
             event = LinkFailure(frame.next_hop, payload=frame.payload)
         self.dispatch(self.router.handle(now, event), now)
 
-    def _fire(self, key: Hashable) -> None:
-        del self.timers[key]
-        now = self.kernel.now
-        actions = self._router_handle(now, TimerExpired(key))
-        if actions:
-            self.dispatch(actions, now)
+    def _fire(self, event: TimerExpired) -> None:
+        key = event.key
+        handle = self.timers.pop(key)  # the entry the kernel is running now
+        kernel = self.kernel
+        now = kernel.now
+        actions = self._router_handle(now, event)
+        if not actions:
+            return
+        if len(actions) == 1:
+            action = actions[0]
+            if type(action) is SetTimer and action.key == key:
+                # The timer re-arms itself (a neighbour heard again before its expiry: most
+                # timer events of a run with Hellos): its entry, event included, goes back
+                # on the heap, ordered as the new entry dispatch() would schedule.
+                at = action.at_s
+                self.timers[key] = kernel.reschedule(handle, at if at > now else now)
+                return
+        self.dispatch(actions, now)
 
     # ------------------------------------------------------------------ actions out
     def dispatch(self, actions: list, now: float) -> None:
@@ -173,7 +185,7 @@ class NodeDriver:
                 at = action.at_s
                 kernel = self.kernel
                 timers[action.key] = kernel.schedule(
-                    at if at > kernel.now else kernel.now, self._fire_cb, action.key
+                    at if at > kernel.now else kernel.now, self._fire_cb, TimerExpired(action.key)
                 )
             elif kind is SendControl:
                 self._send_control(action, now)

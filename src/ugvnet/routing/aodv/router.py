@@ -258,7 +258,13 @@ class AodvRouter(Router):
 
     def handle(self, now: float, event: Event) -> list[Action]:
         """Process one event at ``now`` (seconds) and return the actions to carry out."""
-        # most frequent first: receptions, then timers (neighbour expiry, Hellos)
+        # most frequent first: receptions, then timers (neighbour expiry, Hellos); the
+        # exact-type tests are cheaper than isinstance (no call) and cover the simulator's
+        # events, the isinstance chain below keeps subclasses working
+        if type(event) is ControlReceived:
+            return self._on_control(now, event)
+        if type(event) is TimerExpired:
+            return self._on_timer(now, event.key)
         if isinstance(event, ControlReceived):
             return self._on_control(now, event)
         if isinstance(event, TimerExpired):
@@ -728,7 +734,8 @@ class AodvRouter(Router):
         return actions
 
     def _on_timer(self, now: float, key: Hashable) -> list[Action]:
-        parts = key if isinstance(key, tuple) else ()
+        # (the router's own keys are plain tuples: the exact-type test spares a call)
+        parts = key if type(key) is tuple or isinstance(key, tuple) else ()
         tag = parts[0] if parts else None
         if tag == "neighbour":  # the most frequent: one per neighbour and Hello lifetime
             return self._neighbour_timer(now, parts[1], key)
@@ -1088,7 +1095,8 @@ class AodvRouter(Router):
             entry.dest_seq, entry.valid_seq = hello.dest_seq, True
             entry.state, entry.next_hop, entry.hop_count = ROUTE_VALID, sender, 1
             if usable or self._ns3_neighbour_routes:  # ns-3's ProcessHello: max, always
-                entry.lifetime_s = max(entry.lifetime_s, until)
+                if until > entry.lifetime_s:  # max(entry.lifetime_s, until), no call
+                    entry.lifetime_s = until
             else:
                 entry.lifetime_s = until
         if sender in self.discoveries or sender in self._buffer:  # (_route_available's test)

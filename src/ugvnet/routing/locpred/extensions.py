@@ -85,13 +85,18 @@ class PathMetric:
         The lifetime is rounded to float32, the precision it has on the wire, so that a
         metric a node computes and the same metric coming back in a message compare equal
         (the loop-freedom argument of the route switches relies on it)."""
-        life = min(self.lifetime_s, lifetime_s)
+        # min(a, b) written out as ``b if b < a else a`` (the same value, NaN included,
+        # without a call: every RREQ copy a node hears extends a metric)
+        own = self.lifetime_s
+        life = lifetime_s if lifetime_s < own else own
         if life == math.inf:  # exact in float32 (and the only value with protocol locpred)
             if contact_samples >= self.contact_samples:
                 return self  # the link is no bottleneck: the same (frozen) value
             return PathMetric(contact_samples, life)
+        fewest = self.contact_samples
         return PathMetric(
-            min(self.contact_samples, contact_samples), _FLOAT32.unpack(_FLOAT32.pack(life))[0]
+            contact_samples if contact_samples < fewest else fewest,
+            _FLOAT32.unpack(_FLOAT32.pack(life))[0],
         )
 
 

@@ -403,7 +403,8 @@ class LocPredRouter(AodvRouter):
         self._remember_option(rreq.orig, sender, metric, hop, now)
         key = self.rank_key(metric, hop)
         flood = (rreq.orig, rreq.rreq_id)
-        window = self._windows.get(flood)
+        # (windows are open only at a destination, briefly: most copies skip the lookup)
+        window = self._windows.get(flood) if self._windows else None
         if window is not None:
             self._order += 1
             window.append(_Copy(key, self._order, rreq, sender, ttl))
