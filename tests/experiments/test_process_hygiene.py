@@ -175,3 +175,20 @@ def test_workers_freeze_the_preloaded_modules_and_collect_young_garbage_less_oft
     # the older generations keep this interpreter's thresholds; only the young one waits longer
     assert threshold == (WORKER_GC_THRESHOLD, *gc.get_threshold()[1:])
     assert frozen > 10_000  # the simulator's modules, preloaded by the forkserver
+
+
+def test_dask_workers_get_the_same_garbage_collector_setup_as_pool_workers() -> None:
+    import gc
+
+    pytest.importorskip("dask.distributed", reason="needs ugvnet[dask]")
+    from ugvnet.experiments.backends import WORKER_GC_THRESHOLD, DaskBackend
+
+    backend = DaskBackend("local:1")
+    try:
+        client = backend._client  # the backend's own cluster: ask its worker directly
+        threshold = client.submit(gc.get_threshold, pure=False).result(timeout=120)
+        frozen = client.submit(gc.get_freeze_count, pure=False).result(timeout=120)
+    finally:
+        backend.close()
+    assert threshold == (WORKER_GC_THRESHOLD, *gc.get_threshold()[1:])
+    assert frozen > 10_000  # a Dask worker's loaded modules (distributed alone is ~1e5)

@@ -132,16 +132,25 @@ def _die_with(parent_pid: int) -> None:
 WORKER_GC_THRESHOLD = 50_000
 
 
-def _init_worker(parent_pid: int) -> None:
-    """Worker initializer: :func:`_die_with` the campaign process, then freeze what is
-    loaded (the preloaded modules, about 1e5 objects) out of the cyclic garbage collector,
-    so its full collections during a run stop walking them: 0.15 -> 0.04 s of a 100-node
-    ``locpred-let`` run (measured with ``gc.callbacks``). Nothing frozen is ever garbage.
-    Then raise the young generation's threshold to :data:`WORKER_GC_THRESHOLD`. Neither
-    changes a result: runs never depend on when memory is reclaimed."""
-    _die_with(parent_pid)
+def tune_worker_gc() -> None:
+    """Set up a worker process's garbage collector for campaign runs (every backend's
+    workers: the process pool's initializer and a Dask worker's setup call this).
+
+    Freeze what is loaded (the preloaded modules, about 1e5 objects) out of the cyclic
+    garbage collector, so its full collections during a run stop walking them: 0.15 ->
+    0.04 s of a 100-node ``locpred-let`` run (measured with ``gc.callbacks``). Nothing
+    frozen is ever garbage. Then raise the young generation's threshold to
+    :data:`WORKER_GC_THRESHOLD`. Neither changes a result: runs never depend on when
+    memory is reclaimed."""
     gc.freeze()
     gc.set_threshold(WORKER_GC_THRESHOLD, *gc.get_threshold()[1:])
+
+
+def _init_worker(parent_pid: int) -> None:
+    """Worker initializer: :func:`_die_with` the campaign process, then
+    :func:`tune_worker_gc`."""
+    _die_with(parent_pid)
+    tune_worker_gc()
 
 
 class Backend(ABC):
@@ -290,6 +299,8 @@ class DaskBackend(Backend):
         else:
             raise InputError("dask", address, "tcp://host:port or local:N")
         self.address = address
+        # runs on every worker connected now and on every one that joins later
+        self._client.register_worker_callbacks(setup=tune_worker_gc)
 
     def run(self, tasks: Sequence[Task]) -> Iterator[RunOutcome]:
         from dask.distributed import as_completed
