@@ -138,7 +138,7 @@ def test_help_lists_quick_and_full(flag) -> None:
 def test_background_work_returns_its_value_or_raises_its_error_when_awaited() -> None:
     import threading
 
-    from ugvnet.cli.reproduce import _in_background
+    from ugvnet.cli.reproduce import Background
     from ugvnet.errors import InputError
 
     release = threading.Event()
@@ -147,12 +147,66 @@ def test_background_work_returns_its_value_or_raises_its_error_when_awaited() ->
         release.wait(30)
         return threading.current_thread().name
 
-    wait = _in_background("ugvnet-test-work", work)
+    background = Background("ugvnet-test-work", work)
     release.set()  # the caller went on while the work waited
-    assert wait() == "ugvnet-test-work"
+    assert background.result() == "ugvnet-test-work"
 
     def failing() -> None:
         raise InputError("--tracking-runs", 0, "a whole number from 1 to 1000000")
 
     with pytest.raises(InputError, match="tracking-runs"):
-        _in_background("ugvnet-test-failing", failing)()
+        Background("ugvnet-test-failing", failing).result()
+
+
+SLOW_SYNTHETIC = """
+name = "slow-synthetic"
+seed = 3
+duration_s = 20.0
+simulator = "ugvnet.experiments.synthetic:run"
+[sweep]
+nodes = [10]
+"protocol.name" = ["aodv"]
+distributions = 1
+pairs = 40
+"""
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_a_failed_tracking_study_stops_the_campaign_at_once_and_keeps_its_runs(
+    tmp_path, monkeypatch, capsys, jobs
+) -> None:
+    import time
+
+    from ugvnet.cli import reproduce as rep
+    from ugvnet.experiments.store import ResultStore
+    from ugvnet.experiments.synthetic import DELAY_ENV
+
+    # 40 runs of 0.25 s: 10 s of campaign on one worker, 5 s on two
+    monkeypatch.setenv(DELAY_ENV, "0.25")
+    store_dir = tmp_path / "report" / "campaign"
+
+    def failing_study(*args: object) -> None:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:  # fail once the campaign has stored a run
+            if (store_dir / "results.sqlite").exists():
+                with ResultStore.open_existing(store_dir) as store:
+                    if store.finished_ids():
+                        break
+            time.sleep(0.05)
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(rep, "_stored_tracking", failing_study)
+    cfg = tmp_path / "slow.toml"
+    cfg.write_text(SLOW_SYNTHETIC)
+    started = time.monotonic()
+    with pytest.raises(OSError, match="No space left"):
+        rep.reproduce(tmp_path / "report", jobs=jobs, campaign_file=cfg, tracking_runs=2)
+    elapsed = time.monotonic() - started
+    with ResultStore.open_existing(store_dir) as store:
+        stored = len(store.finished_ids())
+    # stopped at once: far fewer than the 40 runs, well before the campaign's end
+    assert 1 <= stored < 30, stored
+    assert elapsed < 40 * 0.25 / jobs, elapsed
+    err = capsys.readouterr().err
+    assert "tracking study failed (OSError: [Errno 28] No space left on device)" in err
+    assert f"{stored} of 40 runs are stored" in err  # the campaign's resume message

@@ -10,16 +10,18 @@ unless ``--reuse-stale`` keeps them (the report then marks them).
 
 from __future__ import annotations
 
+import signal
 import sys
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, TypeVar
+from typing import TYPE_CHECKING, Any, Generic, TypeVar
 
 import typer
 
-from ugvnet.errors import InputError
+from ugvnet.errors import InputError, printable
 
 if TYPE_CHECKING:  # (imported in the tracking thread at run time: SciPy, Matplotlib)
     from ugvnet.estimation.config import TrackingConfig
@@ -70,20 +72,27 @@ def reproduce(
         f"tracking study (§5.1, Figs 4-6, preset {tracking_preset}), beside the campaign ...",
         err=True,
     )
-    tracking_run = _in_background(
+    tracking_run = Background(
         "ugvnet-tracking-study",
         lambda: _stored_tracking(tracking_config, tracking_preset, out / "tracking", reuse_stale),
     )
 
     typer.echo(f"network campaign '{campaign.name}' (§5.2, Figs 7-14) ...", err=True)
     campaign_dir = out / "campaign"
-    outcome = run_with_progress(
-        campaign, campaign_dir, jobs, dask, resume_hint, reuse_stale=reuse_stale
-    )
+    try:
+        # A failed study stops the campaign at once (as Ctrl-C does: every finished run is
+        # stored, the same command resumes), instead of surfacing after all of it.
+        with tracking_run.interrupting_on_failure("tracking study"):
+            outcome = run_with_progress(
+                campaign, campaign_dir, jobs, dask, resume_hint, reuse_stale=reuse_stale
+            )
+    except (KeyboardInterrupt, typer.Exit):
+        tracking_run.raise_failure()
+        raise
     with Heartbeat(
         "reproduce", lambda: f"tracking study (§5.1), {tracking_config.runs} realizations"
     ):
-        run = tracking_run()
+        run = tracking_run.result()
     typer.echo(
         "tracking study: "
         + ("run" if run.executed else "reused (stale, --reuse-stale)" if run.stale else "reused"),
@@ -174,9 +183,19 @@ def _stored_tracking(
     return run_stored_tracking(config, preset, folder, write_tracking_outputs, reuse_stale)
 
 
-def _in_background(name: str, work: Callable[[], T]) -> Callable[[], T]:
-    """Start ``work()`` in a daemon thread; the returned function waits for it and returns
-    its value (or raises its exception).
+#: The signal a failed background work sends the main thread to interrupt it (its handler,
+#: installed only meanwhile, raises KeyboardInterrupt there). Not SIGINT: a shell starts a
+#: background job with SIGINT ignored, and Python then keeps it ignored.
+INTERRUPT_SIGNAL = signal.SIGUSR1
+
+
+def _raise_interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
+class Background(Generic[T]):
+    """``work()`` running in a daemon thread; :meth:`result` waits for it and returns its
+    value (or raises its exception).
 
     ``reproduce`` runs the tracking study this way while the campaign's workers start and
     run: the parent process is otherwise idle then, and the study (a few seconds of NumPy
@@ -184,24 +203,62 @@ def _in_background(name: str, work: Callable[[], T]) -> Callable[[], T]:
     leaves a core idle before the campaign. A daemon thread, so Ctrl-C during the campaign
     does not wait for it; an interrupted study leaves no ``record.json`` and is rerun
     (:func:`~ugvnet.experiments.tracking_run.run_stored_tracking`)."""
-    box: dict[str, Any] = {}
 
-    def target() -> None:
+    def __init__(self, name: str, work: Callable[[], T]) -> None:
+        self._box: dict[str, Any] = {}
+        self._lock = threading.Lock()
+        self._interrupt: str | None = None  # what to name when interrupting the main thread
+        self._thread = threading.Thread(target=self._target, args=(work,), name=name, daemon=True)
+        self._thread.start()
+
+    def _target(self, work: Callable[[], T]) -> None:
         try:
-            box["value"] = work()
+            self._box["value"] = work()
         except BaseException as exc:  # noqa: BLE001 - re-raised in the waiting thread
-            box["error"] = exc
+            self._box["error"] = exc
+            with self._lock:
+                if self._interrupt is not None:
+                    sys.stderr.write(
+                        f"ugvnet: {self._interrupt} failed ({type(exc).__name__}: "
+                        f"{printable(str(exc))}); stopping the campaign, its finished runs "
+                        "stay stored\n"
+                    )
+                    signal.pthread_kill(threading.main_thread().ident or 0, INTERRUPT_SIGNAL)
 
-    thread = threading.Thread(target=target, name=name, daemon=True)
-    thread.start()
+    @contextmanager
+    def interrupting_on_failure(self, what: str) -> Iterator[None]:
+        """While inside (in the main thread), a failure of the work is announced on stderr
+        at once, naming ``what``, and raises KeyboardInterrupt in the main thread, so a
+        campaign running there stops cleanly; the caller then calls
+        :meth:`raise_failure`. A work that failed already fails the entry. Elsewhere than
+        in the main thread (no signal handler can be set there) the failure waits for
+        :meth:`result`."""
+        self.raise_failure()
+        if threading.current_thread() is not threading.main_thread():
+            yield
+            return
+        previous = signal.signal(INTERRUPT_SIGNAL, _raise_interrupt)
+        try:
+            with self._lock:
+                self._interrupt = what
+            self.raise_failure()  # failed between the check above and arming
+            yield
+        finally:
+            with self._lock:
+                self._interrupt = None
+            # (a signal sent just before disarming is handled here, before the handler goes)
+            signal.signal(INTERRUPT_SIGNAL, previous)
 
-    def wait() -> T:
-        thread.join()
-        if "error" in box:
-            raise box["error"]
-        return box["value"]
+    def raise_failure(self) -> None:
+        """Raise the work's exception if it has failed; otherwise return at once."""
+        if "error" in self._box:
+            raise self._box["error"]
 
-    return wait
+    def result(self) -> T:
+        """Wait for the work; its value, or its exception raised here."""
+        self._thread.join()
+        self.raise_failure()
+        return self._box["value"]
 
 
 def _view_recording(campaign, runs, campaign_dir: Path, jobs: int | None):
