@@ -8,8 +8,10 @@ same at seeds 1, 2 and 2016.
 
 import numpy as np
 import pytest
+from scipy import stats
 
 from ugvnet.errors import InputError
+from ugvnet.estimation import indices as ix
 from ugvnet.estimation.config import TRACKING_PRESETS, load_tracking_config
 from ugvnet.estimation.study import run_tracking_study, speed_convergence_time
 from ugvnet.report.verdicts import consistency_verdict
@@ -62,6 +64,34 @@ def test_consistency_verdicts_do_not_change_between_seeds(paper_studies) -> None
     # The noise-free truth makes the sigma_w = 0.5 filter under-confident: NEES fails.
     assert verdicts[1]["nees"] == "not reproduced"
     assert verdicts[1]["zero_mean"] == verdicts[1]["whiteness"] == "reproduced"
+
+
+def test_the_pooled_zero_mean_rejection_is_a_bias_not_a_too_narrow_bound(paper_studies) -> None:
+    # At 10 000 realizations x 501 steps the pooled test's bound is 1.96 / sqrt(5.0e6) =
+    # 0.00088 sigma, and it rejects. Candy's bound sqrt(var / N) treats the N samples as
+    # independent; a realization's innovations with autocorrelation rho(tau) have a mean
+    # of variance (var / K) (1 + 2 sum_tau (1 - tau / K) rho(tau)), so a positive
+    # correlation would make the bound too narrow. Realizations are independent, so the
+    # batch-means standard error sd(realization means) / sqrt(R) is right whatever that
+    # correlation (all realizations have the same K here: no missed readings). Check both on
+    # the 300 realizations of the three seeds: Candy's is not the narrower one (the filter
+    # assumes process noise the truth lacks, so its innovations are negatively correlated
+    # and Candy's bound is conservative), and the centre station's mean is many
+    # batch-means standard errors from zero: a real bias of the filter, which no threshold
+    # should hide (benchmarks/zero_mean_bias.py, 1000 realizations: 0.025 sigma, 31 batch
+    # standard errors; the UKF's is 0.035 sigma, so it is not the EKF's linearisation).
+    parts = []
+    for study in paper_studies.values():
+        result, k0 = study.outcomes["ekf"].result, study.transient_index
+        parts.append(ix.standardized_innovations(result.innovations[:, k0:], result.S[:, k0:]))
+    e = np.concatenate(parts)
+    assert np.isfinite(e).all()
+    pooled = ix.zero_mean_test(e)
+    mean_r = e.mean(axis=1)  # (R, m)
+    batch_se = mean_r.std(axis=0, ddof=1) / np.sqrt(e.shape[0])
+    candy_se = pooled.bound / stats.norm.ppf(0.975)
+    assert np.all(candy_se >= 0.9 * batch_se), candy_se / batch_se
+    assert abs(pooled.statistic[0]) > 8 * batch_se[0], pooled.statistic[0] / batch_se[0]
 
 
 def test_random_truth_preset_breaks_rmse_down_by_distance() -> None:

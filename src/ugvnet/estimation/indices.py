@@ -115,6 +115,15 @@ def zero_mean_test(e: np.ndarray, confidence: float = 0.95) -> ZeroMeanTest:
 
     Candy's test: the sample mean m = (1/N) sum e_k lies within z sqrt(var / N), var the
     sample variance R_ee(0), N the number of valid (non-NaN) samples.
+
+    The bound treats the N samples as independent: true across realizations, and within one
+    for a consistent filter (white innovations). With autocorrelation rho(tau) a
+    realization's mean has variance (var / K)(1 + 2 sum_tau (1 - tau/K) rho(tau)); the
+    tracking study's EKF has 1 + 2 sum rho < 1 (0.36-0.89 per station, paper and
+    random-truth presets), so there the bound is conservative. Its power grows as sqrt(N):
+    at 10 000 realizations x 501 steps the bound is 0.00088 sigma, and the filters' small
+    real biases (0.004-0.035 sigma, EKF and UKF alike) are rejected, as they should be
+    (``benchmarks/zero_mean_bias.py``, docs/tracking.md).
     """
     e = np.asarray(e, dtype=float)
     valid = np.isfinite(e)
