@@ -8,6 +8,7 @@ so the whole table takes a few seconds.
 
 from __future__ import annotations
 
+import os
 import time
 
 import pytest
@@ -46,6 +47,14 @@ FILES = {
     "trace_far.ns2": b"$node_(0) set X_ 1e300\n$node_(1) set X_ 0\n",
     "trace_late.ns2": b'$node_(1) set X_ 0\n$ns_ at 1e300 "$node_(0) setdest 1 1 1"\n',
     "trace_slow.ns2": b'$node_(1) set X_ 0\n$ns_ at 0 "$node_(0) setdest 100 0 1e-300"\n',
+    "unknown_key.toml": b"nodes = 5\nbogus_key = 3\n",
+    "negative_duration.toml": b"duration_s = -5.0\n",
+    "nan_duration.toml": b"duration_s = nan\n",
+    "nodes_text.toml": b'nodes = "many"\n',
+    "sweep_text.toml": b'[sweep]\nnodes = ["a"]\n',
+    "sweep_huge.toml": b"[sweep]\nnodes = [1000000000]\n",
+    "track_unknown.toml": b"runs = 5\nbogus = 1\n",
+    "track_runs.toml": b"runs = -3\n",
 }
 
 CASES = [
@@ -144,6 +153,37 @@ CASES = [
     (["reproduce", "--out", "/proc/x"], "--out"),
     (["reproduce", "--jobs", "0"], "--jobs"),
     (["reproduce", "--tracking-runs", "0"], "--tracking-runs"),
+    # --- the hardening pass: unknown keys, wrong types, special files, outputs checked
+    # before the run, worker counts that would start thousands of processes
+    (["simulate", "--config", "{tmp}/unknown_key.toml"], "bogus_key"),
+    (["simulate", "--config", "{tmp}/negative_duration.toml"], "duration_s"),
+    (["simulate", "--config", "{tmp}/nan_duration.toml"], "duration_s"),
+    (["simulate", "--config", "{tmp}/nodes_text.toml"], "nodes"),
+    (["simulate", "--config", "{tmp}/fifo"], "--config"),
+    (["simulate", "--config", "/dev/zero"], "--config"),
+    (["simulate", "--config", "{tmp}/absent.toml"], "--config"),
+    (["simulate", "--html", "{tmp}/empty.toml/x.html"], "--html"),
+    (["simulate", "--save-run", "{tmp}"], "--save-run"),
+    (["simulate", "--snapshot", "1", "--out", "{tmp}/empty.toml/snap"], "--out"),
+    (["simulate", "-p", "aodv,locpred", "--html", "{tmp}/empty.toml/x.html"], "--html"),
+    (["track", "--config", "{tmp}/track_unknown.toml"], "bogus"),
+    (["track", "--config", "{tmp}/track_runs.toml"], "runs"),
+    (["track", "--config", "{tmp}/fifo"], "--config"),
+    (["track", "--preset", "nope"], "preset"),
+    (["campaign", "run", "{tmp}/unknown_key.toml"], "bogus_key"),
+    (["campaign", "run", "{tmp}/negative_duration.toml"], "duration_s"),
+    (["campaign", "run", "{tmp}/sweep_text.toml"], "sweep.nodes"),
+    (["campaign", "run", "{tmp}/sweep_huge.toml"], "sweep.nodes"),
+    (["campaign", "run", "{tmp}/fifo"], "campaign"),
+    (["campaign", "run", "/dev/zero"], "campaign"),
+    (["campaign", "run", "{tmp}/absent.toml"], "campaign"),
+    (["campaign", "run", "quick", "--dask", "local:100000"], "local:100000"),
+    (["config", "show", "bogus"], "preset"),
+    (["reproduce", "--dask", "nonsense", "--out", "{tmp}/rep"], "dask"),
+    (["reproduce", "--dask", "local:100000", "--out", "{tmp}/rep"], "local:100000"),
+    (["reproduce", "--tracking-preset", "nope", "--out", "{tmp}/rep"], "preset"),
+    (["reproduce", "--campaign", "{tmp}/unknown_key.toml", "--out", "{tmp}/rep"], "bogus_key"),
+    (["reproduce", "--campaign", "/dev/zero", "--out", "{tmp}/rep"], "campaign"),
 ]
 
 
@@ -152,6 +192,7 @@ def files(tmp_path_factory: pytest.TempPathFactory):
     folder = tmp_path_factory.mktemp("bad-input")
     for name, data in FILES.items():
         (folder / name).write_bytes(data)
+    os.mkfifo(folder / "fifo")  # reading it would wait for a writer for ever
     # Import the commands' modules once, so the time limit below measures the check alone.
     import ugvnet.estimation.study  # noqa: F401
     import ugvnet.experiments.runner  # noqa: F401
@@ -177,3 +218,4 @@ def test_malformed_input_is_one_line_and_status_2(files, capsys, argv, expected)
     assert "Traceback" not in err and "\x1b" not in err
     assert "Input should" not in err  # plain words, not pydantic's phrasing
     assert elapsed < 10.0
+    assert not (files / "rep").exists()  # refused before reproduce created its folder

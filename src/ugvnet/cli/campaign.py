@@ -135,15 +135,11 @@ def run_with_progress(
     return outcome
 
 
-#: Most worker processes per core that ``--jobs`` accepts (more only adds overhead).
-MAX_JOBS_PER_CORE = 8
-
-
 def check_jobs(jobs: int | None) -> None:
     """Refuse a ``--jobs`` below 1 or far beyond the machine's cores."""
-    import os
+    from ugvnet.experiments.backends import MAX_JOBS_PER_CORE, max_local_workers
 
-    limit = MAX_JOBS_PER_CORE * (os.cpu_count() or 1)
+    limit = max_local_workers()
     if jobs is not None and not 1 <= jobs <= limit:
         raise InputError(
             "--jobs", jobs, f"a whole number from 1 to {limit} ({MAX_JOBS_PER_CORE} per core)"

@@ -54,6 +54,7 @@ def reproduce(
     from ugvnet.cli.campaign import run_with_progress
     from ugvnet.cli.options import check_output_dir
     from ugvnet.estimation.config import load_tracking_config
+    from ugvnet.experiments.backends import check_dask_address
     from ugvnet.experiments.config import load_campaign
     from ugvnet.progress import Heartbeat
 
@@ -64,6 +65,8 @@ def reproduce(
     )
     campaign = load_campaign(campaign_file or ("paper" if full else "quick"))
     check_output_dir(out, "--out")
+    if dask:  # before the tracking study starts, not when the campaign makes its backend
+        check_dask_address(dask)
     budget.check(budget.campaign_estimate(campaign), "reproduce", force)
     out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()

@@ -430,12 +430,19 @@ class _ViewRequest:
         self.wanted = any(v is not None for v in (html, save_run, snapshot, out))
 
     def check(self, duration_s: float) -> None:
-        """Refuse bad snapshot options before the run (:class:`InputError`)."""
+        """Refuse bad snapshot options and output paths that cannot be written before the
+        run, not after it (:class:`InputError`)."""
+        from ugvnet.cli.options import check_output_dir, check_output_file
         from ugvnet.cli.view import check_snapshot_options
 
         for t in check_snapshot_options(self.snapshot, self.out):
             if not 0.0 <= t <= duration_s:
                 raise InputError("snapshot", t, f"times in [0, {duration_s:g}] s (the duration)")
+        for option, path in (("--html", self.html), ("--save-run", self.save_run)):
+            if path is not None:
+                check_output_file(path, option)
+        if self.out is not None:
+            check_output_dir(self.out, "--out")
 
     def check_apart(self, other_files: Mapping[str, str | Path | None] | None = None) -> None:
         """Refuse outputs of this run that share a path (:func:`check_outputs_apart`);

@@ -257,6 +257,37 @@ class ProcessPoolBackend(Backend):
             stop_pool(pool, finished)
 
 
+#: Most local worker processes per core (``--jobs``, ``--dask local:N``): more only adds
+#: overhead, and a mistyped count must not start thousands of processes.
+MAX_JOBS_PER_CORE = 8
+
+
+def max_local_workers() -> int:
+    """The most worker processes this machine accepts (:data:`MAX_JOBS_PER_CORE` per core)."""
+    return MAX_JOBS_PER_CORE * (os.cpu_count() or 1)
+
+
+def check_dask_address(address: str) -> int | None:
+    """Check the form of a ``--dask`` address before any work: ``local:N`` gives N (the
+    LocalCluster's workers, at most :func:`max_local_workers`), a scheduler address
+    (``tcp://host:port``) None; anything else is an :class:`InputError`. Whether a
+    scheduler answers is only known on connecting."""
+    if address.startswith("local:"):
+        count = address.removeprefix("local:")
+        limit = max_local_workers()
+        if not count.isdigit() or not 1 <= int(count) <= limit:
+            raise InputError(
+                "dask",
+                address,
+                f"local:N with N from 1 to {limit} ({MAX_JOBS_PER_CORE} per core), "
+                "or tcp://host:port",
+            )
+        return int(count)
+    if "://" not in address:
+        raise InputError("dask", address, "tcp://host:port or local:N")
+    return None
+
+
 class DaskBackend(Backend):
     """Dask distributed: ``tcp://host:8786`` connects to a scheduler, ``local:N`` starts a
     LocalCluster with N single-threaded worker processes (needs ``ugvnet[dask]``)."""
@@ -271,11 +302,9 @@ class DaskBackend(Backend):
                 "dask", address, "an installed Dask (`pip install ugvnet[dask]`)"
             ) from None
         self._cluster = None
-        if address.startswith("local:"):
-            count = address.removeprefix("local:")
-            if not count.isdigit() or int(count) < 1:
-                raise InputError("dask", address, "local:N with N >= 1, or tcp://host:port")
-            self.workers = int(count)
+        local_workers = check_dask_address(address)
+        if local_workers is not None:
+            self.workers = local_workers
             # Worker processes inherit an ignored SIGINT: Ctrl-C is the parent's to handle
             # (it cancels the runs and closes the cluster), so no worker prints a traceback.
             previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -290,14 +319,12 @@ class DaskBackend(Backend):
             finally:
                 signal.signal(signal.SIGINT, previous)
             self._client = Client(self._cluster)
-        elif "://" in address:
+        else:
             try:
                 self._client = Client(address, timeout=10)
             except OSError as exc:
                 raise InputError("dask", address, f"a reachable Dask scheduler ({exc})") from None
             self.workers = max(1, len(self._client.scheduler_info().get("workers", {})))
-        else:
-            raise InputError("dask", address, "tcp://host:port or local:N")
         self.address = address
         # runs on every worker connected now and on every one that joins later
         self._client.register_worker_callbacks(setup=tune_worker_gc)
