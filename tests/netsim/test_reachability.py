@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from ugvnet.netsim import reachability as reachability_module
 from ugvnet.netsim.config import config_from_dict
 from ugvnet.netsim.metrics import reachability
 from ugvnet.netsim.reachability import (
@@ -236,3 +237,44 @@ def test_the_memo_evicts_the_oldest_entries_beyond_its_size() -> None:
     memo.get_or_compute(memo.key("big", arrays[0]), lambda: np.zeros(1000))  # too big to keep
     memo.get_or_compute(memo.key("big", arrays[0]), lambda: np.zeros(1000))
     assert memo.misses == 6
+
+
+@pytest.mark.parametrize("pending_pairs", [1, 7, 1000])
+def test_labelling_in_groups_of_windows_gives_the_union_find_components(
+    monkeypatch, pending_pairs
+) -> None:
+    # groups of a single window (1), groups that cut through a sample's pairs (7), and some
+    monkeypatch.setattr(reachability_module, "MAX_PENDING_PAIRS", pending_pairs)
+    for n in (30, 300):  # the dense search (blocks of samples) and the k-d tree (one sample)
+        positions_at = _walk(n, seed=n)
+        LABEL_MEMO.clear()
+        got = contact_labels(positions_at, 5.0, 60.0, 20.0 * np.sqrt(2), 0.5)
+        want = _contact_reference(positions_at, 5.0, 60.0, 20.0 * np.sqrt(2), 0.5)
+        assert _same_partition(got, want) and (got.min(axis=1) == 0).all()
+        rng = np.random.default_rng(n)
+        times = np.repeat(rng.uniform(0, 20, 15), 2)
+        src = rng.integers(0, n, times.size)
+        dst = (src + rng.integers(1, n, times.size)) % n
+        LABEL_MEMO.clear()
+        got = reachable_at_instants(positions_at, times, src, dst, 90.0)
+        np.testing.assert_array_equal(got, reachability(positions_at, times, src, dst, 90.0))
+
+
+def test_the_labels_memory_does_not_grow_with_the_number_of_windows() -> None:
+    # 300 nodes all within reach of each other: 44 850 pairs a sample, each in two windows.
+    # Holding every window's pairs at once (and SciPy's copies of that graph) peaked at
+    # 182 MB here for 40 windows (tracemalloc), and grew with the duration; in groups of
+    # MAX_PENDING_PAIRS it is 32 MB, whatever the duration.
+    import tracemalloc
+
+    positions_at = _walk(300, seed=4)
+    LABEL_MEMO.clear()
+    tracemalloc.start()
+    try:
+        labels = contact_labels(positions_at, 20.0, 5000.0, 20.0 * np.sqrt(2), 0.5)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+        LABEL_MEMO.clear()
+    assert labels.shape == (40, 300) and not labels.any()  # one component per window
+    assert peak < 50 * 2**20, peak / 2**20

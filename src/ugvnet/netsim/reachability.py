@@ -204,6 +204,54 @@ def _block_labels(rows: list[np.ndarray], cols: list[np.ndarray], blocks: int, n
     return labels - labels.min(axis=1, keepdims=True)
 
 
+#: Most node pairs held at once while the component labels of many blocks are computed
+#: (:func:`_streamed_block_labels`). A 1000-node run collects about 1e5 pairs a window, and
+#: SciPy copies the graph twice more: holding every window's pairs took 290 MB of a 20 s
+#: run and grew with the duration; blocks are labelled in groups of at most about this many
+#: pairs instead.
+MAX_PENDING_PAIRS = 250_000
+
+
+def _streamed_block_labels(
+    edges: Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]], blocks: int, n: int
+) -> np.ndarray:
+    """Per-block component labels ``(blocks, n)`` (as :func:`_block_labels`) of the edges
+    that ``edges`` yields as ``(block, a, b)`` index arrays, with memory bounded by
+    :data:`MAX_PENDING_PAIRS` instead of growing with the number of blocks.
+
+    Contract of ``edges``: once a yield holds block ``B``, no later yield holds a block
+    below ``B``, so every block below the highest one seen so far is complete. Each block's
+    labels depend on its own edges only (numbered by the smallest node of each component,
+    from 0), so labelling the blocks in groups gives the same labels as all at once."""
+    parts: list[np.ndarray] = []
+    pending: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+    held = 0
+    start = 0  # the first block not labelled yet
+
+    def flush(stop: int) -> None:
+        nonlocal pending, held, start
+        block = np.concatenate([w for w, _, _ in pending]) if pending else np.zeros(0, np.int64)
+        a = np.concatenate([x for _, x, _ in pending]) if pending else block
+        b = np.concatenate([y for _, _, y in pending]) if pending else block
+        now = block < stop
+        offset = (block[now] - start) * n
+        parts.append(_block_labels([offset + a[now]], [offset + b[now]], stop - start, n))
+        later = ~now
+        pending = [(block[later], a[later], b[later])] if later.any() else []
+        held = int(later.sum())
+        start = stop
+
+    for block, a, b in edges:
+        if block.size == 0:
+            continue
+        pending.append((block, a, b))
+        held += block.size
+        if held >= MAX_PENDING_PAIRS and int(block.max()) > start:
+            flush(int(block.max()))
+    flush(blocks)
+    return np.concatenate(parts)
+
+
 def contact_labels(
     positions_at: Callable[[float], np.ndarray],
     duration_s: float,
@@ -219,15 +267,14 @@ def contact_labels(
     samples = np.stack([positions_at(float(t)) for t in ends])  # (K + 1, N, 2)
     n = samples.shape[1]
 
-    def compute() -> np.ndarray:
-        rows: list[np.ndarray] = []
-        cols: list[np.ndarray] = []
+    def window_pairs() -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
         for k, a, b in _pairs_per_sample(samples, radius):
-            for window in (k, k - 1):  # sample k ends window k - 1, starts window k
-                ok = (window >= 0) & (window < windows)
-                rows.append(window[ok] * n + a[ok])
-                cols.append(window[ok] * n + b[ok])
-        return _block_labels(rows, cols, windows, n)
+            window = np.concatenate([k - 1, k])  # sample k ends window k - 1, starts window k
+            ok = (window >= 0) & (window < windows)
+            yield window[ok], np.concatenate([a, a])[ok], np.concatenate([b, b])[ok]
+
+    def compute() -> np.ndarray:
+        return _streamed_block_labels(window_pairs(), windows, n)
 
     key = LABEL_MEMO.key("contact", samples, radius, float(windows))
     return LABEL_MEMO.get_or_compute(key, compute)
@@ -252,12 +299,7 @@ def reachable_at_instants(
     n = samples.shape[1]
 
     def compute() -> np.ndarray:
-        rows: list[np.ndarray] = []
-        cols: list[np.ndarray] = []
-        for k, a, b in _pairs_per_sample(samples, range_m):
-            rows.append(k * n + a)
-            cols.append(k * n + b)
-        return _block_labels(rows, cols, instants.size, n)
+        return _streamed_block_labels(_pairs_per_sample(samples, range_m), instants.size, n)
 
     labels = LABEL_MEMO.get_or_compute(LABEL_MEMO.key("instant", samples, range_m), compute)
     src = np.asarray(src, dtype=np.int64)
