@@ -210,3 +210,40 @@ def test_a_failed_tracking_study_stops_the_campaign_at_once_and_keeps_its_runs(
     err = capsys.readouterr().err
     assert "tracking study failed (OSError: [Errno 28] No space left on device)" in err
     assert f"{stored} of 40 runs are stored" in err  # the campaign's resume message
+
+
+SMALL_PAIRED = """
+name = "small-paired"
+seed = 4
+duration_s = 5.0
+[area]
+width_m = 800.0
+height_m = 600.0
+[channel]
+model = "rician"
+range_m = 400.0
+[sweep]
+nodes = [8]
+"protocol.name" = ["aodv", "locpred"]
+distributions = 1
+pairs = 1
+"""
+
+
+def test_reproduce_takes_the_view_from_the_campaign_runs_instead_of_rerunning_them(
+    tmp_path, monkeypatch
+) -> None:
+    from ugvnet.cli import reproduce as rep
+    from ugvnet.experiments import run_view
+    from ugvnet.view.runfile import load_run
+
+    def rerun(spec):
+        raise AssertionError(f"the view re-ran {spec.run_id}")
+
+    monkeypatch.setattr(run_view, "record_run", rerun)
+    cfg = tmp_path / "small.toml"
+    cfg.write_text(SMALL_PAIRED)
+    rep.reproduce(tmp_path / "report", jobs=1, campaign_file=cfg, tracking_runs=2)
+    docs = load_run(tmp_path / "report" / "campaign" / "view-n8.run.gz")
+    assert [d["meta"]["protocol"] for d in docs] == ["aodv", "locpred"]
+    assert "One run, animated" in (tmp_path / "report" / "index.html").read_text()

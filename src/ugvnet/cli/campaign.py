@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+from collections.abc import Collection
 from contextlib import nullcontext
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -17,6 +18,7 @@ if TYPE_CHECKING:
 
     from ugvnet.experiments.backends import Backend, RunOutcome
     from ugvnet.experiments.config import CampaignConfig
+    from ugvnet.experiments.expand import RunSpec
     from ugvnet.experiments.runner import CampaignOutcome
 
 
@@ -26,8 +28,11 @@ def _progress_runner(
     backend: Backend,
     quiet: bool = False,
     reuse_stale: bool = False,
+    runs: list[RunSpec] | None = None,
+    record: Collection[str] = (),
 ) -> tuple[CampaignOutcome, Console]:
-    """Run a campaign with a rich progress bar (done/total, failures, ETA) on stderr."""
+    """Run a campaign with a rich progress bar (done/total, failures, ETA) on stderr;
+    ``runs`` and ``record`` go to :func:`~ugvnet.experiments.runner.run_campaign`."""
     from rich.console import Console
     from rich.progress import (
         BarColumn,
@@ -91,7 +96,9 @@ def _progress_runner(
             backend,
             on_result=count_result,
             on_start=count_start,
+            runs=runs,
             reuse_stale=reuse_stale,
+            record=record,
         )
     return outcome, console
 
@@ -104,15 +111,19 @@ def run_with_progress(
     resume_hint: str,
     quiet: bool = False,
     reuse_stale: bool = False,
+    runs: list[RunSpec] | None = None,
+    record: Collection[str] = (),
 ) -> CampaignOutcome:
     """Run ``campaign`` into ``out`` with the CLI's backend options and a progress bar;
-    print a summary, or on Ctrl-C how to resume (exit status 130)."""
+    print a summary, or on Ctrl-C how to resume (exit status 130). ``runs``: its
+    expansion if the caller has it; ``record``: run ids whose views to record as well
+    (:func:`~ugvnet.experiments.runner.run_campaign`)."""
     from ugvnet.experiments.backends import make_backend
 
     backend = make_backend(jobs=jobs, dask=dask)
     try:
         outcome, console = _progress_runner(
-            campaign, out, backend, quiet=quiet, reuse_stale=reuse_stale
+            campaign, out, backend, quiet=quiet, reuse_stale=reuse_stale, runs=runs, record=record
         )
     finally:
         backend.close()

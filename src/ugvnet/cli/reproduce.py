@@ -56,6 +56,7 @@ def reproduce(
     from ugvnet.estimation.config import load_tracking_config
     from ugvnet.experiments.backends import check_dask_address
     from ugvnet.experiments.config import load_campaign
+    from ugvnet.experiments.expand import expand
     from ugvnet.progress import Heartbeat
 
     if tracking_runs is not None and not 1 <= tracking_runs <= 1_000_000:
@@ -82,12 +83,22 @@ def reproduce(
 
     typer.echo(f"network campaign '{campaign.name}' (§5.2, Figs 7-14) ...", err=True)
     campaign_dir = out / "campaign"
+    runs = expand(campaign)
+    view_specs = _view_cell(campaign, runs)
     try:
         # A failed study stops the campaign at once (as Ctrl-C does: every finished run is
         # stored, the same command resumes), instead of surfacing after all of it.
         with tracking_run.interrupting_on_failure("tracking study"):
             outcome = run_with_progress(
-                campaign, campaign_dir, jobs, dask, resume_hint, reuse_stale=reuse_stale
+                campaign,
+                campaign_dir,
+                jobs,
+                dask,
+                resume_hint,
+                reuse_stale=reuse_stale,
+                runs=runs,
+                # the view's cell records itself in its own campaign runs (same metrics)
+                record=[spec.run_id for spec in view_specs],
             )
     except (KeyboardInterrupt, typer.Exit):
         tracking_run.raise_failure()
@@ -110,8 +121,9 @@ def reproduce(
 
     tracking = tracking_report(out / "tracking")
     view_sections = []
-    # The view's runs are recorded in worker processes while this one draws the figures.
-    with _view_recording(campaign, outcome.runs, campaign_dir, jobs) as recording:
+    # The view's runs the campaign did not run now (stored earlier) are recorded in worker
+    # processes while this one draws the figures.
+    with _view_recording(view_specs, outcome.views, campaign_dir, jobs) as recording:
         with Heartbeat("reproduce", lambda: "figures and report of the campaign"):
             network = campaign_report(campaign, campaign_dir, outcome.runs, reuse_stale=reuse_stale)
         if recording is not None:
@@ -264,24 +276,35 @@ class Background(Generic[T]):
         return self._box["value"]
 
 
-def _view_recording(campaign, runs, campaign_dir: Path, jobs: int | None):
-    """The recording (:class:`~ugvnet.experiments.run_view.CellRecording`) of one cell of
-    a paired campaign, started in up to ``jobs`` worker processes (default: all cores):
-    the largest network, first distribution and pair, every protocol on the same motion.
-    A context manager that gives None when there is nothing to show."""
+def _view_cell(campaign, runs) -> list:
+    """The runs of the cell the report animates: in a paired campaign run by the default
+    simulator, the largest network, first distribution and pair, every protocol on the
+    same motion; none otherwise."""
+    from ugvnet.experiments.config import DEFAULT_SIMULATOR
+    from ugvnet.experiments.run_view import cell_runs
+
+    if campaign.mode != "paired" or not runs or campaign.simulator != DEFAULT_SIMULATOR:
+        return []
+    return cell_runs(runs, max(campaign.sizes), 0, 0)
+
+
+def _view_recording(specs, recorded, campaign_dir: Path, jobs: int | None):
+    """The recording (:class:`~ugvnet.experiments.run_view.CellRecording`) of the cell
+    ``specs``: the documents ``recorded`` by their campaign runs, the others started in up
+    to ``jobs`` worker processes (default: all cores). A context manager that gives None
+    when there is nothing to show."""
     import os
     from contextlib import nullcontext
 
-    from ugvnet.experiments.run_view import CellRecording, cell_runs
+    from ugvnet.experiments.run_view import CellRecording
     from ugvnet.experiments.store import ResultStore
 
-    if campaign.mode != "paired" or not runs:
+    if not specs:
         return nullcontext(None)
-    specs = cell_runs(runs, max(campaign.sizes), 0, 0)
     with ResultStore.open_existing(campaign_dir) as store:
         stored = {r.run_id: r.duration_s for r in store.records(s.run_id for s in specs)}
     expected = [stored.get(s.run_id, 0.0) for s in specs]
-    return CellRecording(specs, jobs or os.cpu_count() or 1, expected_s=expected)
+    return CellRecording(specs, jobs or os.cpu_count() or 1, expected, recorded)
 
 
 def _campaign_view_section(recording, campaign_dir: Path, out: Path):

@@ -43,13 +43,15 @@ def reproducible_metrics(metrics: dict[str, Any]) -> dict[str, Any]:
 
 @dataclass(frozen=True)
 class RunOutcome:
-    """What a worker sends back for one run."""
+    """What a worker sends back for one run; ``view``: its saved-run document when the
+    task asked for it (:data:`Task`), else None."""
 
     run_id: str
     status: str  # "ok" or "failed"
     metrics: dict[str, Any] | None
     error: str | None
     duration_s: float
+    view: dict[str, Any] | None = None
 
 
 def resolve_simulator(path: str) -> RunFunction:
@@ -77,23 +79,32 @@ def _json_clean(value: Any) -> Any:
     return value
 
 
-def execute_run(run_json: str, run_id: str) -> RunOutcome:
-    """Run one simulation (in a worker); exceptions become a ``failed`` outcome."""
+def execute_run(run_json: str, run_id: str, record: bool = False) -> RunOutcome:
+    """Run one simulation (in a worker); exceptions become a ``failed`` outcome. With
+    ``record`` (runs of the default simulator only) the same run also records its view
+    (:func:`~ugvnet.experiments.run_view.recorded_run`: the same metrics)."""
     from ugvnet.experiments.expand import RunSpec
 
     start = time.perf_counter()
     try:
         run = RunSpec.model_validate_json(run_json)
-        metrics = reproducible_metrics(dict(resolve_simulator(run.simulator)(run)))
-        cleaned = _json_clean(metrics)
-        return RunOutcome(run_id, "ok", cleaned, None, time.perf_counter() - start)
+        view = None
+        if record:
+            from ugvnet.experiments.run_view import recorded_run
+
+            raw, view = recorded_run(run)
+        else:
+            raw = resolve_simulator(run.simulator)(run)
+        cleaned = _json_clean(reproducible_metrics(dict(raw)))
+        return RunOutcome(run_id, "ok", cleaned, None, time.perf_counter() - start, view)
     except Exception:  # noqa: BLE001 - any failure of one run is recorded, the campaign goes on
         return RunOutcome(
             run_id, "failed", None, traceback.format_exc(), time.perf_counter() - start
         )
 
 
-Task = tuple[str, str]  # (run_id, run canonical JSON)
+#: (run_id, run canonical JSON, whether to record the run's view as well)
+Task = tuple[str, str, bool]
 
 #: How often a worker checks that the process that started the campaign is still alive (s).
 PARENT_POLL_S = 1.0
@@ -176,8 +187,8 @@ class SerialBackend(Backend):
     name = "serial"
 
     def run(self, tasks: Sequence[Task]) -> Iterator[RunOutcome]:
-        for run_id, run_json in tasks:
-            yield execute_run(run_json, run_id)
+        for run_id, run_json, record in tasks:
+            yield execute_run(run_json, run_id, record)
 
 
 #: Modules the forkserver imports once, before it forks any worker: the default run
@@ -247,8 +258,8 @@ class ProcessPoolBackend(Backend):
             window = 4 * self.workers
             while queue or pending:
                 while queue and len(pending) < window:
-                    run_id, run_json = queue.pop()
-                    pending.add(pool.submit(execute_run, run_json, run_id))
+                    run_id, run_json, record = queue.pop()
+                    pending.add(pool.submit(execute_run, run_json, run_id, record))
                 done, pending = wait(pending, return_when=FIRST_COMPLETED)
                 for fut in done:
                     yield fut.result()
@@ -336,9 +347,9 @@ class DaskBackend(Backend):
             return
         futures = [
             self._client.submit(
-                execute_run, run_json, run_id, key=f"ugvnet-run-{run_id}", pure=False
+                execute_run, run_json, run_id, record, key=f"ugvnet-run-{run_id}", pure=False
             )
-            for run_id, run_json in tasks
+            for run_id, run_json, record in tasks
         ]
         try:
             for fut in as_completed(futures):

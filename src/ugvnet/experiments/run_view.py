@@ -10,7 +10,7 @@ the stored ones (the recorder changes nothing). The report then only reads the s
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -28,8 +28,11 @@ def cell_runs(runs: list[RunSpec], n_nodes: int, distribution: int, pair: int) -
     return cell
 
 
-def record_run(spec: RunSpec) -> dict[str, Any]:
-    """The saved-run document of ``spec`` (see :func:`ugvnet.netsim.runlog.saved_run`)."""
+def recorded_run(spec: RunSpec) -> tuple[dict[str, Any], dict[str, Any]]:
+    """One run of ``spec`` with the recorder and paths on: its metrics (those of the
+    campaign's run function, :func:`ugvnet.experiments.netsim_run.run`: neither the
+    recorder nor the paths change a result) and its saved-run document (see
+    :func:`ugvnet.netsim.runlog.saved_run`)."""
     from ugvnet.experiments.netsim_run import build_run_mobility, simulation_config
     from ugvnet.netsim.runlog import RunRecorder, saved_run
     from ugvnet.netsim.simulation import simulate
@@ -40,7 +43,16 @@ def record_run(spec: RunSpec) -> dict[str, Any]:
     )
     recorder = RunRecorder()
     result = simulate(config, mobility=build_run_mobility(spec, config), recorder=recorder)
-    return saved_run(result, recorder)
+    metrics = dict(result.metrics)
+    # the recorder's samples are kernel events of this run only: the events of the run
+    # without it are the others (the recorder changes no other event, simulate's contract)
+    metrics["events"] -= recorder.samples
+    return metrics, saved_run(result, recorder)
+
+
+def record_run(spec: RunSpec) -> dict[str, Any]:
+    """The saved-run document of ``spec`` (see :func:`recorded_run`)."""
+    return recorded_run(spec)[1]
 
 
 def _record_run_json(run_json: str) -> dict[str, Any]:
@@ -62,8 +74,10 @@ class CellRecording:
 
     ``expected_s`` (optional, one per spec): how long each run is expected to take, e.g.
     its stored campaign run time; the longest are started first, so two workers finish
-    the three protocols of a cell together. Use it as a context manager: leaving it early
-    kills the workers.
+    the three protocols of a cell together. ``recorded`` (optional): documents already
+    recorded, by run id (by the campaign's own runs, :func:`~ugvnet.experiments.runner.
+    run_campaign`'s ``record``); only the other specs are run. Use it as a context
+    manager: leaving it early kills the workers.
     """
 
     def __init__(
@@ -71,29 +85,36 @@ class CellRecording:
         specs: list[RunSpec],
         workers: int = 1,
         expected_s: Sequence[float] | None = None,
+        recorded: Mapping[str, dict[str, Any]] | None = None,
     ) -> None:
         from ugvnet.experiments.backends import worker_pool
         from ugvnet.experiments.expand import canonical_json
 
         self.specs = list(specs)
+        self._recorded = dict(recorded or {})
         self._pool = None
-        self._futures = []
-        workers = min(workers, len(self.specs))
+        self._futures: dict[int, Any] = {}
+        missing = [i for i, spec in enumerate(self.specs) if spec.run_id not in self._recorded]
+        workers = min(workers, len(missing))
         if workers > 1:
             self._pool = worker_pool(workers)
-            order = list(range(len(self.specs)))
             if expected_s is not None:
-                order.sort(key=lambda i: -expected_s[i])
-            futures = {
-                i: self._pool.submit(_record_run_json, canonical_json(self.specs[i])) for i in order
+                missing.sort(key=lambda i: -expected_s[i])
+            self._futures = {
+                i: self._pool.submit(_record_run_json, canonical_json(self.specs[i]))
+                for i in missing
             }
-            self._futures = [futures[i] for i in range(len(self.specs))]
 
     def documents(self) -> list[dict[str, Any]]:
         """The saved-run documents, in the order of the specifications (waits for them)."""
-        if self._pool is None:
-            return [record_run(spec) for spec in self.specs]
-        docs = [future.result() for future in self._futures]
+        docs = []
+        for i, spec in enumerate(self.specs):
+            if spec.run_id in self._recorded:
+                docs.append(self._recorded[spec.run_id])
+            elif i in self._futures:
+                docs.append(self._futures[i].result())
+            else:
+                docs.append(record_run(spec))
         self._stop(finished=True)
         return docs
 

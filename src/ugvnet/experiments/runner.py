@@ -10,7 +10,7 @@ from __future__ import annotations
 import fcntl
 import os
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Collection, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,7 +19,7 @@ from typing import Any
 from ugvnet.errors import InputError
 from ugvnet.experiments.backends import Backend, RunOutcome, SerialBackend, resolve_simulator
 from ugvnet.experiments.code_identity import current_code
-from ugvnet.experiments.config import CampaignConfig
+from ugvnet.experiments.config import DEFAULT_SIMULATOR, CampaignConfig
 from ugvnet.experiments.expand import RunSpec, canonical_json, expand
 from ugvnet.experiments.store import ResultStore
 from ugvnet.plugins import Registry
@@ -43,6 +43,9 @@ class CampaignOutcome:
     #: Runs made by other code: rerun (default) or kept (``reuse_stale``).
     stale: int = 0
     reuse_stale: bool = False
+    #: Saved-run documents of the runs asked for with ``record`` that ran in this
+    #: invocation, by run id (runs already stored ran earlier and have none).
+    views: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     @property
     def done(self) -> int:
@@ -117,6 +120,7 @@ def run_campaign(
     on_start: Callable[[int, int], None] | None = None,
     runs: list[RunSpec] | None = None,
     reuse_stale: bool = False,
+    record: Collection[str] = (),
 ) -> CampaignOutcome:
     """Run every run of ``campaign`` not yet stored in ``out_dir/results.sqlite``.
 
@@ -131,7 +135,14 @@ def run_campaign(
     reuse_stale:
         Keep stored runs made by other code (another version or source fingerprint) instead
         of rerunning them; the report marks them.
+    record:
+        Run ids whose view (a saved-run document) the same run records as well, returned
+        in :attr:`CampaignOutcome.views`; only for the default simulator
+        (:data:`~ugvnet.experiments.config.DEFAULT_SIMULATOR`), whose recorded runs give
+        the same metrics.
     """
+    if record and campaign.simulator != DEFAULT_SIMULATOR:
+        raise InputError("simulator", campaign.simulator, f"{DEFAULT_SIMULATOR} to record runs")
     backend = backend or SerialBackend()
     resolve_simulator(campaign.simulator)  # a bad path is the user's mistake: fail before any run
     if not isinstance(backend, SerialBackend):
@@ -152,7 +163,8 @@ def run_campaign(
             (run for rid, run in by_id.items() if rid not in finished),
             key=lambda r: (-r.n_nodes, r.coordinates),
         )
-        pending = [(run.run_id, canonical_json(run)) for run in todo]
+        wanted = set(record)
+        pending = [(run.run_id, canonical_json(run), run.run_id in wanted) for run in todo]
         outcome = CampaignOutcome(
             out_dir=Path(out_dir),
             total=len(by_id),
@@ -182,6 +194,8 @@ def run_campaign(
                 )
                 outcome.executed += 1
                 outcome.failed += res.status != "ok"
+                if res.view is not None:
+                    outcome.views[res.run_id] = res.view
                 if on_result is not None:
                     on_result(res)
         except KeyboardInterrupt:

@@ -106,6 +106,12 @@ class RunRecorder(NodeService):
         # node -> [(t_s, rows, neighbours, buffered)] at each change
         self.tables: list[list[tuple[float, tuple, tuple, int]]] = []
 
+    @property
+    def samples(self) -> int:
+        """Samples taken so far: the kernel events this recorder added to the run (each
+        sample is one scheduled event; it schedules nothing else)."""
+        return self._steps
+
     def bind(self, routers: Sequence[Router], flows: Sequence[tuple[int, int]]) -> None:
         """The run's routers (read, never changed) and its (src, dst) flows."""
         self.routers = routers
