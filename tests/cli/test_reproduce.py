@@ -198,15 +198,15 @@ def test_a_failed_tracking_study_stops_the_campaign_at_once_and_keeps_its_runs(
     monkeypatch.setattr(rep, "_stored_tracking", failing_study)
     cfg = tmp_path / "slow.toml"
     cfg.write_text(SLOW_SYNTHETIC)
-    started = time.monotonic()
     with pytest.raises(OSError, match="No space left"):
         rep.reproduce(tmp_path / "report", jobs=jobs, campaign_file=cfg, tracking_runs=2)
-    elapsed = time.monotonic() - started
     with ResultStore.open_existing(store_dir) as store:
         stored = len(store.finished_ids())
-    # stopped at once: far fewer than the 40 runs, well before the campaign's end
+    # stopped at once: the study fails after the first stored run, and the 39 others
+    # sleep at least 39 x 0.25 s / jobs whatever the load; without the stop all 40 are stored
+    # (the failure surfaced after the campaign). (No wall-clock bound: worker start-up alone
+    # took 5 s at load 12.)
     assert 1 <= stored < 30, stored
-    assert elapsed < 40 * 0.25 / jobs, elapsed
     err = capsys.readouterr().err
     assert "tracking study failed (OSError: [Errno 28] No space left on device)" in err
     assert f"{stored} of 40 runs are stored" in err  # the campaign's resume message
