@@ -43,13 +43,15 @@ def reproducible_metrics(metrics: dict[str, Any]) -> dict[str, Any]:
 
 @dataclass(frozen=True)
 class RunOutcome:
-    """What a worker sends back for one run."""
+    """What a worker sends back for one run; ``view``: its saved-run document when the
+    task asked for it (:data:`Task`), else None."""
 
     run_id: str
     status: str  # "ok" or "failed"
     metrics: dict[str, Any] | None
     error: str | None
     duration_s: float
+    view: dict[str, Any] | None = None
 
 
 def resolve_simulator(path: str) -> RunFunction:
@@ -77,23 +79,32 @@ def _json_clean(value: Any) -> Any:
     return value
 
 
-def execute_run(run_json: str, run_id: str) -> RunOutcome:
-    """Run one simulation (in a worker); exceptions become a ``failed`` outcome."""
+def execute_run(run_json: str, run_id: str, record: bool = False) -> RunOutcome:
+    """Run one simulation (in a worker); exceptions become a ``failed`` outcome. With
+    ``record`` (runs of the default simulator only) the same run also records its view
+    (:func:`~ugvnet.experiments.run_view.recorded_run`: the same metrics)."""
     from ugvnet.experiments.expand import RunSpec
 
     start = time.perf_counter()
     try:
         run = RunSpec.model_validate_json(run_json)
-        metrics = reproducible_metrics(dict(resolve_simulator(run.simulator)(run)))
-        cleaned = _json_clean(metrics)
-        return RunOutcome(run_id, "ok", cleaned, None, time.perf_counter() - start)
+        view = None
+        if record:
+            from ugvnet.experiments.run_view import recorded_run
+
+            raw, view = recorded_run(run)
+        else:
+            raw = resolve_simulator(run.simulator)(run)
+        cleaned = _json_clean(reproducible_metrics(dict(raw)))
+        return RunOutcome(run_id, "ok", cleaned, None, time.perf_counter() - start, view)
     except Exception:  # noqa: BLE001 - any failure of one run is recorded, the campaign goes on
         return RunOutcome(
             run_id, "failed", None, traceback.format_exc(), time.perf_counter() - start
         )
 
 
-Task = tuple[str, str]  # (run_id, run canonical JSON)
+#: (run_id, run canonical JSON, whether to record the run's view as well)
+Task = tuple[str, str, bool]
 
 #: How often a worker checks that the process that started the campaign is still alive (s).
 PARENT_POLL_S = 1.0
@@ -132,16 +143,25 @@ def _die_with(parent_pid: int) -> None:
 WORKER_GC_THRESHOLD = 50_000
 
 
-def _init_worker(parent_pid: int) -> None:
-    """Worker initializer: :func:`_die_with` the campaign process, then freeze what is
-    loaded (the preloaded modules, about 1e5 objects) out of the cyclic garbage collector,
-    so its full collections during a run stop walking them: 0.15 -> 0.04 s of a 100-node
-    ``locpred-let`` run (measured with ``gc.callbacks``). Nothing frozen is ever garbage.
-    Then raise the young generation's threshold to :data:`WORKER_GC_THRESHOLD`. Neither
-    changes a result: runs never depend on when memory is reclaimed."""
-    _die_with(parent_pid)
+def tune_worker_gc() -> None:
+    """Set up a worker process's garbage collector for campaign runs (every backend's
+    workers: the process pool's initializer and a Dask worker's setup call this).
+
+    Freeze what is loaded (the preloaded modules, about 1e5 objects) out of the cyclic
+    garbage collector, so its full collections during a run stop walking them: 0.15 ->
+    0.04 s of a 100-node ``locpred-let`` run (measured with ``gc.callbacks``). Nothing
+    frozen is ever garbage. Then raise the young generation's threshold to
+    :data:`WORKER_GC_THRESHOLD`. Neither changes a result: runs never depend on when
+    memory is reclaimed."""
     gc.freeze()
     gc.set_threshold(WORKER_GC_THRESHOLD, *gc.get_threshold()[1:])
+
+
+def _init_worker(parent_pid: int) -> None:
+    """Worker initializer: :func:`_die_with` the campaign process, then
+    :func:`tune_worker_gc`."""
+    _die_with(parent_pid)
+    tune_worker_gc()
 
 
 class Backend(ABC):
@@ -167,8 +187,8 @@ class SerialBackend(Backend):
     name = "serial"
 
     def run(self, tasks: Sequence[Task]) -> Iterator[RunOutcome]:
-        for run_id, run_json in tasks:
-            yield execute_run(run_json, run_id)
+        for run_id, run_json, record in tasks:
+            yield execute_run(run_json, run_id, record)
 
 
 #: Modules the forkserver imports once, before it forks any worker: the default run
@@ -238,14 +258,45 @@ class ProcessPoolBackend(Backend):
             window = 4 * self.workers
             while queue or pending:
                 while queue and len(pending) < window:
-                    run_id, run_json = queue.pop()
-                    pending.add(pool.submit(execute_run, run_json, run_id))
+                    run_id, run_json, record = queue.pop()
+                    pending.add(pool.submit(execute_run, run_json, run_id, record))
                 done, pending = wait(pending, return_when=FIRST_COMPLETED)
                 for fut in done:
                     yield fut.result()
             finished = True
         finally:
             stop_pool(pool, finished)
+
+
+#: Most local worker processes per core (``--jobs``, ``--dask local:N``): more only adds
+#: overhead, and a mistyped count must not start thousands of processes.
+MAX_JOBS_PER_CORE = 8
+
+
+def max_local_workers() -> int:
+    """The most worker processes this machine accepts (:data:`MAX_JOBS_PER_CORE` per core)."""
+    return MAX_JOBS_PER_CORE * (os.cpu_count() or 1)
+
+
+def check_dask_address(address: str) -> int | None:
+    """Check the form of a ``--dask`` address before any work: ``local:N`` gives N (the
+    LocalCluster's workers, at most :func:`max_local_workers`), a scheduler address
+    (``tcp://host:port``) None; anything else is an :class:`InputError`. Whether a
+    scheduler answers is only known on connecting."""
+    if address.startswith("local:"):
+        count = address.removeprefix("local:")
+        limit = max_local_workers()
+        if not count.isdigit() or not 1 <= int(count) <= limit:
+            raise InputError(
+                "dask",
+                address,
+                f"local:N with N from 1 to {limit} ({MAX_JOBS_PER_CORE} per core), "
+                "or tcp://host:port",
+            )
+        return int(count)
+    if "://" not in address:
+        raise InputError("dask", address, "tcp://host:port or local:N")
+    return None
 
 
 class DaskBackend(Backend):
@@ -262,11 +313,9 @@ class DaskBackend(Backend):
                 "dask", address, "an installed Dask (`pip install ugvnet[dask]`)"
             ) from None
         self._cluster = None
-        if address.startswith("local:"):
-            count = address.removeprefix("local:")
-            if not count.isdigit() or int(count) < 1:
-                raise InputError("dask", address, "local:N with N >= 1, or tcp://host:port")
-            self.workers = int(count)
+        local_workers = check_dask_address(address)
+        if local_workers is not None:
+            self.workers = local_workers
             # Worker processes inherit an ignored SIGINT: Ctrl-C is the parent's to handle
             # (it cancels the runs and closes the cluster), so no worker prints a traceback.
             previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -281,15 +330,15 @@ class DaskBackend(Backend):
             finally:
                 signal.signal(signal.SIGINT, previous)
             self._client = Client(self._cluster)
-        elif "://" in address:
+        else:
             try:
                 self._client = Client(address, timeout=10)
             except OSError as exc:
                 raise InputError("dask", address, f"a reachable Dask scheduler ({exc})") from None
             self.workers = max(1, len(self._client.scheduler_info().get("workers", {})))
-        else:
-            raise InputError("dask", address, "tcp://host:port or local:N")
         self.address = address
+        # runs on every worker connected now and on every one that joins later
+        self._client.register_worker_callbacks(setup=tune_worker_gc)
 
     def run(self, tasks: Sequence[Task]) -> Iterator[RunOutcome]:
         from dask.distributed import as_completed
@@ -298,9 +347,9 @@ class DaskBackend(Backend):
             return
         futures = [
             self._client.submit(
-                execute_run, run_json, run_id, key=f"ugvnet-run-{run_id}", pure=False
+                execute_run, run_json, run_id, record, key=f"ugvnet-run-{run_id}", pure=False
             )
-            for run_id, run_json in tasks
+            for run_id, run_json, record in tasks
         ]
         try:
             for fut in as_completed(futures):
