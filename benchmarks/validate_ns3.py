@@ -66,9 +66,14 @@ from ugvnet.routing.aodv.params import NS3_AODV_SWITCHES
 
 #: Ports: AODV (RFC 3561 §10) and the CBR sink (ugvnet's traffic.port default).
 AODV_PORT = 654
+#: Packets per second of every CBR flow (512-byte payloads).
+CBR_RATE_PPS = 4.0
 #: Number of evenly spaced instants (0 .. duration) at which positions are compared, on top
 #: of every packet generation instant.
 MOTION_SAMPLES = 21
+#: ns-3 3.44's AODV draws its broadcast jitter as ``MilliSeconds(GetInteger(0, 10))``:
+#: ``--ns3-aodv`` sets ugvnet's ``link.jitter_step_s`` to this (``--jitter-step-s`` overrides).
+NS3_JITTER_STEP_S = 0.001
 #: Bump when the ns-3 side changes, so that cached results are not reused.
 NS3_SIDE_VERSION = 1
 #: ns-3 ARP variants (the ``--arp`` names): ``static`` fills every ARP cache with permanent
@@ -766,6 +771,8 @@ def ugvnet_config(args: argparse.Namespace, nodes: int, seed: int, trace: Path) 
     link: dict[str, Any] = {"mac": args.mac}
     if args.collisions:
         link["collisions"] = True
+    if args.jitter_step_s:
+        link["jitter_step_s"] = args.jitter_step_s
     return config_from_dict(
         {
             "nodes": nodes,
@@ -775,7 +782,12 @@ def ugvnet_config(args: argparse.Namespace, nodes: int, seed: int, trace: Path) 
             "mobility": {"model": "rwp", "params": {"speed_mps": 45.0, "pause_s": 0.0}},
             "channel": {"model": "unit-disk", "range_m": args.range},
             "link": link,
-            "traffic": {"pairs": args.pairs, "rate_pps": 4.0, "size_bytes": 512, "start_s": 1.0},
+            "traffic": {
+                "pairs": args.pairs,
+                "rate_pps": CBR_RATE_PPS,
+                "size_bytes": 512,
+                "start_s": 1.0,
+            },
             # ns-3's AODV has no "Hellos only on active routes" mode: every node sends them
             "protocol": {"name": "aodv", "params": {"hello_mode": "all", **args.aodv_param}},
             "outputs": {"trace_out": str(trace), "record_paths": bool(args.fates)},
@@ -799,7 +811,9 @@ def run_ugvnet(args: argparse.Namespace, nodes: int, seed: int, workdir: Path) -
     gen_time: list[float] = []
     gen_flow: list[int] = []
     for f, _ in enumerate(result.flows):
-        times = generation_times(config.traffic.start_s, config.traffic_stop_s, 4.0).tolist()
+        times = generation_times(
+            config.traffic.start_s, config.traffic_stop_s, CBR_RATE_PPS
+        ).tolist()
         gen_time += times
         gen_flow += [f] * len(times)
     sample_t = sorted(set(gen_time) | set(np.linspace(0.0, args.duration, MOTION_SAMPLES)))
@@ -851,6 +865,46 @@ FATES = ("delivered", "dropped_unsent", "dropped_after_tx", "lost_unrecorded")
 #: ``WifiMacDropReason``).
 _NS3_IP_DROP = {1: "ip_ttl", 2: "ip_no_route", 5: "aodv_route_error"}
 _NS3_MAC_DROP = {0: "mac_queue_full", 1: "mac_queue_lifetime", 2: "mac_retry_limit"}
+#: A flow source is *stuck* (docs/ns3-validation.md, item 11) during a run of at least
+#: STUCK_MIN_DROPS of its own data packets dropped by its own MAC, consecutive drops at
+#: most STUCK_GAP_S apart.
+STUCK_MIN_DROPS = 20
+STUCK_GAP_S = 0.3
+
+
+def stuck_periods(drops: list[tuple[float, float]]) -> list[tuple[float, float, int]]:
+    """A source's stuck periods from its MAC drops of its own data, ``(drop time s,
+    generation time s)`` each: runs of at least :data:`STUCK_MIN_DROPS` drops, each at most
+    :data:`STUCK_GAP_S` after the previous one, as ``(first, last, count)`` with first and
+    last the generation times (s) of the run's first and last dropped packet."""
+    runs: list[list[float]] = []  # [last drop time, first gen, last gen, count]
+    for t, gen in sorted(drops):
+        if runs and t - runs[-1][0] <= STUCK_GAP_S:
+            run = runs[-1]
+            run[0], run[1], run[2], run[3] = t, min(run[1], gen), max(run[2], gen), run[3] + 1
+        else:
+            runs.append([t, gen, gen, 1])
+    return [(a, b, int(n)) for _, a, b, n in runs if n >= STUCK_MIN_DROPS]
+
+
+def stuck_summary(
+    periods: list[tuple[float, float, int]], packets: list[tuple[float, bool]]
+) -> dict[str, float]:
+    """Time stuck and one source's packets (``(generation time s, delivered)`` each)
+    inside and outside its stuck periods: a packet generated within ``[first, last]`` of a
+    period was sent while stuck; a period lasts ``last - first`` plus one CBR interval
+    (its packets times the interval)."""
+    stuck_s = sum(b - a + 1.0 / CBR_RATE_PPS for a, b, _ in periods)
+    inside = [any(a <= t <= b for a, b, _ in periods) for t, _ in packets]
+    out = [d for (_, d), i in zip(packets, inside, strict=True) if not i]
+    return {
+        "stuck_s": stuck_s,
+        "periods": len(periods),
+        "sent": len(packets),
+        "sent_stuck": sum(inside),
+        "delivered_outside": sum(out),
+        "sent_outside": len(out),
+    }
 
 
 def ugvnet_fates(result: Any) -> dict[str, Any]:
@@ -858,7 +912,8 @@ def ugvnet_fates(result: Any) -> dict[str, Any]:
     is dropped before its source ever transmitted it; ``dropped_after_tx`` dropped after at
     least one transmission; ``lost_unrecorded`` neither delivered nor dropped (in a queue or
     buffer when the run ended). ``reasons`` counts the drops by place and
-    :class:`~ugvnet.routing.base.DropReason`."""
+    :class:`~ugvnet.routing.base.DropReason`; ``stuck`` sums :func:`stuck_summary` over
+    the flow sources (their ``link_break`` drops of their own data)."""
     fate: dict[str, int] = dict.fromkeys(FATES, 0)
     reasons: dict[str, int] = {}
     dropped = {uid: (node, reason) for _, node, uid, reason in result.drop_events}
@@ -879,13 +934,34 @@ def ugvnet_fates(result: Any) -> dict[str, Any]:
     r = result.metrics["router"]
     sources = {src for src, _ in result.flows}
     by_source = sum(x.stats.get("rreq_sent", 0) for x in result.routers if x.address in sources)
+    # the source's own link_break drops are its MAC giving up (see sent above)
+    gen_of = {uid: (src, t) for uid, _flow, src, _dst, t in result.generated}
+    stuck = []
+    for source in sources:
+        drops = [
+            (t, gen_of[uid][1])
+            for t, node, uid, reason in result.drop_events
+            if node == source and reason == "link_break" and gen_of[uid][0] == source
+        ]
+        own = [
+            (t, uid in result.delivered_uids)
+            for uid, _f, src, _d, t in result.generated
+            if src == source
+        ]
+        stuck.append(stuck_summary(stuck_periods(drops), own))
     return fate | {
+        "stuck": _sum_stuck(stuck),
         "reasons": reasons,
         "rrep_originated": r.get("rrep_sent", 0) + r.get("rrep_gratuitous_sent", 0),
         "rrep_forwarded": r.get("rrep_forwarded", 0),
         "rreq_originated_by_source": by_source,
         "rreq_originated_by_others": r.get("rreq_sent", 0) - by_source,
     }
+
+
+def _sum_stuck(parts: list[dict[str, float]]) -> dict[str, float]:
+    keys = ("stuck_s", "periods", "sent", "sent_stuck", "delivered_outside", "sent_outside")
+    return {k: sum(p[k] for p in parts) for k in keys}
 
 
 #: What made ns-3 originate an RREQ (:func:`ns3_rreq_causes`).
@@ -942,8 +1018,13 @@ def ns3_fates(events: Path, spec: dict[str, Any], received: list[int]) -> dict[s
     asked_seq = 0
     flow_pairs = {tuple(f) for f in flows}
     lines = [line.split() for line in events.read_text().splitlines()]
+    gen_time = spec["gen_time_s"]
+    # each source's MAC drops of its own data: (drop time, generation time)
+    own_mac_drops: dict[int, list[tuple[float, float]]] = {f[0]: [] for f in flows}
     for f in lines:
         kind, node = f[0], int(f[2])
+        if kind == "M" and len(f) > 6 and f[4] == "D" and int(f[6]) == node:
+            own_mac_drops[node].append((float(f[1]), gen_time[int(f[5])]))
         if kind == "T" and f[3] == "D" and source[int(f[4])] == node:
             left.add(int(f[4]))
         elif kind == "T" and f[3] == "P":
@@ -970,7 +1051,15 @@ def ns3_fates(events: Path, spec: dict[str, Any], received: list[int]) -> dict[s
             reasons[last_drop[index]] = reasons.get(last_drop[index], 0) + 1
         else:
             fate["lost_unrecorded"] += 1
+    stuck = [
+        stuck_summary(
+            stuck_periods(drops),
+            [(t, i in got) for i, t in enumerate(gen_time) if source[i] == node],
+        )
+        for node, drops in own_mac_drops.items()
+    ]
     return fate | {
+        "stuck": _sum_stuck(stuck),
         "reasons": reasons,
         "rrep_originated": rrep["dest"] + rrep["inter"],
         "rrep_by_intermediate": rrep["inter"],
@@ -1189,6 +1278,34 @@ def format_fates(runs: list[dict[str, Any]], arp: str) -> str:
     return "\n".join(lines)
 
 
+def format_stuck(runs: list[dict[str, Any]], arp: str) -> str:
+    """Per N: the flow sources' stuck periods (:func:`stuck_periods`), ugvnet / ns-3."""
+    head = ["N", "seeds", "stuck s per run", "runs with one"]
+    head += ["share of packets sent while stuck", "PDR", "PDR outside stuck periods"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for n in sorted({r["nodes"] for r in runs}):
+        sel = [r for r in runs if r["nodes"] == n]
+        cells = [str(n), str(len(sel))]
+        per_side = []
+        for side in ("ugvnet", f"ns3_{arp}"):
+            st = [r[side]["fates"]["stuck"] for r in sel]
+            tot = _sum_stuck(st)
+            per_side.append(
+                (
+                    f"{tot['stuck_s'] / len(sel):.1f}",
+                    str(sum(x["periods"] > 0 for x in st)),
+                    f"{tot['sent_stuck'] / tot['sent']:.3f}" if tot["sent"] else "-",
+                    f"{_mean([r[side]['pdr'] for r in sel]):.3f}",
+                    f"{tot['delivered_outside'] / tot['sent_outside']:.3f}"
+                    if tot["sent_outside"]
+                    else "-",
+                )
+            )
+        cells += [f"{u} / {m}" for u, m in zip(*per_side, strict=True)]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 # ----------------------------------------------------------------------------- main
 def _check_aodv_params(parser: argparse.ArgumentParser, fields: dict[str, Any]) -> None:
     """Exit with one line (status 2) when ``--aodv-param``/``--ns3-aodv`` give fields
@@ -1282,6 +1399,14 @@ def main(argv: list[str] | None = None) -> int:
         help="ugvnet AODV with every reproduced ns-3 3.44 departure from RFC 3561 "
         "(NS3_AODV_SWITCHES; --aodv-param overrides single fields)",
     )
+    parser.add_argument(
+        "--jitter-step-s",
+        type=float,
+        default=None,
+        metavar="S",
+        help="ugvnet link.jitter_step_s: broadcast jitter in whole steps of S seconds "
+        f"(0: continuous; default 0, or {NS3_JITTER_STEP_S} with --ns3-aodv, as ns-3's AODV)",
+    )
     parser.add_argument("--ns3-worker", nargs=3, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.ns3_worker:
@@ -1289,6 +1414,10 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     args.aodv_param = (dict(NS3_AODV_SWITCHES) if args.ns3_aodv else {}) | dict(args.aodv_param)
     _check_aodv_params(parser, args.aodv_param)
+    if args.jitter_step_s is None:
+        args.jitter_step_s = NS3_JITTER_STEP_S if args.ns3_aodv else 0.0
+    if not 0 <= args.jitter_step_s <= 0.010:  # ugvnet's jitter_max_s, 10 ms
+        parser.error(f"--jitter-step-s {args.jitter_step_s}: expected 0 .. 0.010 s")
     arps = [a for a in args.arp.split(",") if a]
     if not arps or any(a not in ARP_MODES for a in arps):
         parser.error(f"--arp takes a comma list of {', '.join(ARP_MODES)}")
@@ -1329,12 +1458,15 @@ def main(argv: list[str] | None = None) -> int:
     progress.close()
     rows = summarize(runs, arps)
     label = args.mac + (" + collisions" if args.collisions else "")
+    label += f", jitter_step_s={args.jitter_step_s}" if args.jitter_step_s else ""
     label += "".join(f", {k}={v}" for k, v in args.aodv_param.items())
     table = format_table(rows, arps, label)
     print(table)
     if fates_dir is not None:
         print()
         print(format_fates(runs, arps[0]))
+        print()
+        print(format_stuck(runs, arps[0]))
     if args.json:
         Path(args.json).write_text(
             json.dumps({"args": vars(args), "rows": rows, "runs": runs}, indent=1)

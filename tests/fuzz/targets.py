@@ -212,7 +212,7 @@ VALID_SIMULATION = {
 #: ``validate_ns3.py --ns3-aodv`` reproduces), so mutations reach those code paths too.
 VALID_SIMULATION_NS3 = {
     **VALID_SIMULATION,
-    "link": {"mac": "dcf"},
+    "link": {"mac": "dcf", "jitter_step_s": 0.001},
     "protocol": {
         "name": "aodv",
         "params": {"hello_mode": "all", **NS3_AODV_SWITCHES},

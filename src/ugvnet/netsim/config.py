@@ -175,8 +175,13 @@ class LinkConfig(StrictModel):
     ``carrier_sense_range_m``, ``difs_s`` and a backoff of ``U{0..CW}`` slots of ``slot_s``,
     CW starting at ``cw_min`` and doubling per failed unicast attempt up to ``cw_max``.
     ``dcf``: the standard's DCF with the parameters of ``dcf`` over the PHY of ``phy``
-    (the fields above other than ``queue_frames`` and ``jitter_max_s`` do not apply).
+    (the fields above other than ``queue_frames`` and the jitter fields do not apply).
     ``none`` is a deprecated name of ``ideal``.
+
+    Broadcast jitter: a router's jittered broadcast waits ``U(0, jitter_max_s)`` s (RFC
+    5148) before it is queued; with ``jitter_step_s`` > 0 a whole number of steps instead,
+    0 to ``floor(jitter_max_s / jitter_step_s)`` inclusive (ns-3 3.44's AODV: 0..10 ms in
+    1 ms steps, :mod:`ugvnet.netsim.jitter`). Off (0) by default.
     """
 
     data_rate_bps: float = Field(11e6, ge=1e3, le=1e12)
@@ -192,6 +197,7 @@ class LinkConfig(StrictModel):
     cw_max: int = Field(1023, ge=0, le=1_000_000)
     queue_frames: int = Field(64, ge=1, le=1_000_000)
     jitter_max_s: float = Field(0.010, ge=0, le=10.0)
+    jitter_step_s: float = Field(0.0, ge=0, le=10.0)
     collisions: bool = False
     mac: str = "ideal"
     difs_s: float = Field(50e-6, ge=0, le=1.0)  # 802.11b DIFS = SIFS 10 us + 2 slots (csma only)
@@ -212,6 +218,10 @@ class LinkConfig(StrictModel):
     def _window_order(self) -> LinkConfig:
         if self.cw_min > self.cw_max:
             raise InputError("cw_min", self.cw_min, f"at most cw_max ({self.cw_max})")
+        if self.jitter_step_s > self.jitter_max_s:
+            raise InputError(
+                "jitter_step_s", self.jitter_step_s, f"at most jitter_max_s ({self.jitter_max_s})"
+            )
         return self
 
 

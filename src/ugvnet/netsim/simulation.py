@@ -25,6 +25,7 @@ from ugvnet.netsim import services as service_registry
 from ugvnet.netsim.arp import ArpLayer
 from ugvnet.netsim.channel import Channel, build_channel
 from ugvnet.netsim.config import SimulationConfig, check_config
+from ugvnet.netsim.jitter import SteppedJitterSource
 from ugvnet.netsim.kernel import Kernel
 from ugvnet.netsim.metrics import MetricsCollector
 from ugvnet.netsim.node import JitterSource, NodeDriver
@@ -174,11 +175,13 @@ def simulate(
         if config.link.arp.enabled:
             medium = ArpLayer(medium, kernel, config.link.arp, metrics)
         routers = [factory(i, params) for i in range(config.nodes)]
-        jitter = (
-            JitterSource(streams["jitter"], config.link.jitter_max_s)
-            if config.link.jitter_max_s > 0
-            else None
-        )
+        jitter: JitterSource | None = None
+        if config.link.jitter_step_s > 0:
+            jitter = SteppedJitterSource(
+                streams["jitter"], config.link.jitter_max_s, config.link.jitter_step_s
+            )
+        elif config.link.jitter_max_s > 0:
+            jitter = JitterSource(streams["jitter"], config.link.jitter_max_s)
         nodes = [
             NodeDriver(i, r, kernel, medium, metrics, jitter, config.link.queue_frames)
             for i, r in enumerate(routers)
