@@ -22,7 +22,7 @@ ControlUnicast = Literal["direct", "via-route"]
 NeighbourRouteUpdate = Literal["rfc", "every-message"]
 
 #: The ``AodvParams`` fields and values that reproduce ns-3 3.44's departures from RFC 3561
-#: (docs/ns3-validation.md, "Packet by packet", items 2, 3, 6, 7, 8 and 10); the defaults stay
+#: (docs/ns3-validation.md, "Packet by packet", items 2, 3, 6, 7, 8, 10 and 12); the defaults stay
 #: the RFC's. ``benchmarks/validate_ns3.py --ns3-aodv`` and the fuzz targets use them.
 NS3_AODV_SWITCHES: dict[str, str | float] = {
     "seq_on_break": "unchanged",
@@ -33,6 +33,7 @@ NS3_AODV_SWITCHES: dict[str, str | float] = {
     "control_unicast": "via-route",
     "neighbour_route_update": "every-message",
     "rrep_ack_for_neighbour": True,
+    "rrep_via_invalid_reverse_route": True,
 }
 
 
@@ -161,6 +162,16 @@ class AodvParams(StrictModel):
         (§6.8). ns-3 prepares the RREP-ACK timer on a copy of the route entry and never
         starts it, so a missing RREP-ACK blacklists nobody here either (unlike
         ``rrep_ack_required``). Off by default. Only for comparisons with ns-3.
+    ``rrep_via_invalid_reverse_route``
+        Forward an RREP over a reverse route that exists but is invalid (expired or
+        broken, not yet deleted), as ns-3 3.44's ``RecvReply``: it looks the route to the
+        originator up with ``LookupRoute``, not ``LookupValidRoute``, drops the RREP only
+        when there is no entry or the node is itself searching for the originator
+        (``IN_SEARCH``), raises the entry's lifetime to at least ACTIVE_ROUTE_TIMEOUT and
+        sends the RREP to its next hop, leaving the entry invalid. RFC 3561 §6.7 forwards
+        "using the reverse route", which must be valid; so does the default (False).
+        With ``control_unicast = "via-route"`` such an RREP often waits for a discovery of
+        its next hop (docs/ns3-validation.md, item 12). Only for comparisons with ns-3.
     ``delete_period_k``
         K in DELETE_PERIOD = K * max(ACTIVE_ROUTE_TIMEOUT, HELLO_INTERVAL) (§10, K = 5).
     ``local_repair``
@@ -217,6 +228,7 @@ class AodvParams(StrictModel):
     control_unicast: ControlUnicast = "direct"
     neighbour_route_update: NeighbourRouteUpdate = "rfc"
     rrep_ack_for_neighbour: bool = False
+    rrep_via_invalid_reverse_route: bool = False
 
     @model_validator(mode="after")
     def _consistent(self) -> AodvParams:

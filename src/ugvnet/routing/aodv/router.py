@@ -981,6 +981,9 @@ class AodvRouter(Router):
         if rrep.orig == self.address or self.waiting_after_reboot(now):  # §6.13: no forwarding
             return actions + self._route_available(now, rrep.dest)
         rev = self.routes.valid(rrep.orig, now)
+        if rev is None and self.params.rrep_via_invalid_reverse_route:
+            # ns-3's RecvReply (AodvParams): any entry will do unless we search for orig
+            rev = None if rrep.orig in self.discoveries else self.routes.get(rrep.orig, now)
         if rev is None:  # the reverse route expired: the RREP cannot go on
             return actions + self._route_available(now, rrep.dest)
         # §6.7 precursors: upstream node uses us towards dest, downstream towards orig
