@@ -6,8 +6,10 @@ the reverse route up with ``m_routingTable.LookupRoute(rrepHeader.GetOrigin(), t
 (any flag, not ``LookupValidRoute``) and drops the RREP ("Impossible! drop.") only when
 there is no entry or its flag is ``IN_SEARCH``; otherwise it sets the entry's lifetime to
 ``max(ActiveRouteTimeout, GetLifeTime())``, leaves its flag as it is, and sends the RREP to
-``toOrigin.GetNextHop()``. RFC 3561 §6.7 forwards the RREP "using the reverse route", which
-is only usable while valid; the default drops an RREP whose reverse route is invalid.
+``toOrigin.GetNextHop()`` with the IP TTL it arrived with minus one, after dropping it
+if that TTL was below 2 ("TTL exceeded"). RFC 3561 §6.7 forwards the RREP "using the
+reverse route", which is only usable while valid; the default drops an RREP whose reverse
+route is invalid.
 """
 
 from __future__ import annotations
@@ -25,11 +27,11 @@ def rx(router, now, msg, sender, ttl=5):
     return router.handle(now, ControlReceived(encode(msg), sender, ttl))
 
 
-def rreps(actions):
+def rreps(actions, with_ttl=False):
     out = []
     for a in actions:
         if isinstance(a, SendControl) and isinstance(decode(a.payload), Rrep):
-            out.append((decode(a.payload), a.next_hop))
+            out.append((decode(a.payload), a.next_hop) + ((a.ttl,) if with_ttl else ()))
     return out
 
 
@@ -85,3 +87,21 @@ def test_no_entry_at_all_drops_it_in_both() -> None:
 def test_switch_is_one_of_the_ns3_departures_and_off_by_default() -> None:
     assert AodvParams().rrep_via_invalid_reverse_route is False
     assert NS3_AODV_SWITCHES["rrep_via_invalid_reverse_route"] is True
+
+
+def relay_with_valid_reverse_route(params, rrep_ttl):
+    """Node 5 forwarded node 0's RREQ (3 hops from 0, heard from 3) at 0 s; the RREP comes
+    back from 7 at 0.1 s with IP TTL ``rrep_ttl``."""
+    r = AodvRouter(5, params)
+    rx(r, 0.0, Rreq(rreq_id=1, dest=9, dest_seq=0, orig=0, orig_seq=2, hop_count=2), 3)
+    rrep = Rrep(dest=9, dest_seq=4, orig=0, lifetime_ms=6000, hop_count=1)
+    return rreps(rx(r, 0.1, rrep, 7, ttl=rrep_ttl), with_ttl=True)
+
+
+def test_ns3_forwards_with_the_received_ttl_minus_one_and_drops_below_2() -> None:
+    ns3 = AodvParams(rrep_via_invalid_reverse_route=True)
+    assert [t for _, _, t in relay_with_valid_reverse_route(ns3, 9)] == [8]
+    assert [t for _, _, t in relay_with_valid_reverse_route(ns3, 2)] == [1]
+    assert relay_with_valid_reverse_route(ns3, 1) == []
+    # default: the TTL is the reverse route's hop count (3), whatever the RREP came with
+    assert [t for _, _, t in relay_with_valid_reverse_route(AodvParams(), 1)] == [3]

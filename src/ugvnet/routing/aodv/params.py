@@ -168,7 +168,10 @@ class AodvParams(StrictModel):
         originator up with ``LookupRoute``, not ``LookupValidRoute``, drops the RREP only
         when there is no entry or the node is itself searching for the originator
         (``IN_SEARCH``), raises the entry's lifetime to at least ACTIVE_ROUTE_TIMEOUT and
-        sends the RREP to its next hop, leaving the entry invalid. RFC 3561 §6.7 forwards
+        sends the RREP to its next hop, leaving the entry invalid. As there, a forwarded
+        RREP leaves with the IP TTL it came with minus one and is dropped when that TTL
+        was below 2 (without this bound RREPs circle over stale reverse routes); by
+        default it leaves with the reverse route's hop count. RFC 3561 §6.7 forwards
         "using the reverse route", which must be valid; so does the default (False).
         With ``control_unicast = "via-route"`` such an RREP often waits for a discovery of
         its next hop (docs/ns3-validation.md, item 12). Only for comparisons with ns-3.

@@ -629,7 +629,7 @@ class AodvRouter(Router):
         if isinstance(msg, Rreq):
             return self._recv_rreq(now, msg, sender, event.ttl)
         if isinstance(msg, Rrep):
-            return self._recv_rrep(now, msg, sender)
+            return self._recv_rrep(now, msg, sender, event.ttl)
         if isinstance(msg, Rerr):
             return self._recv_rerr(now, msg, sender)
         return self._recv_rrep_ack(now, msg, sender)
@@ -940,7 +940,7 @@ class AodvRouter(Router):
         actions.append(SendControl(encode(rrep), next_hop, max(1, min(hops, 255)), jitter=False))
         return actions
 
-    def _recv_rrep(self, now: float, rrep: Rrep, sender: int) -> list[Action]:
+    def _recv_rrep(self, now: float, rrep: Rrep, sender: int, ttl: int = 1) -> list[Action]:
         self.stats["rrep_received"] += 1
         actions: list[Action] = []
         if not self._ns3_neighbour_routes:
@@ -995,6 +995,13 @@ class AodvRouter(Router):
             toward_dest.precursors.add(rev.next_hop)
         rev.lifetime_s = max(rev.lifetime_s, now + self._art)
         rev.active_until_s = now + self._art
+        out_ttl = rev.hop_count
+        if self.params.rrep_via_invalid_reverse_route:
+            # ns-3's RecvReply (AodvParams): the IP TTL bounds the RREP's path, which an
+            # invalid reverse route could otherwise send round a loop
+            if ttl < 2:
+                return actions + self._route_available(now, rrep.dest)
+            out_ttl = ttl - 1
         out = Rrep(  # replace(rrep, hop_count=hop, ack_required=False), field by field
             rrep.dest,
             rrep.dest_seq,
@@ -1007,7 +1014,7 @@ class AodvRouter(Router):
             rrep.extensions,
         )
         self.stats["rrep_forwarded"] += 1
-        actions += self._send_rrep(now, out, rev.next_hop, sender, rev.hop_count)
+        actions += self._send_rrep(now, out, rev.next_hop, sender, out_ttl)
         actions += self._route_available(now, rrep.dest)
         return actions
 
