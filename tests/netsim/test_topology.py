@@ -111,3 +111,59 @@ def test_segments_closer_than_a_float_key_ulp_stay_apart(
         assert tuple(table.positions(t)[node]) == want, t
         assert table.distance(0, node, t) == want[0]
         assert table.distance(node, 0, t) == abs(want[0])
+
+
+def test_nodes_in_reach_equal_brute_force_distances_in_time_order() -> None:
+    """The list path (epoch candidates, plain-Python distances) finds exactly the nodes
+    that the mobility model's own positions put within reach, at 45 m/s across epochs."""
+    mob = build("rwp", 80, (0.0, 2000.0, 0.0, 1500.0), 45.0, np.random.default_rng(7))
+    table = PositionTable(mob, 30.0, 0.1, 250.0, search="all")
+    rng = np.random.default_rng(8)
+    times = np.sort(rng.uniform(0, 30, 1500))
+    for t, sender in zip(times.tolist(), rng.integers(0, 80, times.size).tolist(), strict=True):
+        pos = mob.positions(t)
+        d = np.hypot(*(pos - pos[sender]).T)
+        expected = np.flatnonzero((d <= 250.0) & (np.arange(80) != sender)).tolist()
+        assert table.nodes_in_reach(sender, t, 250.0) == expected
+        assert (
+            table.nodes_in_reach(sender, t, 120.0) == table.in_reach(sender, t, 120.0)[0].tolist()
+        )
+
+
+def test_nodes_in_reach_is_in_reach_out_of_time_order(rwp) -> None:
+    table = PositionTable(rwp, 50.0, 0.1, 250.0, search="all")
+    fresh = PositionTable(rwp, 50.0, 0.1, 250.0, search="all")
+    rng = np.random.default_rng(9)
+    for t, sender in zip(
+        rng.uniform(0, 50, 400).tolist(), rng.integers(0, 60, 400).tolist(), strict=True
+    ):
+        assert (
+            table.nodes_in_reach(sender, t, 250.0) == fresh.in_reach(sender, t, 250.0)[0].tolist()
+        )
+
+
+def test_nodes_in_reach_at_exactly_the_range() -> None:
+    # static nodes at 250 m (exactly in reach, the borderline path) and one ulp beyond it
+    pos = np.array([[0.0, 0.0], [250.0, 0.0], [0.0, np.nextafter(250.0, 1e3)], [100.0, 100.0]])
+    table = PositionTable(SampledMobility(np.array([0.0]), pos[None]), 10.0, 0.1, 250.0)
+    assert table.nodes_in_reach(0, 5.0, 250.0) == [1, 3]
+    assert table.nodes_in_reach(2, 5.0, 250.0) == [3]
+
+
+def test_nodes_in_reach_after_a_trace_jump() -> None:
+    """A trace's ``set X_`` moves a node without travelling: the epoch's speed bound does
+    not hold, and the answer must still be that of the positions."""
+    from ugvnet.mobility.ns2_trace import TraceMobility
+
+    text = "\n".join(
+        [
+            "$node_(0) set X_ 0.0",
+            "$node_(0) set Y_ 0.0",
+            "$node_(1) set X_ 1000.0",
+            "$node_(1) set Y_ 0.0",
+            '$ns_ at 0.5 "$node_(1) set X_ 100.0"',
+        ]
+    )
+    table = PositionTable(TraceMobility.from_text(text), 2.0, 0.1, 250.0, search="all")
+    assert table.nodes_in_reach(0, 0.25, 250.0) == []
+    assert table.nodes_in_reach(0, 0.75, 250.0) == [1]

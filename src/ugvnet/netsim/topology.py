@@ -110,6 +110,24 @@ class PositionTable:
         self._cells: dict[int, list[tuple[np.ndarray, int, np.ndarray]]] = {}
         self._cache_t = math.nan
         self._cache_pos = np.zeros((n, 2))
+        # ``nodes_in_reach``: every node's segment as Python numbers (per rank), and per node
+        # the nodes that can come within a reach during the current epoch (per epoch, reach)
+        self._continuous = self._is_continuous(node, t0)
+        self._list_rank = -2
+        self._list_offset: list[complex] = []
+        self._list_zvel: list[complex] = []
+        self._near_key: tuple[int, float] = (-1, math.nan)
+        self._near: list[list[int]] = []
+
+    def _is_continuous(self, node: np.ndarray, t0: np.ndarray) -> bool:
+        """Whether every node's motion is continuous: each segment starts where the
+        node's previous one has got to (a trace's ``set X_`` jumps; legs do not), to 1 mm."""
+        same = node[1:] == node[:-1]
+        if not same.any():
+            return True
+        reached = self._offset[:-1][same] + self._zvel[:-1][same] * t0[1:][same]
+        started = self._offset[1:][same] + self._zvel[1:][same] * t0[1:][same]
+        return bool(np.abs(reached - started).max() <= 1e-3)
 
     # ----------------------------------------------------------------- positions
     def _clamp(self, t_s: float) -> float:
@@ -227,6 +245,55 @@ class PositionTable:
         dist[me] = np.inf
         keep = dist <= reach_m
         return nodes[keep], dist[keep]
+
+    def nodes_in_reach(self, sender: int, t_s: float, reach_m: float) -> list[int]:
+        """The nodes of :meth:`in_reach` (the same ones, decided by the same arithmetic), as
+        a list and without distances; cheaper for the few nodes a unit disk reaches.
+
+        With all-pairs search and continuous motion, the distances are computed in plain
+        Python for only the nodes that were within ``reach_m + 2 vmax epoch_s`` of the
+        sender at the epoch's start (nobody else can be within reach during the epoch);
+        the positions and distances use the complex operations of :meth:`in_reach` in the
+        same order. A distance within 1e-12 relative of ``reach_m`` (where the two
+        implementations of the complex modulus could round apart) falls back to
+        :meth:`in_reach` for the frame, so the answer is always its answer."""
+        if self.search != "all" or not self._continuous:
+            return self.in_reach(sender, t_s, reach_m)[0].tolist()
+        t = self._clamp(t_s)
+        rank = self._rank(t)
+        if rank != self._list_rank:
+            offset, zvel = self._all_segments(t)
+            self._list_rank = rank
+            self._list_offset = offset.tolist()
+            self._list_zvel = zvel.tolist()
+        epoch = int(t / self.epoch_s)
+        if (epoch, reach_m) != self._near_key:
+            self._build_near(epoch, reach_m)
+        off, vel = self._list_offset, self._list_zvel
+        zs = off[sender] + vel[sender] * t
+        inside, outside = reach_m * (1.0 - 1e-12), reach_m * (1.0 + 1e-12)
+        out: list[int] = []
+        for c in self._near[sender]:
+            d = abs(off[c] + vel[c] * t - zs)
+            if d <= inside:
+                out.append(c)
+            elif d <= outside:
+                return self.in_reach(sender, t_s, reach_m)[0].tolist()
+        return out
+
+    def _build_near(self, epoch: int, reach_m: float) -> None:
+        """Per node, the other nodes within ``reach_m + 2 vmax epoch_s`` (plus slack for
+        rounding) at the start of ``epoch``, in increasing order."""
+        pos = self.positions(min(epoch * self.epoch_s, self.duration_s))
+        z = pos[:, 0] + 1j * pos[:, 1]
+        bound = (reach_m + 2.0 * self.epoch_margin_m) * (1.0 + 1e-9) + 1e-6
+        near = np.abs(z[:, None] - z[None, :]) <= bound
+        np.fill_diagonal(near, False)
+        cols = near.nonzero()[1].tolist()
+        ends = np.cumsum(near.sum(axis=1)).tolist()
+        starts = [0, *ends[:-1]]
+        self._near = [cols[a:b] for a, b in zip(starts, ends, strict=True)]
+        self._near_key = (epoch, reach_m)
 
     def distances_from(self, sender: int, t_s: float) -> tuple[np.ndarray, np.ndarray]:
         """All candidate nodes other than ``sender`` and their distances (m) at ``t_s``."""

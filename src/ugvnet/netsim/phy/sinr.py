@@ -210,6 +210,9 @@ class SinrPhy:
     ) -> tuple[Signal, list[int]]:
         """Put a frame on the air; return it and the nodes whose medium it makes busy
         (the sender last, the others in increasing order)."""
+        if not self.rician and not self.vectorised:
+            # unit disk, loop bookkeeping: only the receivers, as a list
+            return self._start_unit_disk(sender, t, t_end, rate_bps, info)
         rx, dist = self.topology.in_reach(sender, t, self.reach_m)
         p: np.ndarray | None = None  # unit disk: the transmit power at every receiver
         if self.rician:
@@ -236,6 +239,24 @@ class SinrPhy:
             power = [self.tx_power_mw] * rx.size if p is None else p.tolist()
             sig = Signal(self._serial, sender, t, t_end, rate_bps, rx.tolist(), power, info)
             busy = self._arrive_loop(sig) if rx.size else []
+        busy.append(sender)
+        return sig, busy
+
+    def _start_unit_disk(
+        self, sender: int, t: float, t_end: float, rate_bps: float, info: object
+    ) -> tuple[Signal, list[int]]:
+        """:meth:`start` on the unit disk under the loop bookkeeping (the same steps)."""
+        rx = self.topology.nodes_in_reach(sender, t, self.reach_m)
+        self._serial += 1
+        lock = self.lock
+        if lock[sender] >= 0:
+            lock[sender] = -1
+            self.lost += 1
+        self.tx_until[sender] = t_end
+        sig = Signal(
+            self._serial, sender, t, t_end, rate_bps, rx, [self.tx_power_mw] * len(rx), info
+        )
+        busy = self._arrive_loop(sig) if rx else []
         busy.append(sender)
         return sig, busy
 
