@@ -123,15 +123,13 @@ class RicianChannel(Channel):
         # time from the stream, so these are the real parts' ``size`` values then the
         # imaginary parts' (what two calls of ``size`` give; tests/netsim/test_channel.py).
         # Then, in place, the same operations: re = los + scatter x, im = scatter y,
-        # re * re + im * im.
+        # re * re + im * im (both squares in one call over the whole buffer).
         scattered = rng.standard_normal(2 * size)
         scattered *= self._scatter
         re = scattered[:size]
         re += self._los
-        im = scattered[size:]
-        re *= re
-        im *= im
-        re += im
+        np.square(scattered, out=scattered)  # re * re and im * im in one call
+        re += scattered[size:]
         return re
 
     def receive_mask(self, distances_m: np.ndarray, rng: np.random.Generator) -> np.ndarray:

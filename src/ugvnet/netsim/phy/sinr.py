@@ -292,32 +292,43 @@ class SinrPhy:
             power_mw[r] = new
             power_comp_mw[r] = comp
             n_signals[r] += 1
-            locked = lock[r] >= 0
-            if not locked and pr < weak_mw:
-                continue  # no detection, no energy detection: nothing else changes
-            total = new + comp
-            if locked:
+            if lock[r] < 0:
+                if pr < weak_mw:
+                    continue  # no detection, no energy detection: nothing else changes
+                total = new + comp
+                new_lock = (
+                    tx_until[r] <= t
+                    and pr >= preamble_min
+                    and pr >= preamble_sinr * (noise + total - pr)
+                )
+            else:
+                total = new + comp
                 held = lock_mw[r]
                 # a frame being decoded fails once its SINR drops below its threshold
                 if lock_ok[r] and held < lock_thr[r] * (noise + total - held):
                     lock_ok[r] = False
-            detect = pr >= preamble_min and pr >= preamble_sinr * (noise + total - pr)
-            free = not locked and tx_until[r] <= t
-            if locked and capture is not None and detect and pr >= capture * lock_mw[r]:
-                if lock_ok[r]:
+                # capture: a detectable frame stronger by the margin replaces the lock
+                new_lock = (
+                    capture is not None
+                    and pr >= capture * held
+                    and pr >= preamble_min
+                    and pr >= preamble_sinr * (noise + total - pr)
+                )
+                if new_lock and lock_ok[r]:
                     self.lost += 1
-                free = True
-            new_lock = free and detect
             if new_lock:
                 lock[r] = serial
                 lock_mw[r] = pr
                 lock_thr[r] = thr
                 lock_ok[r] = pr >= thr * (noise + total - pr)
                 lockers.append(r)
-            if (new_lock and pr >= cca_pd) or pr >= cca_ed:
-                if cca_until[r] < t_end:
-                    cca_until[r] = t_end
-                busy.append(r)
+                if pr < cca_pd and pr < cca_ed:
+                    continue  # CCA by preamble detection: busy from cca_pd on
+            elif pr < cca_ed:
+                continue  # CCA by energy detection only
+            if cca_until[r] < t_end:
+                cca_until[r] = t_end
+            busy.append(r)
         return busy
 
     def _arrive_vector(self, sig: Signal) -> list[int]:
