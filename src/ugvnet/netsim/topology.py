@@ -285,14 +285,21 @@ class PositionTable:
         """Per node, the other nodes within ``reach_m + 2 vmax epoch_s`` (plus slack for
         rounding) at the start of ``epoch``, in increasing order."""
         pos = self.positions(min(epoch * self.epoch_s, self.duration_s))
-        z = pos[:, 0] + 1j * pos[:, 1]
         bound = (reach_m + 2.0 * self.epoch_margin_m) * (1.0 + 1e-9) + 1e-6
-        near = np.abs(z[:, None] - z[None, :]) <= bound
+        x, y = pos[:, 0], pos[:, 1]
+        d2 = np.subtract.outer(x, x)
+        d2 *= d2
+        dy = np.subtract.outer(y, y)
+        dy *= dy
+        d2 += dy
+        near = d2 <= bound * bound
         np.fill_diagonal(near, False)
-        cols = near.nonzero()[1].tolist()
-        ends = np.cumsum(near.sum(axis=1)).tolist()
-        starts = [0, *ends[:-1]]
-        self._near = [cols[a:b] for a, b in zip(starts, ends, strict=True)]
+        # row by row from one flat index array: each row's slice of the column numbers
+        flat = near.ravel().nonzero()[0]
+        n = self.n_nodes
+        ends = flat.searchsorted(np.arange(1, n + 1) * n).tolist()
+        cols = (flat % n).tolist()
+        self._near = [cols[a:b] for a, b in zip([0, *ends[:-1]], ends, strict=True)]
         self._near_key = (epoch, reach_m)
 
     def distances_from(self, sender: int, t_s: float) -> tuple[np.ndarray, np.ndarray]:
