@@ -359,25 +359,33 @@ class DcfMac:
         decoded, errored = self.phy.end(sig)
         mpdu = cast(Mpdu, sig.info)  # this MAC puts only Mpdus on its PHY
         now = self.kernel.now
-        eifs = self.eifs
+        eifs, counting = self.eifs, self.counting
+        # one pass per list: _freeze(r) reads and changes only node r's state, so freezing
+        # r right after r's own EIFS/NAV update is the same as updating all first
         if errored:
-            for r in errored:
-                eifs[r] = True
             self.counters["receptions_errored"] += len(errored)
             self.metrics.collisions += len(errored)
-            # the IFS changed: counting nodes start over from the current medium state
-            self._freeze_all(errored, now)
+            for r in errored:
+                eifs[r] = True
+                if counting[r]:
+                    # the IFS changed: count again from the current medium state
+                    self._freeze(r, now)
         dst = mpdu.dst
         if decoded:
-            for r in decoded:
-                eifs[r] = False
             if mpdu.duration_s > 0.0:
                 nav_until = self.nav_until
                 nav_end = now + mpdu.duration_s
                 for r in decoded:
+                    eifs[r] = False
                     if r != dst and nav_until[r] < nav_end:
                         nav_until[r] = nav_end
-            self._freeze_all(decoded, now)
+                    if counting[r]:
+                        self._freeze(r, now)
+            else:
+                for r in decoded:
+                    eifs[r] = False
+                    if counting[r]:
+                        self._freeze(r, now)
         kind = mpdu.kind
         if kind == MPDU_DATA:
             if dst == BROADCAST:
