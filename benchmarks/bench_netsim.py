@@ -31,6 +31,8 @@ AODV with the same Hello traffic (``hello_mode = "all"``, not suppressed by broa
 bytes; first 16 hex digits) of 12 runs at 100 nodes: aodv, locpred and locpred-let under
 ``ideal`` (100 s) and ``dcf`` (60 s), seed 1 with one flow and seed 2 with three. Run it on
 two trees (``PYTHONPATH`` set to each): a speed change must leave every line the same.
+``--digests --channel rician`` runs the same 12 on the paper campaign's Rician channel
+(where ``dcf`` sums interference from ~1.3 km, its PHY's other code path).
 
 ``--macs`` runs the same scenario (same seed, so the same trace and flow) under every MAC
 of :mod:`ugvnet.netsim.mac_registry` in one process and prints each one's CPU time, kernel
@@ -358,8 +360,9 @@ def protocol_costs(
                 )
 
 
-def digests() -> None:
-    """Metric and pcap digests of the runs listed in the module docstring."""
+def digests(channel: str = "unit-disk") -> None:
+    """Metric and pcap digests of the runs listed in the module docstring (``channel``:
+    the channel model of every run; the 12 reference lines are the unit disk's)."""
     with tempfile.TemporaryDirectory() as tmp:
         pcap = Path(tmp) / "run.pcap"
         for protocol in ("aodv", "locpred", "locpred-let"):
@@ -368,6 +371,7 @@ def digests() -> None:
                     raw = scenario(100, duration_s, seed, mac, protocol).model_dump()
                     raw["traffic"]["pairs"] = pairs
                     raw["outputs"]["pcap"] = str(pcap)
+                    raw["channel"]["model"] = channel
                     metrics = simulate(config_from_dict(raw)).metrics
                     kept = {k: v for k, v in metrics.items() if k not in VOLATILE}
                     h = hashlib.sha256(json.dumps(kept, sort_keys=True).encode())
@@ -387,7 +391,9 @@ def main() -> None:
     parser.add_argument("--scaling-duration", type=float, default=30.0, help="s, --scaling")
     parser.add_argument("--search-scaling", action="store_true", help="neighbour search alone")
     parser.add_argument("--macs", action="store_true", help="cost of every MAC vs ideal")
-    parser.add_argument("--channel", default="unit-disk", help="channel model of --macs")
+    parser.add_argument(
+        "--channel", default="unit-disk", help="channel model of --macs and --digests"
+    )
     parser.add_argument(
         "--bookkeeping", action="store_true", help="SINR PHY: loop vs vectorised, per frame"
     )
@@ -401,7 +407,7 @@ def main() -> None:
     args = parser.parse_args()
 
     if args.digests:
-        digests()
+        digests(args.channel)
         return
 
     if args.protocols:
