@@ -229,9 +229,14 @@ class DcfMac:
 
     def _access(self, i: int) -> None:
         """Wait for an idle medium, then IFS, then the remaining backoff slots."""
-        # _idle_from and _ifs written out: this runs at every freeze and resume
+        # _idle_from (with the PHY's medium_free_at) and _ifs written out: this runs at
+        # every freeze and resume
         now = self.kernel.now
-        idle = self.phy.medium_free_at(i)
+        phy = self.phy
+        idle = phy.cca_until[i]
+        tx = phy.tx_until[i]
+        if tx > idle:
+            idle = tx
         nav = self.nav_until[i]
         if nav > idle:
             idle = nav
