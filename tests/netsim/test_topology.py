@@ -118,6 +118,7 @@ def test_nodes_in_reach_equal_brute_force_distances_in_time_order() -> None:
     that the mobility model's own positions put within reach, at 45 m/s across epochs."""
     mob = build("rwp", 80, (0.0, 2000.0, 0.0, 1500.0), 45.0, np.random.default_rng(7))
     table = PositionTable(mob, 30.0, 0.1, 250.0, search="all")
+    assert table._continuous  # Random Waypoint legs: the candidate path, not the fallback
     rng = np.random.default_rng(8)
     times = np.sort(rng.uniform(0, 30, 1500))
     for t, sender in zip(times.tolist(), rng.integers(0, 80, times.size).tolist(), strict=True):
