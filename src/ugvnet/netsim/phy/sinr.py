@@ -210,6 +210,9 @@ class SinrPhy:
     ) -> tuple[Signal, list[int]]:
         """Put a frame on the air; return it and the nodes whose medium it makes busy
         (the sender last, the others in increasing order)."""
+        if not self.rician and not self.vectorised:
+            # unit disk, loop bookkeeping: only the receivers, as a list
+            return self._start_unit_disk(sender, t, t_end, rate_bps, info)
         rx, dist = self.topology.in_reach(sender, t, self.reach_m)
         p: np.ndarray | None = None  # unit disk: the transmit power at every receiver
         if self.rician:
@@ -236,6 +239,24 @@ class SinrPhy:
             power = [self.tx_power_mw] * rx.size if p is None else p.tolist()
             sig = Signal(self._serial, sender, t, t_end, rate_bps, rx.tolist(), power, info)
             busy = self._arrive_loop(sig) if rx.size else []
+        busy.append(sender)
+        return sig, busy
+
+    def _start_unit_disk(
+        self, sender: int, t: float, t_end: float, rate_bps: float, info: object
+    ) -> tuple[Signal, list[int]]:
+        """:meth:`start` on the unit disk under the loop bookkeeping (the same steps)."""
+        rx = self.topology.nodes_in_reach(sender, t, self.reach_m)
+        self._serial += 1
+        lock = self.lock
+        if lock[sender] >= 0:
+            lock[sender] = -1
+            self.lost += 1
+        self.tx_until[sender] = t_end
+        sig = Signal(
+            self._serial, sender, t, t_end, rate_bps, rx, [self.tx_power_mw] * len(rx), info
+        )
+        busy = self._arrive_loop(sig) if rx else []
         busy.append(sender)
         return sig, busy
 
@@ -271,32 +292,43 @@ class SinrPhy:
             power_mw[r] = new
             power_comp_mw[r] = comp
             n_signals[r] += 1
-            locked = lock[r] >= 0
-            if not locked and pr < weak_mw:
-                continue  # no detection, no energy detection: nothing else changes
-            total = new + comp
-            if locked:
+            if lock[r] < 0:
+                if pr < weak_mw:
+                    continue  # no detection, no energy detection: nothing else changes
+                total = new + comp
+                new_lock = (
+                    tx_until[r] <= t
+                    and pr >= preamble_min
+                    and pr >= preamble_sinr * (noise + total - pr)
+                )
+            else:
+                total = new + comp
                 held = lock_mw[r]
                 # a frame being decoded fails once its SINR drops below its threshold
                 if lock_ok[r] and held < lock_thr[r] * (noise + total - held):
                     lock_ok[r] = False
-            detect = pr >= preamble_min and pr >= preamble_sinr * (noise + total - pr)
-            free = not locked and tx_until[r] <= t
-            if locked and capture is not None and detect and pr >= capture * lock_mw[r]:
-                if lock_ok[r]:
+                # capture: a detectable frame stronger by the margin replaces the lock
+                new_lock = (
+                    capture is not None
+                    and pr >= capture * held
+                    and pr >= preamble_min
+                    and pr >= preamble_sinr * (noise + total - pr)
+                )
+                if new_lock and lock_ok[r]:
                     self.lost += 1
-                free = True
-            new_lock = free and detect
             if new_lock:
                 lock[r] = serial
                 lock_mw[r] = pr
                 lock_thr[r] = thr
                 lock_ok[r] = pr >= thr * (noise + total - pr)
                 lockers.append(r)
-            if (new_lock and pr >= cca_pd) or pr >= cca_ed:
-                if cca_until[r] < t_end:
-                    cca_until[r] = t_end
-                busy.append(r)
+                if pr < cca_pd and pr < cca_ed:
+                    continue  # CCA by preamble detection: busy from cca_pd on
+            elif pr < cca_ed:
+                continue  # CCA by energy detection only
+            if cca_until[r] < t_end:
+                cca_until[r] = t_end
+            busy.append(r)
         return busy
 
     def _arrive_vector(self, sig: Signal) -> list[int]:
