@@ -166,7 +166,9 @@ class LabelMemo:
 LABEL_MEMO = LabelMemo(max_bytes=64 * 2**20)
 
 
-def _pairs_per_sample(samples: np.ndarray, radius_m: float) -> Iterator[tuple[np.ndarray, ...]]:
+def _pairs_per_sample(
+    samples: np.ndarray, radius_m: float
+) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """(sample, a, b) index arrays of the node pairs at most ``radius_m`` apart in each
     sample of ``samples`` (S, N, 2), each unordered pair once: up to
     :data:`DENSE_REACHABILITY_MAX_NODES` nodes from dense complex distances, beyond from a
