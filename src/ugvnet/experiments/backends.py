@@ -82,7 +82,7 @@ def _json_clean(value: Any) -> Any:
 def execute_run(run_json: str, run_id: str, record: bool = False) -> RunOutcome:
     """Run one simulation (in a worker); exceptions become a ``failed`` outcome. With
     ``record`` (runs of the default simulator only) the same run also records its view
-    (:func:`~ugvnet.experiments.run_view.recorded_run`: the same metrics)."""
+    (:func:`~ugvnet.experiments.recorded_run.recorded_run`: the same metrics)."""
     from ugvnet.experiments.expand import RunSpec
 
     start = time.perf_counter()
@@ -90,7 +90,7 @@ def execute_run(run_json: str, run_id: str, record: bool = False) -> RunOutcome:
         run = RunSpec.model_validate_json(run_json)
         view = None
         if record:
-            from ugvnet.experiments.run_view import recorded_run
+            from ugvnet.experiments.recorded_run import recorded_run
 
             raw, view = recorded_run(run)
         else:

@@ -16,6 +16,7 @@ from typing import Any
 
 from ugvnet.errors import InputError
 from ugvnet.experiments.expand import RunSpec
+from ugvnet.experiments.recorded_run import recorded_run
 
 
 def cell_runs(runs: list[RunSpec], n_nodes: int, distribution: int, pair: int) -> list[RunSpec]:
@@ -26,28 +27,6 @@ def cell_runs(runs: list[RunSpec], n_nodes: int, distribution: int, pair: int) -
             "cell", (n_nodes, distribution, pair), "a (nodes, distribution, pair) of the campaign"
         )
     return cell
-
-
-def recorded_run(spec: RunSpec) -> tuple[dict[str, Any], dict[str, Any]]:
-    """One run of ``spec`` with the recorder and paths on: its metrics (those of the
-    campaign's run function, :func:`ugvnet.experiments.netsim_run.run`: neither the
-    recorder nor the paths change a result) and its saved-run document (see
-    :func:`ugvnet.netsim.runlog.saved_run`)."""
-    from ugvnet.experiments.netsim_run import build_run_mobility, simulation_config
-    from ugvnet.netsim.runlog import RunRecorder, saved_run
-    from ugvnet.netsim.simulation import simulate
-
-    config = simulation_config(spec)
-    config = config.model_copy(
-        update={"outputs": config.outputs.model_copy(update={"record_paths": True})}
-    )
-    recorder = RunRecorder()
-    result = simulate(config, mobility=build_run_mobility(spec, config), recorder=recorder)
-    metrics = dict(result.metrics)
-    # the recorder's samples are kernel events of this run only: the events of the run
-    # without it are the others (the recorder changes no other event, simulate's contract)
-    metrics["events"] -= recorder.samples
-    return metrics, saved_run(result, recorder)
 
 
 def record_run(spec: RunSpec) -> dict[str, Any]:
