@@ -734,8 +734,7 @@ class AodvRouter(Router):
         return actions
 
     def _on_timer(self, now: float, key: Hashable) -> list[Action]:
-        # (the router's own keys are plain tuples: the exact-type test spares a call)
-        parts = key if type(key) is tuple or isinstance(key, tuple) else ()
+        parts = key if isinstance(key, tuple) else ()
         tag = parts[0] if parts else None
         if tag == "neighbour":  # the most frequent: one per neighbour and Hello lifetime
             return self._neighbour_timer(now, parts[1], key)
