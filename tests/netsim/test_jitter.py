@@ -36,6 +36,9 @@ def test_same_seed_same_sequence_and_bad_step_rejected() -> None:
         SteppedJitterSource(np.random.default_rng(3), 0.010, 0.0)
     with pytest.raises(InputError):
         config_from_dict({"nodes": 2, "link": {"jitter_max_s": 0.01, "jitter_step_s": 0.02}})
+    # (found by the fuzz soak: a step of 1e-189 s made the integer draw overflow)
+    with pytest.raises(InputError, match="jitter_step_s"):
+        config_from_dict({"nodes": 2, "link": {"jitter_max_s": 0.01, "jitter_step_s": 1e-189}})
 
 
 class Echo(Router):

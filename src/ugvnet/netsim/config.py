@@ -163,6 +163,10 @@ class ArpConfig(StrictModel):
     pending_frames: int = Field(3, ge=1)
 
 
+#: Most whole steps a jittered broadcast's window may hold (``LinkConfig.jitter_step_s``).
+MAX_JITTER_STEPS = 1e9
+
+
 class LinkConfig(StrictModel):
     """Link layer: the MAC by registry name (:mod:`ugvnet.netsim.mac_registry`) and its
     parameters (docs/netsim.md).
@@ -221,6 +225,14 @@ class LinkConfig(StrictModel):
         if self.jitter_step_s > self.jitter_max_s:
             raise InputError(
                 "jitter_step_s", self.jitter_step_s, f"at most jitter_max_s ({self.jitter_max_s})"
+            )
+        # the steps are drawn as integers: a step far below the window would overflow them
+        if 0 < self.jitter_step_s < self.jitter_max_s / MAX_JITTER_STEPS:
+            raise InputError(
+                "jitter_step_s",
+                self.jitter_step_s,
+                f"0 (off) or at least jitter_max_s / {MAX_JITTER_STEPS:.0e}"
+                f" ({self.jitter_max_s / MAX_JITTER_STEPS:g} s)",
             )
         return self
 
