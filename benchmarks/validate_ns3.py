@@ -773,6 +773,8 @@ def ugvnet_config(args: argparse.Namespace, nodes: int, seed: int, trace: Path) 
         link["collisions"] = True
     if args.jitter_step_s:
         link["jitter_step_s"] = args.jitter_step_s
+    if args.propagation_delay == "on":
+        link["dcf"] = {"propagation_delay": True}
     return config_from_dict(
         {
             "nodes": nodes,
@@ -1407,6 +1409,13 @@ def main(argv: list[str] | None = None) -> int:
         help="ugvnet link.jitter_step_s: broadcast jitter in whole steps of S seconds "
         f"(0: continuous; default 0, or {NS3_JITTER_STEP_S} with --ns3-aodv, as ns-3's AODV)",
     )
+    parser.add_argument(
+        "--propagation-delay",
+        choices=("on", "off"),
+        default=None,
+        help="ugvnet link.dcf.propagation_delay (--mac dcf only; default off, or on with "
+        "--ns3-aodv, as ns-3's ConstantSpeedPropagationDelayModel)",
+    )
     parser.add_argument("--ns3-worker", nargs=3, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.ns3_worker:
@@ -1418,6 +1427,10 @@ def main(argv: list[str] | None = None) -> int:
         args.jitter_step_s = NS3_JITTER_STEP_S if args.ns3_aodv else 0.0
     if not 0 <= args.jitter_step_s <= 0.010:  # ugvnet's jitter_max_s, 10 ms
         parser.error(f"--jitter-step-s {args.jitter_step_s}: expected 0 .. 0.010 s")
+    if args.propagation_delay is None:
+        args.propagation_delay = "on" if args.ns3_aodv and args.mac == "dcf" else "off"
+    elif args.propagation_delay == "on" and args.mac != "dcf":
+        parser.error("--propagation-delay on needs --mac dcf (the other MACs have no option)")
     arps = [a for a in args.arp.split(",") if a]
     if not arps or any(a not in ARP_MODES for a in arps):
         parser.error(f"--arp takes a comma list of {', '.join(ARP_MODES)}")
@@ -1459,6 +1472,7 @@ def main(argv: list[str] | None = None) -> int:
     rows = summarize(runs, arps)
     label = args.mac + (" + collisions" if args.collisions else "")
     label += f", jitter_step_s={args.jitter_step_s}" if args.jitter_step_s else ""
+    label += ", propagation_delay" if args.propagation_delay == "on" else ""
     label += "".join(f", {k}={v}" for k, v in args.aodv_param.items())
     table = format_table(rows, arps, label)
     print(table)

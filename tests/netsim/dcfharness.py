@@ -40,6 +40,11 @@ class OnAir:
     receivers: np.ndarray
     power_mw: np.ndarray
     serial: int
+    delay_s: np.ndarray  # propagation delay to each receiver (zeros when neglected)
+
+    def arrival(self, node: int) -> float:
+        """When the frame reaches ``node`` (one of its receivers), s."""
+        return self.t_start + float(self.delay_s[list(self.receivers).index(node)])
 
 
 @dataclass
@@ -89,6 +94,7 @@ class Harness:
         channel: dict | None = None,
         seed: int = 1,
         duration_s: float = 10.0,
+        propagation_speed_mps: float = 3e8,
     ) -> None:
         pos = np.asarray(positions, dtype=float)
         self.link = LinkConfig.model_validate({"mac": "dcf", **(link or {})})
@@ -110,7 +116,7 @@ class Harness:
             self.link,
             np.random.default_rng(seed),
             self.metrics,
-            3e8,
+            propagation_speed_mps,
         )
         self.sinks = [Sink(i, self.mac) for i in range(len(pos))]
         self.mac.attach(self.sinks)
@@ -132,6 +138,7 @@ class Harness:
                     np.array(sig.receivers, dtype=np.intp),
                     np.array(sig.power_mw, dtype=float),
                     sig.serial,
+                    np.zeros(len(sig.receivers)),
                 )
             )
             return sig, busy
@@ -143,6 +150,44 @@ class Harness:
             return decoded, errored
 
         phy.start, phy.end = spy_start, spy_end
+        # with link.dcf.propagation_delay: the same record, each receiver at its instants
+        self.arrivals: list[tuple[int, int, float]] = []  # (node, serial, t)
+        self.departures: list[tuple[int, int, float]] = []
+        start_delayed, arrive, leave = phy.start_delayed, phy.arrive, phy.leave
+
+        def spy_start_delayed(sender, t, t_end, rate, info):
+            sig, delays = start_delayed(sender, t, t_end, rate, info)
+            order = np.argsort(sig.receivers)  # OnAir keeps receivers in increasing order
+            self.on_air.append(
+                OnAir(
+                    sender,
+                    KIND_NAMES[info.kind],
+                    info.dst,
+                    t,
+                    t_end,
+                    np.array(sig.receivers, dtype=np.intp)[order],
+                    np.array(sig.power_mw, dtype=float)[order],
+                    sig.serial,
+                    np.array(delays, dtype=float)[order],
+                )
+            )
+            return sig, delays
+
+        def spy_arrive(sig, k, t, t_end):
+            self.arrivals.append((int(sig.receivers[k]), sig.serial, t))
+            return arrive(sig, k, t, t_end)
+
+        def spy_leave(sig, k):
+            decoded, errored = leave(sig, k)
+            node = int(sig.receivers[k])
+            self.departures.append((node, sig.serial, self.kernel.now))
+            if decoded:
+                self.decoded.append((node, sig.serial))
+            if errored:
+                self.errored.append((node, sig.serial))
+            return decoded, errored
+
+        phy.start_delayed, phy.arrive, phy.leave = spy_start_delayed, spy_arrive, spy_leave
 
     def backoff_draws(self, highs: list[int]) -> list[int]:
         """The backoffs the MAC's generator yields for windows ``U{0..high}`` in order

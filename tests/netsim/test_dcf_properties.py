@@ -32,9 +32,11 @@ channels = st.sampled_from(
 )
 
 
-def _run(positions, load, channel, capture):
+def _run(positions, load, channel, capture, delay=False):
     n = len(positions)
-    link = {"phy": {"capture_margin_db": 6.0}} if capture else {}
+    link: dict = {"phy": {"capture_margin_db": 6.0}} if capture else {}
+    if delay:
+        link["dcf"] = {"propagation_delay": True}
     h = Harness(positions, link=link, channel=channel, seed=7)
     for sender, dst, t in load:
         s, d = sender % n, dst % n if dst >= 0 else BROADCAST
@@ -50,22 +52,24 @@ def _rate(f) -> float:
 
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(layouts, loads, channels, st.booleans())
-def test_no_node_decodes_while_it_transmits(positions, load, channel, capture) -> None:
-    h = _run(positions, load, channel, capture)
+@given(layouts, loads, channels, st.booleans(), st.booleans())
+def test_no_node_decodes_while_it_transmits(positions, load, channel, capture, delay) -> None:
+    # with link.dcf.propagation_delay the frame is at the node from start + d/c to end + d/c
+    h = _run(positions, load, channel, capture, delay)
     by_serial = {f.serial: f for f in h.on_air}
     for node, serial in h.decoded:
         f = by_serial[serial]
+        shift = f.arrival(node) - f.t_start
         for own in h.frames(node):
-            assert not (own.t_start < f.t_end and f.t_start < own.t_end)
+            assert not (own.t_start < f.t_end + shift and f.t_start + shift < own.t_end)
 
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(layouts, loads, channels, st.booleans())
+@given(layouts, loads, channels, st.booleans(), st.booleans())
 def test_every_reception_met_the_sinr_rule_at_every_instant(
-    positions, load, channel, capture
+    positions, load, channel, capture, delay
 ) -> None:
-    h = _run(positions, load, channel, capture)
+    h = _run(positions, load, channel, capture, delay)
     by_serial = {f.serial: f for f in h.on_air}
 
     def power_at(f, node):
@@ -74,17 +78,24 @@ def test_every_reception_met_the_sinr_rule_at_every_instant(
             return float(f.power_mw[i])
         return 0.0
 
+    def at_node(g, node):  # the interval in which g is on the air at node
+        i = np.searchsorted(g.receivers, node)
+        if i < g.receivers.size and g.receivers[i] == node:
+            shift = float(g.delay_s[i])
+            return g.t_start + shift, g.t_end + shift
+        return math.inf, -math.inf
+
     for node, serial in h.decoded:
         f = by_serial[serial]
         signal = power_at(f, node)
         assert signal > 0
-        # the interference sum only rises at starts: check at the frame's own start and
-        # at every start inside it, with every frame on the air at that instant
-        instants = [f.t_start] + [g.t_start for g in h.on_air if f.t_start < g.t_start < f.t_end]
+        f_start, f_end = at_node(f, node)
+        # the interference sum only rises at arrivals: check at the frame's own arrival
+        # and at every arrival inside it, with every frame on the air there at that instant
+        spans = [(g, *at_node(g, node)) for g in h.on_air if g is not f]
+        instants = [f_start] + [a for _, a, _ in spans if f_start < a < f_end]
         for tau in instants:
-            interference = sum(
-                power_at(g, node) for g in h.on_air if g is not f and g.t_start <= tau < g.t_end
-            )
+            interference = sum(power_at(g, node) for g, a, e in spans if a <= tau < e)
             sinr_db = 10 * math.log10(signal / (NOISE_MW + interference))
             assert sinr_db >= THRESHOLD_DB[_rate(f)] - 1e-9
 

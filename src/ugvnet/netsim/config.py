@@ -120,6 +120,10 @@ class DcfConfig(StrictModel):
     Times in seconds, rates in bit/s, sizes in bytes. Unicast data at ``data_rate_bps``;
     broadcasts, ACK, RTS and CTS at ``basic_rate_bps``. ``rts_threshold_bytes`` None: no
     RTS/CTS (ns-3's default); else MPDUs longer than it are preceded by RTS/CTS.
+    ``propagation_delay`` True: every receiver sees a frame from its start + d/c to its
+    end + d/c (d the distance at the frame's start, c ``channel.propagation_speed_mps``),
+    for carrier sense, reception and the ACK's round trip, as ns-3's
+    ``ConstantSpeedPropagationDelayModel``; False (default): from its start to its end.
     """
 
     data_rate_bps: float = 11e6
@@ -133,6 +137,7 @@ class DcfConfig(StrictModel):
     long_retry_limit: int = Field(4, ge=1)
     rts_threshold_bytes: int | None = Field(None, ge=0)
     mac_header_bytes: int = Field(36, ge=0)  # MAC header 24 + LLC/SNAP 8 + FCS 4
+    propagation_delay: bool = False
 
     @field_validator("data_rate_bps", "basic_rate_bps")
     @classmethod

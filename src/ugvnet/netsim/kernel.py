@@ -61,13 +61,14 @@ class Kernel:
     :meth:`run`). Scheduling in the past is a programming error and raises ``ValueError``.
     """
 
-    __slots__ = ("now", "events_processed", "_heap", "_seq")
+    __slots__ = ("now", "events_processed", "_heap", "_seq", "_until")
 
     def __init__(self) -> None:
         self.now = 0.0
         self.events_processed = 0
         self._heap: list[Handle] = []
         self._seq = 0
+        self._until = math.inf  # the horizon of the run in progress
 
     def schedule(self, at_s: float, callback: Callable[[Any], None], arg: Any = None) -> Handle:
         """Call ``callback(arg)`` at absolute simulated time ``at_s``; the returned
@@ -98,6 +99,25 @@ class Kernel:
         _heappush(self._heap, handle)
         return handle
 
+    def advance(self, at_s: float) -> bool:
+        """Move the clock to ``at_s`` from inside the running callback, as if an entry at
+        ``at_s`` had been the next on the heap; True if it did.
+
+        It does so only when no entry (cancelled ones included) is due at or before
+        ``at_s`` and ``at_s`` is within the horizon of :meth:`run`: then nothing can happen
+        between ``now`` and ``at_s``, and work done after the call at ``at_s`` is what an
+        event scheduled there would do. Otherwise the clock stays and the caller schedules
+        the work at ``at_s``. (A caller with many instants a few ns apart, the ``dcf`` MAC's
+        per-receiver propagation delays, saves one heap entry per instant.)
+        """
+        if at_s < self.now:
+            raise ValueError(f"cannot advance to {at_s} s, before now ({self.now} s)")
+        heap = self._heap
+        if at_s > self._until or (heap and heap[0][0] <= at_s):
+            return False
+        self.now = at_s
+        return True
+
     def run(self, until_s: float = math.inf) -> None:
         """Process events in (time, insertion) order while their time is <= ``until_s``.
 
@@ -107,6 +127,7 @@ class Kernel:
         heap = self._heap
         pop = heapq.heappop
         processed = self.events_processed
+        self._until = until_s
         while heap:
             entry = pop(heap)  # (one pop, not a peek then a pop: the horizon comes once)
             t, _, callback, arg = entry

@@ -46,9 +46,22 @@ Queue
     The node driver's FIFO transmit queue (``link.queue_frames``) is the MAC queue: the MAC
     holds one frame at a time; a full queue drops and counts the frame.
 
+Propagation delay (``dcf.propagation_delay``, off by default)
+    Off, every node sees a frame from its start to its end. On, a receiver at distance d
+    (at the frame's start) sees it from start + d/c to end + d/c (c =
+    ``channel.propagation_speed_mps``), as ns-3's ``ConstantSpeedPropagationDelayModel``:
+    its carrier sense turns busy, its backoff freezes, its PHY locks on, sums the power and
+    decodes, and its NAV, EIFS, delivery and the ACK or CTS it answers (SIFS later) all
+    start from those instants. So two nodes that start less than d/c apart both transmit
+    (neither has heard the other yet), and a unicast exchange takes 2 d/c longer (the ACK's
+    round trip, inside ACKTimeout's slot). Each receiver is handled at its own instant:
+    one kernel event per frame for its arrivals and one for its departures, which move the
+    clock receiver by receiver (:meth:`~ugvnet.netsim.kernel.Kernel.advance`) while no
+    other event falls in between, and are rescheduled where one does.
+
 Omitted: fragmentation, the retry bit and duplicate caches keyed on more than the last
-sequence number per sender, PCF/HCF/EDCA, rate adaptation, power saving, beacons and
-propagation delay (receivers see a frame from its start to its end).
+sequence number per sender, PCF/HCF/EDCA, rate adaptation, power saving, beacons, and
+ns-3's 4 us preamble-detection period before a frame turns the medium busy.
 """
 
 from __future__ import annotations
@@ -95,6 +108,20 @@ class Mpdu:
         self.seq = seq
 
 
+class _Flight:
+    """A frame on the air with propagation delay: its receivers' delays (s, order of
+    :meth:`SinrPhy.start_delayed`) and how many it has reached (``arrived``) and left
+    (``left``; -1 before its end at the sender)."""
+
+    __slots__ = ("sig", "delays", "arrived", "left")
+
+    def __init__(self, sig: Signal, delays: list[float]) -> None:
+        self.sig = sig
+        self.delays = delays
+        self.arrived = 0
+        self.left = -1
+
+
 class DcfMac:
     """Every node's DCF over one shared :class:`SinrPhy` (module docstring)."""
 
@@ -109,13 +136,19 @@ class DcfMac:
         propagation_speed_mps: float,
         pcap: FrameRecorder | None = None,
     ) -> None:
-        del propagation_speed_mps  # neglected: receivers see a frame from start to end
         cfg = link.dcf
         n = topology.n_nodes
         self.kernel = kernel
         self.metrics = metrics
         self.pcap = pcap
-        self.phy = SinrPhy(topology, channel, link.phy, rng)
+        if cfg.propagation_delay:
+            self.phy = SinrPhy(
+                topology, channel, link.phy, rng, propagation_speed_mps=propagation_speed_mps
+            )
+            # (an instance attribute: with the option off, no test on the hot path)
+            self._on_air = self._on_air_delayed  # type: ignore[method-assign]
+        else:  # neglected: receivers see a frame from its start to its end
+            self.phy = SinrPhy(topology, channel, link.phy, rng)
         # own stream for backoffs: spawning does not advance the channel generator's state
         self.backoff = BackoffDraws(rng.spawn(1)[0])
         self.nodes: Sequence[FrameSink] = []
@@ -158,6 +191,8 @@ class DcfMac:
         # the exchange in progress: a token per attempt (None: not waiting for a response)
         self.waiting: list[int | None] = [None] * n
         self.response: list[Signal | None] = [None] * n
+        # with propagation delay: the flight of the response each node waits for
+        self.response_flight: list[_Flight | None] = [None] * n
         self._token = 0
         self.counters = {
             "acks_sent": 0,
@@ -345,6 +380,154 @@ class DcfMac:
                 t_end + self.response_timeout_s, self._response_timeout, (i, token)
             )
         return sig
+
+    def _on_air_delayed(self, i: int, t_end: float, rate_bps: float, mpdu: Mpdu) -> Signal:
+        """:meth:`_on_air` with propagation delay: the receivers' side at their own
+        instants (:meth:`_arrivals`, :meth:`_departures`)."""
+        now = self.kernel.now
+        sig, delays = self.phy.start_delayed(i, now, t_end, rate_bps, mpdu)
+        if self.counting[i]:
+            self._freeze(i, now)  # its own transmission makes its medium busy
+        flight = _Flight(sig, delays)
+        if delays:
+            self.kernel.schedule(now + delays[0], self._arrivals, flight)
+        self.kernel.schedule(t_end, self._departures, flight)
+        kind = mpdu.kind
+        if kind == MPDU_DATA and mpdu.dst != BROADCAST or kind == MPDU_RTS:
+            self._token += 1
+            token = self._token
+            self.waiting[i] = token
+            self.response[i] = None
+            self.kernel.schedule(
+                t_end + self.response_timeout_s, self._response_timeout_delayed, (i, token)
+            )
+        elif kind == MPDU_ACK or kind == MPDU_CTS:
+            self.response_flight[mpdu.dst] = flight
+        return sig
+
+    def _response_timeout_delayed(self, args: tuple[int, int]) -> None:
+        """:meth:`_response_timeout` with propagation delay: the response must also have
+        reached ``i`` in time for its PHY-RXSTART (arrival + PLCP) to fall within
+        ACKTimeout, i.e. by SIFS + slot after the frame's end: a round trip longer than the
+        slot is a failure."""
+        i, token = args
+        if self.waiting[i] != token:
+            return
+        sig = self.response[i]
+        if sig is not None and self.phy.lock[i] == sig.serial:
+            flight = self.response_flight[i]
+            assert flight is not None and flight.sig is sig  # set with the response
+            arrival = sig.t_start + flight.delays[cast(list[int], sig.receivers).index(i)]
+            if arrival <= self.kernel.now - self.plcp_s + _EPS_S:
+                return  # decided at its end
+        self._failed(i)
+
+    def _arrivals(self, flight: _Flight) -> None:
+        """The frame reaches its receivers, nearest first, each at start + d/c."""
+        kernel = self.kernel
+        sig, delays = flight.sig, flight.delays
+        t_start, t_end = sig.t_start, sig.t_end
+        receivers, counting = sig.receivers, self.counting
+        k = flight.arrived
+        n = len(delays)
+        while True:
+            now = kernel.now
+            if self.phy.arrive(sig, k, now, t_end + delays[k]):
+                r = receivers[k]
+                if counting[r]:
+                    self._freeze(r, now)
+            k += 1
+            if k == n:
+                return
+            at = t_start + delays[k]
+            if not kernel.advance(at):  # another event comes first: resume after it
+                flight.arrived = k
+                kernel.schedule(at, self._arrivals, flight)
+                return
+
+    def _departures(self, flight: _Flight) -> None:
+        """The frame ends: at the sender (t_end), then at each receiver at end + d/c."""
+        kernel = self.kernel
+        sig, delays = flight.sig, flight.delays
+        mpdu = cast(Mpdu, sig.info)  # this MAC puts only Mpdus on its PHY
+        k = flight.left
+        if k < 0:  # the sender's own end
+            if mpdu.kind == MPDU_DATA and mpdu.dst == BROADCAST:
+                self._done(mpdu.src, kernel.now)
+            k = 0
+            if not delays:
+                return
+            at = sig.t_end + delays[0]
+            if not kernel.advance(at):
+                flight.left = 0
+                kernel.schedule(at, self._departures, flight)
+                return
+        n = len(delays)
+        while True:
+            self._departure(sig, mpdu, k)
+            k += 1
+            if k == n:
+                return
+            at = sig.t_end + delays[k]
+            if not kernel.advance(at):
+                flight.left = k
+                kernel.schedule(at, self._departures, flight)
+                return
+
+    def _departure(self, sig: Signal, mpdu: Mpdu, k: int) -> None:
+        """:meth:`_signal_end` at the frame's ``k``-th receiver alone, at end + d/c."""
+        decoded, errored = self.phy.leave(sig, k)
+        r = sig.receivers[k]
+        now = self.kernel.now
+        dst = mpdu.dst
+        if errored:
+            self.counters["receptions_errored"] += 1
+            self.metrics.collisions += 1
+            self.eifs[r] = True
+            if self.counting[r]:
+                self._freeze(r, now)  # the IFS changed
+        elif decoded:
+            self.eifs[r] = False
+            if mpdu.duration_s > 0.0 and r != dst:
+                nav_end = now + mpdu.duration_s
+                if self.nav_until[r] < nav_end:
+                    self.nav_until[r] = nav_end
+            if self.counting[r]:
+                self._freeze(r, now)
+        kind = mpdu.kind
+        if kind == MPDU_DATA:
+            if not decoded:
+                return
+            if dst == BROADCAST:
+                assert mpdu.frame is not None  # a data MPDU carries its frame
+                self.metrics.receptions += 1
+                self.nodes[r].receive(mpdu.frame, now, sig.t_start)
+            elif r == dst:
+                self._deliver_unicast(mpdu, sig.t_start)
+                self.kernel.schedule(
+                    now + self.sifs_s, self._respond, (dst, MPDU_ACK, mpdu.src, 0.0)
+                )
+            return
+        if r != dst:
+            return
+        if kind == MPDU_RTS:
+            if decoded and self.nav_until[dst] <= now + _EPS_S:
+                duration = mpdu.duration_s - self.sifs_s - self.cts_s
+                self.kernel.schedule(
+                    now + self.sifs_s, self._respond, (dst, MPDU_CTS, mpdu.src, duration)
+                )
+            return
+        # ACK or CTS at its addressee: was it waiting for this one?
+        if self.waiting[dst] is None or self.response[dst] is not sig:
+            return
+        if not decoded:
+            self._failed(dst)
+        elif kind == MPDU_ACK:
+            self._succeeded(dst)
+        else:
+            self.waiting[dst] = None
+            self.short_retries[dst] = 0  # the RTS got through
+            self.kernel.schedule(now + self.sifs_s, self._data_after_cts, dst)
 
     def _respond(self, args: tuple[int, int, int, float]) -> None:
         """Send an ACK or CTS SIFS after the frame it answers, whatever the medium state."""

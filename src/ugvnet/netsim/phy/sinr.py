@@ -31,8 +31,18 @@ CCA
     A frame makes the medium busy at a node until the frame ends if the node detected its
     preamble with power at least ``cca_preamble_dbm`` or if the frame's power alone is at
     least ``cca_ed_dbm`` (energy detection; sub-threshold frames are not summed for CCA).
-    The sender is busy with its own frame. Propagation delay (< 1 us at 250 m) is neglected:
-    every receiver sees a frame from its start to its end.
+    The sender is busy with its own frame.
+
+Propagation delay
+    Neglected by default (< 1 us at 250 m): every receiver sees a frame from its start to
+    its end, and :meth:`SinrPhy.start` / :meth:`SinrPhy.end` update all receivers at once.
+    With ``propagation_speed_mps`` set, receiver ``r`` at distance ``d`` (at the frame's
+    start) sees it from ``t_start + d/c`` to ``t_end + d/c``: :meth:`SinrPhy.start_delayed`
+    does the sender's part and returns the receivers in order of arrival with their delays;
+    the MAC then calls :meth:`SinrPhy.arrive` and :meth:`SinrPhy.leave` for each receiver
+    at its own instants, so every rule above (power sums, locks, capture, CCA, half
+    duplex) is applied at the instant the frame reaches (leaves) that receiver. Each
+    receiver's state changes at its own instant, so this mode uses the loop bookkeeping.
 
 Half duplex
     A node that starts to transmit abandons the frame it was decoding; a transmitting node
@@ -99,7 +109,9 @@ class Signal:
     powers (mW, same order): lists under the loop bookkeeping, arrays under the vectorised
     one (:class:`SinrPhy`); ``info`` is the MAC's description of the frame (opaque here);
     ``lockers`` the receivers that locked onto it when it started (increasing order; loop
-    bookkeeping only), the only nodes that can still be decoding it when it ends.
+    bookkeeping only), the only nodes that can still be decoding it when it ends. With
+    propagation delay (:meth:`SinrPhy.start_delayed`) ``receivers`` are in order of
+    arrival instead, lists.
     """
 
     serial: int
@@ -123,8 +135,11 @@ class SinrPhy:
         config: PhyConfig,
         rng: np.random.Generator,
         bookkeeping: Bookkeeping = "auto",
+        propagation_speed_mps: float | None = None,
     ) -> None:
         n = topology.n_nodes
+        #: s per m of propagation (None: propagation delay neglected, module docstring)
+        self.s_per_m = None if propagation_speed_mps is None else 1.0 / propagation_speed_mps
         self.topology = topology
         self.channel = channel
         self.rng = rng
@@ -149,6 +164,8 @@ class SinrPhy:
             # any other channel is taken as a unit disk: a fixed power within range
             self.tx_power_mw = dbm_to_mw(cast(UnitDiskChannel, channel).tx_power_dbm)
         self.reach_m = self.search_radius_m(channel, config)
+        if bookkeeping == "auto" and self.s_per_m is not None:
+            bookkeeping = "loop"  # one receiver at a time: the loop is the cheaper form
         if bookkeeping == "auto":
             bookkeeping = (
                 "vector" if self._mean_reached(topology) >= VECTOR_MIN_RECEIVERS else "loop"
@@ -238,7 +255,7 @@ class SinrPhy:
         else:
             power = [self.tx_power_mw] * rx.size if p is None else p.tolist()
             sig = Signal(self._serial, sender, t, t_end, rate_bps, rx.tolist(), power, info)
-            busy = self._arrive_loop(sig) if rx.size else []
+            busy = self._arrive_loop(sig, sig.receivers, sig.power_mw, t, t_end) if rx.size else []
         busy.append(sender)
         return sig, busy
 
@@ -256,13 +273,21 @@ class SinrPhy:
         sig = Signal(
             self._serial, sender, t, t_end, rate_bps, rx, [self.tx_power_mw] * len(rx), info
         )
-        busy = self._arrive_loop(sig) if rx else []
+        busy = self._arrive_loop(sig, rx, sig.power_mw, t, t_end) if rx else []
         busy.append(sender)
         return sig, busy
 
-    def _arrive_loop(self, sig: Signal) -> list[int]:
-        """:meth:`start`'s bookkeeping at the receivers, one pass per receiver in plain
-        Python; returns the receivers whose medium turns busy (increasing order).
+    def _arrive_loop(
+        self,
+        sig: Signal,
+        receivers: list[int] | np.ndarray,
+        powers: list[float] | np.ndarray,
+        t: float,
+        t_end: float,
+    ) -> list[int]:
+        """:meth:`start`'s bookkeeping at ``receivers`` (powers ``powers``, mW), which the
+        frame reaches at ``t`` and leaves at ``t_end`` (s), one pass per receiver in plain
+        Python; returns the receivers whose medium turns busy (in the order given).
 
         The same operations as :meth:`_arrive_vector`, written out for speed: the
         compensated sum of :meth:`_add_power` inline (``abs(old) >= pr`` as two comparisons,
@@ -270,7 +295,7 @@ class SinrPhy:
         both the preamble minimum and the energy-detection threshold (most receivers on the
         Rician channel) leaves the pass after its power sum: it can neither lock onto the
         frame nor turn busy."""
-        t, t_end, serial = sig.t_start, sig.t_end, sig.serial
+        serial = sig.serial
         power_mw, power_comp_mw = self.power_mw, self.power_comp_mw
         lock, lock_mw, lock_thr, lock_ok = self.lock, self.lock_mw, self.lock_thr, self.lock_ok
         n_signals, tx_until, cca_until = self.n_signals, self.tx_until, self.cca_until
@@ -282,7 +307,7 @@ class SinrPhy:
         weak_mw = min(preamble_min, cca_ed)  # below both: cannot lock, cannot turn busy
         busy: list[int] = []
         lockers = sig.lockers
-        for r, pr in zip(sig.receivers, sig.power_mw, strict=True):
+        for r, pr in zip(receivers, powers, strict=True):
             old = power_mw[r]
             new = old + pr
             if old >= pr or -old >= pr:
@@ -397,18 +422,30 @@ class SinrPhy:
         """The frame ``sig`` leaves the air: ``(decoded, errored)`` nodes in increasing
         order — nodes that decoded it, and nodes that had locked onto it and lost it to
         interference."""
-        decoded, errored = self._leave_vector(sig) if self.vectorised else self._leave_loop(sig)
+        if self.vectorised:
+            decoded, errored = self._leave_vector(sig)
+        else:
+            decoded, errored = self._leave_loop(sig, sig.receivers, sig.power_mw, sig.lockers)
         self.lost += len(errored)
         return decoded, errored
 
-    def _leave_loop(self, sig: Signal) -> tuple[list[int], list[int]]:
+    def _leave_loop(
+        self,
+        sig: Signal,
+        receivers: list[int] | np.ndarray,
+        powers: list[float] | np.ndarray,
+        lockers: list[int] | np.ndarray,
+    ) -> tuple[list[int], list[int]]:
+        """:meth:`end`'s bookkeeping at ``receivers`` (powers ``powers``, mW); of
+        ``lockers`` (receivers that may be decoding the frame), those that decoded it and
+        those that lost it."""
         # _add_power(r, -pr) inline: with delta = -pr, ``abs(old) >= abs(delta)`` is
         # ``old >= pr or -old >= pr`` (pr > 0)
         decoded: list[int] = []
         errored: list[int] = []
         power_mw, power_comp_mw = self.power_mw, self.power_comp_mw
         n_signals, lock, lock_ok = self.n_signals, self.lock, self.lock_ok
-        for r, pr in zip(sig.receivers, sig.power_mw, strict=True):
+        for r, pr in zip(receivers, powers, strict=True):
             left = n_signals[r] - 1
             n_signals[r] = left
             if left == 0:
@@ -426,7 +463,7 @@ class SinrPhy:
         # only a node that locked onto the frame at its start can be decoding it now (it may
         # have dropped it since: half duplex, capture)
         serial = sig.serial
-        for r in sig.lockers:
+        for r in lockers:
             if lock[r] == serial:
                 lock[r] = -1
                 if lock_ok[r]:
@@ -453,6 +490,56 @@ class SinrPhy:
         errored = rx[mine & ~ok]
         self.lock[rx[mine]] = -1
         return decoded.tolist(), errored.tolist()
+
+    # ------------------------------------------------------------------ propagation delay
+    def start_delayed(
+        self, sender: int, t: float, t_end: float, rate_bps: float, info: object
+    ) -> tuple[Signal, list[float]]:
+        """:meth:`start` with propagation delay, the sender's part only (half duplex, its
+        own transmission): return the frame, its receivers in order of arrival (nearest
+        first; equal distances in increasing node order) and each one's delay d/c (s, same
+        order). The MAC then calls :meth:`arrive` and :meth:`leave` for each receiver."""
+        s_per_m = self.s_per_m
+        assert s_per_m is not None  # built with propagation_speed_mps
+        rx, dist = self.topology.in_reach(sender, t, self.reach_m)
+        order = np.argsort(dist, kind="stable")
+        rx = rx[order]
+        dist = dist[order]
+        delays = (dist * s_per_m).tolist()
+        if self.rician:
+            gain = cast(RicianChannel, self.channel).fading_gain(self.rng, rx.size)
+            ratio = np.maximum(dist, 1e-9)
+            ratio /= self.range_m
+            gain *= self.power_at_range_mw
+            gain *= ratio ** (-self.exponent)
+            power = gain.tolist()
+        else:
+            power = [self.tx_power_mw] * rx.size
+        self._serial += 1
+        lock = self.lock
+        if lock[sender] >= 0:
+            lock[sender] = -1
+            self.lost += 1
+        self.tx_until[sender] = t_end
+        sig = Signal(self._serial, sender, t, t_end, rate_bps, rx.tolist(), power, info)
+        return sig, delays
+
+    def arrive(self, sig: Signal, k: int, t: float, t_end: float) -> bool:
+        """The frame of :meth:`start_delayed` reaches its ``k``-th receiver at ``t`` and
+        will leave it at ``t_end`` (s): the rules of :meth:`start` at that receiver; True
+        if its medium turns busy."""
+        return bool(
+            self._arrive_loop(sig, sig.receivers[k : k + 1], sig.power_mw[k : k + 1], t, t_end)
+        )
+
+    def leave(self, sig: Signal, k: int) -> tuple[bool, bool]:
+        """The frame leaves its ``k``-th receiver: ``(decoded, errored)`` there, as
+        :meth:`end`."""
+        one = sig.receivers[k : k + 1]
+        decoded, errored = self._leave_loop(sig, one, sig.power_mw[k : k + 1], one)
+        if errored:
+            self.lost += 1
+        return bool(decoded), bool(errored)
 
     def medium_free_at(self, node: int) -> float:
         """When the medium last turned (or will turn) idle at ``node`` by CCA (s)."""
