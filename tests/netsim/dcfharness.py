@@ -153,7 +153,8 @@ class Harness:
         # with link.dcf.propagation_delay: the same record, each receiver at its instants
         self.arrivals: list[tuple[int, int, float]] = []  # (node, serial, t)
         self.departures: list[tuple[int, int, float]] = []
-        start_delayed, arrive, leave = phy.start_delayed, phy.arrive, phy.leave
+        start_delayed, arrive, arrive_all = phy.start_delayed, phy.arrive, phy.arrive_all
+        leave = phy.leave
 
         def spy_start_delayed(sender, t, t_end, rate, info):
             sig, delays = start_delayed(sender, t, t_end, rate, info)
@@ -177,6 +178,13 @@ class Harness:
             self.arrivals.append((int(sig.receivers[k]), sig.serial, t))
             return arrive(sig, k, t, t_end)
 
+        def spy_arrive_all(sig, delays):
+            self.arrivals += [
+                (int(r), sig.serial, sig.t_start + d)
+                for r, d in zip(sig.receivers, delays, strict=True)
+            ]
+            return arrive_all(sig, delays)
+
         def spy_leave(sig, k):
             decoded, errored = leave(sig, k)
             node = int(sig.receivers[k])
@@ -188,6 +196,7 @@ class Harness:
             return decoded, errored
 
         phy.start_delayed, phy.arrive, phy.leave = spy_start_delayed, spy_arrive, spy_leave
+        phy.arrive_all = spy_arrive_all
 
     def backoff_draws(self, highs: list[int]) -> list[int]:
         """The backoffs the MAC's generator yields for windows ``U{0..high}`` in order

@@ -141,19 +141,41 @@ def test_the_option_is_a_boolean_in_the_config() -> None:
         config_from_dict({"link": {"dcf": {"propagation_delay": "sometimes"}}})
 
 
-def test_kernel_advance_moves_the_clock_only_when_nothing_is_due_first() -> None:
+def test_kernel_advance_moves_the_clock_only_when_nothing_comes_first() -> None:
     k = Kernel()
     seen = []
 
     def first(_):
-        seen.append(("first", k.now, k.advance(1.5)))  # 2.0 is next: may advance
-        seen.append(("then", k.now, k.advance(2.0)))  # 2.0 itself is due: may not
+        stamp = k.stamp()  # entries scheduled from here on come after the stamped work
+        moved = k.advance(1.5, stamp)  # 2.0 is next: may advance
+        seen.append(("first", k.now, moved))
+        moved = k.advance(2.0, stamp)  # the entry at 2.0 was scheduled before the stamp
+        seen.append(("at 2.0", k.now, moved))
+        k.schedule(1.7, lambda _: seen.append(("later", k.now, None)))
+        moved = k.advance(1.7, stamp)  # scheduled after the stamp: the stamped work first
+        seen.append(("at 1.7", k.now, moved))
 
     k.schedule(1.0, first)
     k.schedule(2.0, lambda _: seen.append(("second", k.now, None)))
     k.run(3.0)
-    assert seen == [("first", 1.0, True), ("then", 1.5, False), ("second", 2.0, None)]
+    assert seen == [
+        ("first", 1.5, True),
+        ("at 2.0", 1.5, False),
+        ("at 1.7", 1.7, True),
+        ("later", 1.7, None),
+        ("second", 2.0, None),
+    ]
     k2 = Kernel()
-    k2.schedule(1.0, lambda _: seen.append(("horizon", k2.advance(1.2))))
+    k2.schedule(1.0, lambda _: seen.append(("horizon", k2.advance(1.2, k2.stamp()))))
     k2.run(1.1)
     assert seen[-1] == ("horizon", False)
+
+
+def test_stamped_entries_run_in_stamp_order_at_equal_times() -> None:
+    k = Kernel()
+    order = []
+    stamp = k.stamp()
+    k.schedule(1.0, lambda _: order.append("scheduled after the stamp"))
+    k.schedule_stamped(1.0, stamp, lambda _: order.append("stamped"))
+    k.run(2.0)
+    assert order == ["stamped", "scheduled after the stamp"]

@@ -99,22 +99,47 @@ class Kernel:
         _heappush(self._heap, handle)
         return handle
 
-    def advance(self, at_s: float) -> bool:
-        """Move the clock to ``at_s`` from inside the running callback, as if an entry at
-        ``at_s`` had been the next on the heap; True if it did.
+    def stamp(self) -> int:
+        """Reserve a place in the order of same-time entries: work that
+        :meth:`schedule_stamped` or :meth:`advance` later puts at some instant with this
+        stamp runs there before every entry scheduled after this call (and after those
+        scheduled before it), as if it had been scheduled now."""
+        seq = self._seq = self._seq + 1
+        return seq
 
-        It does so only when no entry (cancelled ones included) is due at or before
-        ``at_s`` and ``at_s`` is within the horizon of :meth:`run`: then nothing can happen
-        between ``now`` and ``at_s``, and work done after the call at ``at_s`` is what an
-        event scheduled there would do. Otherwise the clock stays and the caller schedules
-        the work at ``at_s``. (A caller with many instants a few ns apart, the ``dcf`` MAC's
-        per-receiver propagation delays, saves one heap entry per instant.)
+    def schedule_stamped(
+        self, at_s: float, stamp: int, callback: Callable[[Any], None], arg: Any = None
+    ) -> Handle:
+        """:meth:`schedule`, ordered among entries at ``at_s`` by ``stamp`` (from
+        :meth:`stamp`; at most one pending entry per stamp)."""
+        if at_s < self.now:
+            raise ValueError(f"cannot schedule at {at_s} s, before now ({self.now} s)")
+        entry = Handle((at_s, stamp, callback, arg))
+        _heappush(self._heap, entry)
+        return entry
+
+    def advance(self, at_s: float, stamp: int) -> bool:
+        """Move the clock to ``at_s`` from inside the running callback, as if an entry
+        ``(at_s, stamp)`` (:meth:`schedule_stamped`) were the next on the heap; True if it
+        did.
+
+        It does so only when no entry (cancelled ones included) comes before that one and
+        ``at_s`` is within the horizon of :meth:`run`: then nothing happens between
+        ``now`` and ``at_s``, and the work the caller does after the call is what that entry
+        would do. Otherwise the clock stays and the caller schedules the work there. (A
+        caller with many instants a few ns apart, the ``dcf`` MAC's per-receiver
+        propagation delays, saves one heap entry per instant.)
         """
         if at_s < self.now:
             raise ValueError(f"cannot advance to {at_s} s, before now ({self.now} s)")
-        heap = self._heap
-        if at_s > self._until or (heap and heap[0][0] <= at_s):
+        if at_s > self._until:
             return False
+        heap = self._heap
+        if heap:
+            first = heap[0]
+            t = first[0]
+            if t < at_s or (t == at_s and first[1] < stamp):
+                return False
         self.now = at_s
         return True
 

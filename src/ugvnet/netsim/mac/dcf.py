@@ -54,10 +54,11 @@ Propagation delay (``dcf.propagation_delay``, off by default)
     decodes, and its NAV, EIFS, delivery and the ACK or CTS it answers (SIFS later) all
     start from those instants. So two nodes that start less than d/c apart both transmit
     (neither has heard the other yet), and a unicast exchange takes 2 d/c longer (the ACK's
-    round trip, inside ACKTimeout's slot). Each receiver is handled at its own instant:
-    one kernel event per frame for its arrivals and one for its departures, which move the
+    round trip, inside ACKTimeout's slot). Each receiver is handled at its own instant, in
+    the order one event per receiver scheduled at the frame's start would have: one
+    kernel event per frame for its arrivals and one for its departures, which move the
     clock receiver by receiver (:meth:`~ugvnet.netsim.kernel.Kernel.advance`) while no
-    other event falls in between, and are rescheduled where one does.
+    other event comes first, and are rescheduled where one does.
 
 Omitted: fragmentation, the retry bit and duplicate caches keyed on more than the last
 sequence number per sender, PCF/HCF/EDCA, rate adaptation, power saving, beacons, and
@@ -110,16 +111,22 @@ class Mpdu:
 
 class _Flight:
     """A frame on the air with propagation delay: its receivers' delays (s, order of
-    :meth:`SinrPhy.start_delayed`) and how many it has reached (``arrived``) and left
-    (``left``; -1 before its end at the sender)."""
+    :meth:`SinrPhy.start_delayed`), how many it has reached (``arrived``) and left
+    (``left``; -1 before its end at the sender), and the kernel stamps of its two chains
+    of instants (:meth:`~ugvnet.netsim.kernel.Kernel.stamp`: each instant is ordered
+    among same-time events as if scheduled when the frame started)."""
 
-    __slots__ = ("sig", "delays", "arrived", "left")
+    __slots__ = ("sig", "delays", "arrived", "left", "arrival_stamp", "departure_stamp")
 
-    def __init__(self, sig: Signal, delays: list[float]) -> None:
+    def __init__(
+        self, sig: Signal, delays: list[float], arrival_stamp: int, departure_stamp: int
+    ) -> None:
         self.sig = sig
         self.delays = delays
         self.arrived = 0
         self.left = -1
+        self.arrival_stamp = arrival_stamp
+        self.departure_stamp = departure_stamp
 
 
 class DcfMac:
@@ -388,10 +395,11 @@ class DcfMac:
         sig, delays = self.phy.start_delayed(i, now, t_end, rate_bps, mpdu)
         if self.counting[i]:
             self._freeze(i, now)  # its own transmission makes its medium busy
-        flight = _Flight(sig, delays)
+        kernel = self.kernel
+        flight = _Flight(sig, delays, kernel.stamp(), kernel.stamp())
         if delays:
-            self.kernel.schedule(now + delays[0], self._arrivals, flight)
-        self.kernel.schedule(t_end, self._departures, flight)
+            kernel.schedule_stamped(now + delays[0], flight.arrival_stamp, self._arrivals, flight)
+        kernel.schedule_stamped(t_end, flight.departure_stamp, self._departures, flight)
         kind = mpdu.kind
         if kind == MPDU_DATA and mpdu.dst != BROADCAST or kind == MPDU_RTS:
             self._token += 1
@@ -430,6 +438,15 @@ class DcfMac:
         receivers, counting = sig.receivers, self.counting
         k = flight.arrived
         n = len(delays)
+        stamp = flight.arrival_stamp
+        if k == 0 and n > 1 and kernel.advance(t_start + delays[-1], stamp):
+            # nothing else happens until the last arrival: the receivers' states are
+            # independent, so one pass updates them all, each with its own instants
+            for j in self.phy.arrive_all(sig, delays):
+                r = receivers[j]
+                if counting[r]:
+                    self._freeze(r, t_start + delays[j])
+            return
         while True:
             now = kernel.now
             if self.phy.arrive(sig, k, now, t_end + delays[k]):
@@ -440,9 +457,9 @@ class DcfMac:
             if k == n:
                 return
             at = t_start + delays[k]
-            if not kernel.advance(at):  # another event comes first: resume after it
+            if not kernel.advance(at, stamp):  # another event comes first: resume after it
                 flight.arrived = k
-                kernel.schedule(at, self._arrivals, flight)
+                kernel.schedule_stamped(at, stamp, self._arrivals, flight)
                 return
 
     def _departures(self, flight: _Flight) -> None:
@@ -450,6 +467,7 @@ class DcfMac:
         kernel = self.kernel
         sig, delays = flight.sig, flight.delays
         mpdu = cast(Mpdu, sig.info)  # this MAC puts only Mpdus on its PHY
+        stamp = flight.departure_stamp
         k = flight.left
         if k < 0:  # the sender's own end
             if mpdu.kind == MPDU_DATA and mpdu.dst == BROADCAST:
@@ -458,9 +476,9 @@ class DcfMac:
             if not delays:
                 return
             at = sig.t_end + delays[0]
-            if not kernel.advance(at):
+            if not kernel.advance(at, stamp):
                 flight.left = 0
-                kernel.schedule(at, self._departures, flight)
+                kernel.schedule_stamped(at, stamp, self._departures, flight)
                 return
         n = len(delays)
         while True:
@@ -469,9 +487,9 @@ class DcfMac:
             if k == n:
                 return
             at = sig.t_end + delays[k]
-            if not kernel.advance(at):
+            if not kernel.advance(at, stamp):
                 flight.left = k
-                kernel.schedule(at, self._departures, flight)
+                kernel.schedule_stamped(at, stamp, self._departures, flight)
                 return
 
     def _departure(self, sig: Signal, mpdu: Mpdu, k: int) -> None:

@@ -532,14 +532,55 @@ class SinrPhy:
             self._arrive_loop(sig, sig.receivers[k : k + 1], sig.power_mw[k : k + 1], t, t_end)
         )
 
+    def arrive_all(self, sig: Signal, delays: list[float]) -> list[int]:
+        """:meth:`arrive` at every receiver of the frame, for a caller that knows nothing
+        else happens before the last arrival (then no receiver's transmission starts or
+        ends in between, and each receiver's state is its own); returns the positions (in
+        ``sig.receivers``) of the receivers whose medium turns busy."""
+        receivers = sig.receivers
+        t_end = sig.t_end
+        busy = self._arrive_loop(sig, receivers, sig.power_mw, sig.t_start + delays[-1], t_end)
+        # the loop set the busy receivers' CCA to at least t_end: make it t_end + d/c each
+        cca_until = self.cca_until
+        out: list[int] = []
+        j = 0
+        for r in busy:
+            while receivers[j] != r:
+                j += 1
+            leaves = t_end + delays[j]
+            if cca_until[r] < leaves:
+                cca_until[r] = leaves
+            out.append(j)
+        return out
+
     def leave(self, sig: Signal, k: int) -> tuple[bool, bool]:
         """The frame leaves its ``k``-th receiver: ``(decoded, errored)`` there, as
-        :meth:`end`."""
-        one = sig.receivers[k : k + 1]
-        decoded, errored = self._leave_loop(sig, one, sig.power_mw[k : k + 1], one)
-        if errored:
-            self.lost += 1
-        return bool(decoded), bool(errored)
+        :meth:`end`. (:meth:`_leave_loop`'s operations for one receiver, written out: this
+        runs once per receiver and frame.)"""
+        r = sig.receivers[k]
+        pr = sig.power_mw[k]
+        left = self.n_signals[r] - 1
+        self.n_signals[r] = left
+        if left == 0:
+            self.power_mw[r] = 0.0
+            self.power_comp_mw[r] = 0.0
+        else:
+            power_mw = self.power_mw
+            old = power_mw[r]
+            new = old - pr
+            if old >= pr or -old >= pr:
+                self.power_comp_mw[r] += (old - new) - pr
+            else:
+                self.power_comp_mw[r] += (-pr - new) + old
+            power_mw[r] = new
+        lock = self.lock
+        if lock[r] != sig.serial:
+            return False, False
+        lock[r] = -1
+        if self.lock_ok[r]:
+            return True, False
+        self.lost += 1
+        return False, True
 
     def medium_free_at(self, node: int) -> float:
         """When the medium last turned (or will turn) idle at ``node`` by CCA (s)."""
