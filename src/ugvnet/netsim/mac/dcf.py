@@ -62,7 +62,8 @@ Propagation delay (``dcf.propagation_delay``, off by default)
 
 Omitted: fragmentation, the retry bit and duplicate caches keyed on more than the last
 sequence number per sender, PCF/HCF/EDCA, rate adaptation, power saving, beacons, and
-ns-3's 4 us preamble-detection period before a frame turns the medium busy.
+the preamble-detection period (4 us in ns-3, as we read it) before a frame turns the
+medium busy.
 """
 
 from __future__ import annotations
