@@ -192,3 +192,77 @@ def test_dask_workers_get_the_same_garbage_collector_setup_as_pool_workers() -> 
         backend.close()
     assert threshold == (WORKER_GC_THRESHOLD, *gc.get_threshold()[1:])
     assert frozen > 10_000  # a Dask worker's loaded modules (distributed alone is ~1e5)
+
+
+QUICK = SLOW.replace("pairs = 8", "pairs = 2")
+
+
+def run_script(tmp_path: Path, body: str) -> subprocess.CompletedProcess:
+    script = tmp_path / "start_campaign.py"
+    script.write_text(body)
+    env = {**os.environ, "UGVNET_SYNTHETIC_DELAY_S": "0", "PYTHONPATH": os.pathsep.join(sys.path)}
+    return subprocess.run(
+        [sys.executable, str(script)],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=tmp_path,
+    )
+
+
+def test_a_script_starting_workers_outside_the_main_guard_is_refused_before_any_worker(
+    tmp_path,
+) -> None:
+    """Without ``if __name__ == "__main__":`` every forkserver worker would re-run the
+    script (it printed its first line three times and died with BrokenProcessPool)."""
+    (tmp_path / "quick.toml").write_text(QUICK)
+    done = run_script(
+        tmp_path,
+        "from ugvnet.cli.app import main\n"
+        "print('top level ran')\n"
+        "main(['campaign', 'run', 'quick.toml', '--out', 'o', '--jobs', '2', '--no-report'])\n",
+    )
+    assert done.returncode == 2, done.stderr
+    assert done.stdout.count("top level ran") == 1
+    last = done.stderr.strip().splitlines()[-1]
+    assert last.startswith("ugvnet: error: script: ")
+    assert "start_campaign.py, line 3" in last and '__name__ == "__main__"' in last
+    assert "Traceback" not in done.stderr
+
+
+def test_the_same_script_under_the_main_guard_runs_its_campaign(tmp_path) -> None:
+    (tmp_path / "quick.toml").write_text(QUICK)
+    done = run_script(
+        tmp_path,
+        "from ugvnet.cli.app import main\n"
+        "def start():\n"
+        "    main(['campaign', 'run', 'quick.toml', '--out', 'o', '--jobs', '2', '--no-report'])\n"
+        "if '__main__' == __name__:\n"
+        "    start()\n",
+    )
+    assert done.returncode == 0, done.stderr
+    assert "2 runs (0 already stored, 2 executed, 0 failed)" in " ".join(
+        (done.stdout + done.stderr).split()
+    )
+
+
+def test_the_unguarded_line_is_the_top_level_statement_that_led_to_the_pool(tmp_path) -> None:
+    done = run_script(
+        tmp_path,
+        "from ugvnet.experiments.backends import unguarded_main_line\n"
+        "def where():\n"
+        "    found = unguarded_main_line()\n"
+        "    print(None if found is None else found[1])\n"
+        "where()\n"  # line 5: top level, unguarded
+        "for _ in range(1):\n"  # line 6: a compound statement, unguarded
+        "    where()\n"
+        "if __name__ == '__main__':\n"
+        "    where()\n"
+        "if __name__ != '__main__':\n"  # line 10: not the guard
+        "    pass\n"
+        "else:\n"
+        "    where()\n",
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["5", "6", "None", "10"]

@@ -9,6 +9,7 @@ every worker count (runs are pure functions of their configuration and seeds).
 
 from __future__ import annotations
 
+import ast
 import ctypes
 import gc
 import importlib
@@ -208,10 +209,74 @@ def _start_context() -> multiprocessing.context.BaseContext:
     return context
 
 
+def _is_main_guard(statement: ast.stmt) -> bool:
+    """Whether ``statement`` is ``if __name__ == "__main__":`` (either operand order)."""
+    if not isinstance(statement, ast.If) or not isinstance(statement.test, ast.Compare):
+        return False
+    test = statement.test
+    if len(test.ops) != 1 or not isinstance(test.ops[0], ast.Eq):
+        return False
+    operands = [test.left, *test.comparators]
+    names = [o.id for o in operands if isinstance(o, ast.Name)]
+    texts = [o.value for o in operands if isinstance(o, ast.Constant)]
+    return names == ["__name__"] and texts == ["__main__"]
+
+
+def unguarded_main_line() -> tuple[str, int] | None:
+    """``(path, line)`` of the main script's top-level statement now running, unless that
+    statement is ``if __name__ == "__main__":`` or no script file is running (an
+    interactive session, a notebook cell, ``python -m package``).
+
+    The ``forkserver`` and ``spawn`` start methods re-import the main script in every new
+    worker. Top-level code that starts a pool outside that guard would run again in each
+    worker, which then dies while starting (the pool breaks with ``BrokenProcessPool``), so
+    :func:`worker_pool` refuses it before starting any worker.
+    """
+    main = sys.modules.get("__main__")
+    path = getattr(main, "__file__", None)
+    module_name = getattr(getattr(main, "__spec__", None), "name", "")
+    if path is None or module_name == "__main__" or module_name.endswith(".__main__"):
+        return None  # an interactive session, or a package's __main__ (never re-imported)
+    frame = sys._getframe(1)
+    script_line = None
+    while frame is not None:
+        code = frame.f_code
+        if code.co_name == "<module>" and frame.f_globals.get("__name__") == "__main__":
+            if os.path.abspath(code.co_filename) == os.path.abspath(path):
+                script_line = frame.f_lineno
+        frame = frame.f_back
+    if script_line is None:
+        return None
+    try:
+        with open(path, encoding="utf-8") as fh:
+            tree = ast.parse(fh.read(), filename=path)
+    except (OSError, SyntaxError, ValueError):
+        return None  # the script cannot be read back: leave the decision to the pool
+    for statement in tree.body:
+        end = statement.end_lineno or statement.lineno
+        if statement.lineno <= script_line <= end:
+            return None if _is_main_guard(statement) else (path, statement.lineno)
+    return None
+
+
 def worker_pool(workers: int) -> ProcessPoolExecutor:
     """A pool of ``workers`` processes as :class:`ProcessPoolBackend` uses: started by the
     ``forkserver`` (or ``spawn``), dying with this process and leaving Ctrl-C to it. Stop
-    it with :func:`stop_pool`."""
+    it with :func:`stop_pool`.
+
+    Raises :class:`InputError` when called from a script's top-level code outside
+    ``if __name__ == "__main__":`` (:func:`unguarded_main_line`).
+    """
+    unguarded = unguarded_main_line()
+    if unguarded is not None:
+        path, line = unguarded
+        raise InputError(
+            "script",
+            f"{path}, line {line}",
+            "worker processes started from a script's top-level code under "
+            'if __name__ == "__main__": (each worker re-imports the script; '
+            "docs/experiments.md)",
+        )
     return ProcessPoolExecutor(
         max_workers=workers,
         mp_context=_start_context(),
