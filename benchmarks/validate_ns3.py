@@ -4,8 +4,9 @@ For every network size N and seed, this script
 
 1. runs ugvnet's :func:`~ugvnet.netsim.simulation.simulate` on the paper's scenario (Random
    Waypoint at 45 m/s without pauses, 2000 m x 1500 m, 100 s, unit-disk channel of 250 m,
-   one CBR/UDP flow of 4 packets/s x 512 bytes from 1 s drawn from the seed, AODV) and
-   writes ugvnet's own ns-2 setdest trace of the motion (``outputs.trace_out``);
+   one CBR/UDP flow of 4 packets/s x 512 bytes from 1 s drawn from the seed, AODV), then
+   writes ugvnet's own ns-2 setdest trace of the motion
+   (:func:`~ugvnet.mobility.ns2_trace.write_setdest`, what ``outputs.trace_out`` writes);
 2. replays that trace and the same flow in ns-3 (3.44, the ``ns3`` package from PyPI, in a
    child process): ``Ns2MobilityHelper``; 802.11b ad hoc with ``ConstantRateWifiManager``
    (data DsssRate11Mbps, control DsssRate1Mbps, broadcasts at ns-3's default non-unicast
@@ -26,7 +27,9 @@ For every network size N and seed, this script
 It prints one table per link layer, per N and averaged over the seeds: PDR (ugvnet, ns-3
 static ARP, ns-3 default ARP), the reachability bound, mean delay from generation, RREQ /
 RREP / RERR / Hello transmissions, and the CPU time (``time.process_time``) of ugvnet's
-``simulate()`` and of ns-3's ``Simulator::Run()`` with their ratio.
+``simulate()`` (set-up, run and reachability bound; not the trace export for ns-3, as
+ns-3's reading of it is not in its column either) and of ns-3's ``Simulator::Run()`` with
+their ratio.
 
 ns-3 results do not depend on ugvnet's link layer; they are cached per trace, flow and
 settings under ``--cache`` so that ``--mac csma`` after ``--mac ideal`` only reruns ugvnet.
@@ -764,7 +767,7 @@ def ns3_aodv_attributes(params: Any) -> dict[str, str]:
 
 
 # ----------------------------------------------------------------------------- ugvnet side
-def ugvnet_config(args: argparse.Namespace, nodes: int, seed: int, trace: Path) -> Any:
+def ugvnet_config(args: argparse.Namespace, nodes: int, seed: int) -> Any:
     """The scenario as a validated :class:`~ugvnet.netsim.config.SimulationConfig`."""
     from ugvnet.netsim.config import config_from_dict
 
@@ -792,22 +795,24 @@ def ugvnet_config(args: argparse.Namespace, nodes: int, seed: int, trace: Path) 
             },
             # ns-3's AODV has no "Hellos only on active routes" mode: every node sends them
             "protocol": {"name": "aodv", "params": {"hello_mode": "all", **args.aodv_param}},
-            "outputs": {"trace_out": str(trace), "record_paths": bool(args.fates)},
+            "outputs": {"record_paths": bool(args.fates)},
         }
     )
 
 
 def run_ugvnet(args: argparse.Namespace, nodes: int, seed: int, workdir: Path) -> dict[str, Any]:
     """One ugvnet run; returns its metrics plus everything ns-3 needs to replay it."""
+    from ugvnet.mobility.ns2_trace import write_setdest
     from ugvnet.netsim.simulation import simulate
     from ugvnet.netsim.traffic import generation_times
     from ugvnet.routing.aodv.params import AodvParams
 
     trace = workdir / f"n{nodes}-s{seed}.ns_movements"
-    config = ugvnet_config(args, nodes, seed, trace)
+    config = ugvnet_config(args, nodes, seed)
     cpu0 = time.process_time()
     result = simulate(config)
     cpu_s = time.process_time() - cpu0
+    write_setdest(trace, result.mobility, config.duration_s)  # for ns-3; not in cpu_s
     m = result.metrics
     r = m["router"]
     gen_time: list[float] = []
