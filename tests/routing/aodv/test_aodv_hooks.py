@@ -177,7 +177,7 @@ class QuietOnBreak(AodvRouter):
     def on_neighbour_lost(self, now, neighbour):
         self.lost = [*getattr(self, "lost", []), neighbour]
         for entry in self.routes.valid_via(neighbour, now):
-            entry.precursors = set()
+            self.routes.clear_precursors(entry)
         return []
 
 

@@ -290,7 +290,7 @@ def test_rerr_broadcast_defers_the_hello_only_by_default() -> None:
         # routes to 8 and 9 via 1 with precursors 5 and 6: a RERR to both is a broadcast
         for dest, pre in ((8, 5), (9, 6)):
             rx(r, 0.1, Rrep(dest=dest, dest_seq=1, orig=0, lifetime_ms=9000, hop_count=1), 1)
-            r.routes.valid(dest, 0.1).precursors.add(pre)
+            r.routes.add_precursor(r.routes.valid(dest, 0.1), pre)
         out = r.handle(0.5, LinkFailure(1, payload=b"\x00"))
         (rerr,) = [a for a in out if isinstance(a, SendControl)]
         assert isinstance(decode(rerr.payload), Rerr) and rerr.next_hop == BROADCAST

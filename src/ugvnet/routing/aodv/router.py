@@ -434,7 +434,8 @@ class AodvRouter(Router):
         entry = self.routes.valid(dest, now)
         if entry is None:
             return False
-        entry.next_hop, entry.hop_count = next_hop, hop_count
+        self.routes.set_next_hop(entry, next_hop)
+        entry.hop_count = hop_count
         return True
 
     def process_rreq(self, now: float, rreq: Rreq, sender: int, ttl: int) -> list[Action]:
@@ -454,7 +455,7 @@ class AodvRouter(Router):
                 rev.valid_seq = True
                 rev.lifetime_s = max(rev.lifetime_s, min_life) if rev.is_valid(now) else min_life
                 rev.state = ROUTE_VALID
-                rev.next_hop = sender
+                self.routes.set_next_hop(rev, sender)
                 rev.hop_count = hop
         elif rev is not None:
             # §6.5: "Whenever a RREQ message is received, the Lifetime of the reverse route
@@ -495,8 +496,8 @@ class AodvRouter(Router):
             and fwd.next_hop != sender  # the answer would point the sender at itself
             and (rreq.unknown_seq or seq_diff(fwd.dest_seq, rreq.dest_seq) >= 0)
         ):  # §6.6.2: an intermediate node answers from a fresh-enough route
-            fwd.precursors.add(rev.next_hop)
-            rev.precursors.add(fwd.next_hop)
+            self.routes.add_precursor(fwd, rev.next_hop)
+            self.routes.add_precursor(rev, fwd.next_hop)
             rrep = _rrep_from_route(now, fwd, rreq.dest, rreq.orig)
             if fwd.hop_count == 1 and p.rrep_ack_for_neighbour:  # ns-3 (AodvParams)
                 rrep = replace(rrep, ack_required=True)
@@ -981,7 +982,8 @@ class AodvRouter(Router):
             self.routes.put(fwd)
         else:
             fwd.dest_seq, fwd.valid_seq, fwd.state = rrep.dest_seq, True, RouteState.VALID
-            fwd.next_hop, fwd.hop_count, fwd.lifetime_s = sender, hop, lifetime
+            self.routes.set_next_hop(fwd, sender)
+            fwd.hop_count, fwd.lifetime_s = hop, lifetime
         if used:
             fwd.active_until_s = now + self._art
         if rrep.orig == self.address or self.waiting_after_reboot(now):  # §6.13: no forwarding
@@ -994,11 +996,11 @@ class AodvRouter(Router):
             return actions + self._route_available(now, rrep.dest)
         # §6.7 precursors: upstream node uses us towards dest, downstream towards orig
         if used or fwd.is_valid(now):
-            fwd.precursors.add(rev.next_hop)
-        rev.precursors.add(sender)
+            self.routes.add_precursor(fwd, rev.next_hop)
+        self.routes.add_precursor(rev, sender)
         toward_dest = self.routes.valid(sender, now)
         if toward_dest is not None:
-            toward_dest.precursors.add(rev.next_hop)
+            self.routes.add_precursor(toward_dest, rev.next_hop)
         rev.lifetime_s = max(rev.lifetime_s, now + self._art)
         rev.active_until_s = now + self._art
         out_ttl = rev.hop_count
@@ -1102,7 +1104,9 @@ class AodvRouter(Router):
             # latest Destination Sequence Number from the Hello message" (even a lower one).
             usable = entry.state is ROUTE_VALID and entry.lifetime_s >= now  # is_valid
             entry.dest_seq, entry.valid_seq = hello.dest_seq, True
-            entry.state, entry.next_hop, entry.hop_count = ROUTE_VALID, sender, 1
+            entry.state, entry.hop_count = ROUTE_VALID, 1
+            if entry.next_hop != sender:  # (set_next_hop's own test, without the call)
+                self.routes.set_next_hop(entry, sender)
             if usable or self._ns3_neighbour_routes:  # ns-3's ProcessHello: max, always
                 if until > entry.lifetime_s:  # max(entry.lifetime_s, until), no call
                     entry.lifetime_s = until
@@ -1241,7 +1245,7 @@ class AodvRouter(Router):
         actions = self._send_rerr(now, [(e.dest, e.dest_seq) for e in entries], notify, no_delete)
         if actions and not no_delete:
             for e in entries:
-                e.precursors = set()
+                self.routes.clear_precursors(e)
         return actions
 
     def _rerr_to_one_precursor(
@@ -1269,7 +1273,7 @@ class AodvRouter(Router):
             self.stats["rerr_sent"] += 1
         if not no_delete:
             for e in entries:
-                e.precursors = set()
+                self.routes.clear_precursors(e)
         return [SetTimer(("rerr_later", neighbour), now)]
 
     def _rerr_timer(self, now: float, neighbour: int) -> list[Action]:
@@ -1332,7 +1336,8 @@ class AodvRouter(Router):
             # A lost or multi-hop route becomes the direct link, and its sequence number is
             # no longer vouched for (it may be one we incremented ourselves at a break), so
             # this node will not answer RREQs for the neighbour from it (as ns-3 does).
-            entry.state, entry.next_hop, entry.hop_count = ROUTE_VALID, neighbour, 1
+            entry.state, entry.hop_count = ROUTE_VALID, 1
+            self.routes.set_next_hop(entry, neighbour)
             entry.valid_seq = False
             entry.lifetime_s = until
 
@@ -1350,7 +1355,8 @@ class AodvRouter(Router):
         elif entry.valid_seq and entry.hop_count == 1:
             entry.lifetime_s = max(entry.lifetime_s, until)
         else:
-            entry.state, entry.next_hop, entry.hop_count = ROUTE_VALID, neighbour, 1
+            entry.state, entry.hop_count = ROUTE_VALID, 1
+            self.routes.set_next_hop(entry, neighbour)
             entry.valid_seq = False
             entry.lifetime_s = max(entry.lifetime_s, until)
 
@@ -1373,7 +1379,8 @@ class AodvRouter(Router):
     def _ns3_neighbour_from_rreq(self, now: float, neighbour: int) -> None:
         entry = self.routes.get(neighbour, now)
         if entry is not None:  # made by _ns3_update_route_to_neighbour for this message
-            entry.state, entry.next_hop, entry.hop_count = ROUTE_VALID, neighbour, 1
+            entry.state, entry.hop_count = ROUTE_VALID, 1
+            self.routes.set_next_hop(entry, neighbour)
             entry.valid_seq = False
             entry.lifetime_s = now + self._art
 

@@ -7,8 +7,10 @@ Expiry is evaluated lazily against the ``now`` passed in, so the tables need no 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from collections.abc import Iterable
 from enum import Enum
+from operator import attrgetter
+from typing import TYPE_CHECKING
 
 _MOD = 1 << 32
 _HALF = 1 << 31
@@ -53,7 +55,6 @@ ROUTE_VALID = RouteState.VALID
 ROUTE_INVALID = RouteState.INVALID
 
 
-@dataclass(slots=True)
 class RouteEntry:
     """One route table entry (§2): how to reach ``dest``.
 
@@ -62,21 +63,78 @@ class RouteEntry:
     (they get our RERR when the route breaks). ``active_until_s`` marks the entry as part
     of an active route (it carried an RREP or data recently), which decides whether
     Hellos are due in the "active-routes" Hello mode.
+
+    ``next_hop`` and ``precursors`` are read-only here: the :class:`RoutingTable` holding
+    the entry indexes its entries by both, so only its :meth:`~RoutingTable.set_next_hop`,
+    :meth:`~RoutingTable.add_precursor` and :meth:`~RoutingTable.clear_precursors` change
+    them (``precursors`` is a frozenset, and assigning either attribute raises
+    AttributeError). The other fields are plain attributes.
     """
 
-    dest: int
-    dest_seq: int
-    valid_seq: bool
-    state: RouteState
-    hop_count: int
-    next_hop: int
-    lifetime_s: float
-    precursors: set[int] = field(default_factory=set)
-    active_until_s: float = float("-inf")
+    __slots__ = (
+        "dest",
+        "dest_seq",
+        "valid_seq",
+        "state",
+        "hop_count",
+        "_next_hop",
+        "lifetime_s",
+        "_precursors",
+        "active_until_s",
+    )
+
+    def __init__(
+        self,
+        dest: int,
+        dest_seq: int,
+        valid_seq: bool,
+        state: RouteState,
+        hop_count: int,
+        next_hop: int,
+        lifetime_s: float,
+        precursors: Iterable[int] = (),
+        active_until_s: float = float("-inf"),
+    ) -> None:
+        self.dest = dest
+        self.dest_seq = dest_seq
+        self.valid_seq = valid_seq
+        self.state = state
+        self.hop_count = hop_count
+        self._next_hop = next_hop
+        self.lifetime_s = lifetime_s
+        self._precursors = frozenset(precursors)
+        self.active_until_s = active_until_s
+
+    if TYPE_CHECKING:
+
+        @property
+        def next_hop(self) -> int:
+            """The neighbour that packets for ``dest`` go to."""
+
+        @property
+        def precursors(self) -> frozenset[int]:
+            """The neighbours that use this node towards ``dest`` (§2)."""
+
+    else:
+        # Read-only views with a C getter: read per forwarded packet and per Hello, a
+        # Python-level property would cost three times a slot read (timeit), this about 1.5
+        next_hop = property(attrgetter("_next_hop"), doc="The neighbour towards ``dest``.")
+        precursors = property(
+            attrgetter("_precursors"), doc="The neighbours that use this node towards ``dest``."
+        )
 
     def is_valid(self, now: float) -> bool:
         """Usable for forwarding at ``now``: marked valid and not expired."""
         return self.state is ROUTE_VALID and self.lifetime_s >= now
+
+    def __repr__(self) -> str:
+        return (
+            f"RouteEntry(dest={self.dest}, dest_seq={self.dest_seq}, "
+            f"valid_seq={self.valid_seq}, state={self.state}, hop_count={self.hop_count}, "
+            f"next_hop={self._next_hop}, lifetime_s={self.lifetime_s}, "
+            f"precursors={set(self._precursors)}, "
+            f"active_until_s={self.active_until_s})"
+        )
 
 
 def offers_fresher_route(
@@ -112,42 +170,94 @@ def _by_dest(entry: RouteEntry) -> int:
 
 
 class RoutingTable:
-    """Route entries by destination.
+    """Route entries by destination, indexed by next hop and by precursor.
 
     Expiry is lazy: looking an entry up at ``now`` turns a valid entry whose lifetime has
     passed into an invalid one kept for DELETE_PERIOD (§6.11), and deletes an invalid
     entry whose DELETE_PERIOD has passed.
+
+    The table owns its entries' ``next_hop`` and ``precursors``: it keeps, for every
+    neighbour, the destinations routed through it and those listing it as a precursor,
+    so that losing a neighbour (:meth:`lose_neighbour`, about once per contact) touches
+    only the entries concerned instead of the whole table. Changes go through
+    :meth:`set_next_hop`, :meth:`add_precursor` and :meth:`clear_precursors`; on an
+    entry no longer in the table (replaced or deleted) they change the entry alone.
     """
 
-    __slots__ = ("_entries", "_delete_period_s")
+    __slots__ = ("_entries", "_delete_period_s", "_via", "_used_by")
 
     def __init__(self, delete_period_s: float) -> None:
         self._entries: dict[int, RouteEntry] = {}
         self._delete_period_s = delete_period_s
+        self._via: dict[int, set[int]] = {}  # next hop -> destinations of the entries
+        self._used_by: dict[int, set[int]] = {}  # precursor -> destinations listing it
 
-    def get(self, dest: int, now: float) -> RouteEntry | None:
-        """The entry for ``dest`` (valid or invalid), or None if there is none (any more)."""
-        entry = self._entries.get(dest)
-        if entry is None or entry.lifetime_s >= now:
-            return entry
-        if entry.state is ROUTE_VALID:  # expired: keep it invalid for DELETE_PERIOD
-            entry.state = ROUTE_INVALID
-            entry.lifetime_s += self._delete_period_s
-            if entry.lifetime_s >= now:
-                return entry
-        del self._entries[dest]
-        return None
+    # ------------------------------------------------------------------ the indexes
+    def _index(self, entry: RouteEntry) -> None:
+        dest = entry.dest
+        via = self._via.get(entry._next_hop)
+        if via is None:
+            self._via[entry._next_hop] = {dest}
+        else:
+            via.add(dest)
+        for neighbour in entry._precursors:
+            self._used_by.setdefault(neighbour, set()).add(dest)
 
-    def valid(self, dest: int, now: float) -> RouteEntry | None:
-        """The entry for ``dest`` if it is usable at ``now``, else None."""
-        entry = self._entries.get(dest)
-        if entry is not None and entry.is_valid(now):
-            return entry
-        return None
+    def _unindex(self, entry: RouteEntry) -> None:
+        dest = entry.dest
+        _discard(self._via, entry._next_hop, dest)
+        for neighbour in entry._precursors:
+            _discard(self._used_by, neighbour, dest)
 
+    def _delete(self, dest: int) -> None:
+        self._unindex(self._entries.pop(dest))
+
+    def _holds(self, entry: RouteEntry) -> bool:
+        return self._entries.get(entry.dest) is entry
+
+    # ------------------------------------------------------------------ writers
     def put(self, entry: RouteEntry) -> None:
         """Insert or replace the entry for ``entry.dest``."""
-        self._entries[entry.dest] = entry
+        old = self._entries.get(entry.dest)
+        if old is entry:
+            return
+        if old is not None:
+            self._unindex(old)
+        self._entries[entry.dest] = entry  # a replaced key keeps its place in the dict
+        self._index(entry)
+
+    def set_next_hop(self, entry: RouteEntry, next_hop: int) -> None:
+        """Route ``entry`` through neighbour ``next_hop``."""
+        old = entry._next_hop
+        if old == next_hop:
+            return
+        entry._next_hop = next_hop
+        if self._holds(entry):
+            dest = entry.dest
+            _discard(self._via, old, dest)
+            via = self._via.get(next_hop)
+            if via is None:
+                self._via[next_hop] = {dest}
+            else:
+                via.add(dest)
+
+    def add_precursor(self, entry: RouteEntry, neighbour: int) -> None:
+        """List ``neighbour`` among the precursors of ``entry`` (§6.2, §6.6.2, §6.7)."""
+        if neighbour in entry._precursors:
+            return
+        entry._precursors = entry._precursors | {neighbour}
+        if self._holds(entry):
+            self._used_by.setdefault(neighbour, set()).add(entry.dest)
+
+    def clear_precursors(self, entry: RouteEntry) -> None:
+        """Empty the precursor list of ``entry`` (its RERR went out, §6.11)."""
+        old = entry._precursors
+        if not old:
+            return
+        entry._precursors = _NO_PRECURSORS
+        if self._holds(entry):
+            for neighbour in old:
+                _discard(self._used_by, neighbour, entry.dest)
 
     def hold(self, dest: int, until_s: float, now: float) -> None:
         """Keep an unusable entry for ``dest`` at least until ``until_s`` (§6.4: an entry
@@ -158,41 +268,65 @@ class RoutingTable:
 
     def remove_precursor(self, neighbour: int) -> None:
         """Take ``neighbour`` out of every precursor list (its link is lost)."""
-        for entry in self._entries.values():
-            if neighbour in entry.precursors:  # most lists are empty: test before discarding
-                entry.precursors.discard(neighbour)
+        entries = self._entries
+        for dest in self._used_by.pop(neighbour, ()):
+            entry = entries[dest]
+            entry._precursors = entry._precursors - {neighbour}
 
     def lose_neighbour(self, neighbour: int, now: float) -> list[RouteEntry]:
-        """:meth:`remove_precursor` then :meth:`valid_via` in one pass over the table (a
-        neighbour is lost about once per contact, and each pass visits every entry).
+        """:meth:`remove_precursor`, then :meth:`valid_via`: the entries that the lost
+        link breaks (§6.11 case i), sorted by destination.
 
-        The pass also deletes the entries that :meth:`get` would delete at ``now`` (past
-        their DELETE_PERIOD): no query can see them any more, and in a run with Hellos
-        from every node they are about 40 % of the table."""
+        Of the entries through ``neighbour`` it also deletes those that :meth:`get` would
+        delete at ``now`` (past their DELETE_PERIOD): no query can see them any more."""
+        self.remove_precursor(neighbour)
+        via = self._via.get(neighbour)
+        if via is None:
+            return []
         valid = ROUTE_VALID  # RouteEntry.is_valid, inlined
         delete_period_s = self._delete_period_s
+        entries = self._entries
         broken = []
         dead = []
-        for dest, entry in self._entries.items():
+        for dest in via:
+            entry = entries[dest]
             life = entry.lifetime_s
-            if life < now and (entry.state is not valid or life + delete_period_s < now):
+            if life >= now:
+                if entry.state is valid:
+                    broken.append(entry)
+            elif entry.state is not valid or life + delete_period_s < now:
                 dead.append(dest)  # exactly get()'s test for deletion
-                continue
-            if neighbour in entry.precursors:
-                entry.precursors.discard(neighbour)
-            if entry.next_hop == neighbour and entry.state is valid and life >= now:
-                broken.append(entry)
         for dest in dead:
-            del self._entries[dest]
+            self._delete(dest)
         broken.sort(key=_by_dest)
         return broken
 
+    # ------------------------------------------------------------------ readers
+    def get(self, dest: int, now: float) -> RouteEntry | None:
+        """The entry for ``dest`` (valid or invalid), or None if there is none (any more)."""
+        entry = self._entries.get(dest)
+        if entry is None or entry.lifetime_s >= now:
+            return entry
+        if entry.state is ROUTE_VALID:  # expired: keep it invalid for DELETE_PERIOD
+            entry.state = ROUTE_INVALID
+            entry.lifetime_s += self._delete_period_s
+            if entry.lifetime_s >= now:
+                return entry
+        self._delete(dest)
+        return None
+
+    def valid(self, dest: int, now: float) -> RouteEntry | None:
+        """The entry for ``dest`` if it is usable at ``now``, else None."""
+        entry = self._entries.get(dest)
+        if entry is not None and entry.is_valid(now):
+            return entry
+        return None
+
     def valid_via(self, next_hop: int, now: float) -> list[RouteEntry]:
         """Usable entries whose next hop is ``next_hop``, sorted by destination."""
-        return sorted(
-            (e for e in self._entries.values() if e.next_hop == next_hop and e.is_valid(now)),
-            key=lambda e: e.dest,
-        )
+        entries = self._entries
+        usable = [entries[d] for d in self._via.get(next_hop, ())]
+        return sorted((e for e in usable if e.is_valid(now)), key=_by_dest)
 
     def any_active(self, now: float) -> bool:
         """Whether some usable entry is marked part of an active route at ``now``."""
@@ -225,6 +359,17 @@ class RoutingTable:
 
     def __len__(self) -> int:
         return len(self._entries)
+
+
+_NO_PRECURSORS: frozenset[int] = frozenset()
+
+
+def _discard(index: dict[int, set[int]], key: int, dest: int) -> None:
+    """Take ``dest`` out of ``index[key]``, dropping the key once its set is empty."""
+    dests = index[key]
+    dests.discard(dest)
+    if not dests:
+        del index[key]
 
 
 class NeighbourTable:
