@@ -58,10 +58,18 @@ def _model_row(dest: int, row: dict) -> tuple:
     return (dest, row["state"], row["life"], row["hop"], row["pre"])
 
 
+class SmallTable(RoutingTable):
+    """Purges the whole table from 3 entries on (32 in use), so that lose_neighbour's
+    purge runs in these small tables too."""
+
+    __slots__ = ()
+    _purge_min = 3
+
+
 class TableAgainstModel(RuleBasedStateMachine):
     def __init__(self) -> None:
         super().__init__()
-        self.table = RoutingTable(DELETE_PERIOD_S)
+        self.table = SmallTable(DELETE_PERIOD_S)
         self.model = Model()
         self.now = 0.0
         self.made: list[RouteEntry] = []  # every entry ever put, replaced ones included

@@ -184,13 +184,16 @@ class RoutingTable:
     entry no longer in the table (replaced or deleted) they change the entry alone.
     """
 
-    __slots__ = ("_entries", "_delete_period_s", "_via", "_used_by")
+    __slots__ = ("_entries", "_delete_period_s", "_via", "_used_by", "_purge_at")
+
+    _purge_min = 32  # entries: a smaller table is never purged whole
 
     def __init__(self, delete_period_s: float) -> None:
         self._entries: dict[int, RouteEntry] = {}
         self._delete_period_s = delete_period_s
         self._via: dict[int, set[int]] = {}  # next hop -> destinations of the entries
         self._used_by: dict[int, set[int]] = {}  # precursor -> destinations listing it
+        self._purge_at = self._purge_min  # table size at which lose_neighbour purges
 
     # ------------------------------------------------------------------ the indexes
     def _index(self, entry: RouteEntry) -> None:
@@ -209,12 +212,6 @@ class RoutingTable:
         for neighbour in entry._precursors:
             _discard(self._used_by, neighbour, dest)
 
-    def _delete(self, dest: int) -> None:
-        self._unindex(self._entries.pop(dest))
-
-    def _holds(self, entry: RouteEntry) -> bool:
-        return self._entries.get(entry.dest) is entry
-
     # ------------------------------------------------------------------ writers
     def put(self, entry: RouteEntry) -> None:
         """Insert or replace the entry for ``entry.dest``."""
@@ -232,7 +229,7 @@ class RoutingTable:
         if old == next_hop:
             return
         entry._next_hop = next_hop
-        if self._holds(entry):
+        if self._entries.get(entry.dest) is entry:  # (else a replaced entry: no index)
             dest = entry.dest
             _discard(self._via, old, dest)
             via = self._via.get(next_hop)
@@ -246,7 +243,7 @@ class RoutingTable:
         if neighbour in entry._precursors:
             return
         entry._precursors = entry._precursors | {neighbour}
-        if self._holds(entry):
+        if self._entries.get(entry.dest) is entry:
             self._used_by.setdefault(neighbour, set()).add(entry.dest)
 
     def clear_precursors(self, entry: RouteEntry) -> None:
@@ -255,7 +252,7 @@ class RoutingTable:
         if not old:
             return
         entry._precursors = _NO_PRECURSORS
-        if self._holds(entry):
+        if self._entries.get(entry.dest) is entry:
             for neighbour in old:
                 _discard(self._used_by, neighbour, entry.dest)
 
@@ -277,15 +274,23 @@ class RoutingTable:
         """:meth:`remove_precursor`, then :meth:`valid_via`: the entries that the lost
         link breaks (§6.11 case i), sorted by destination.
 
-        Of the entries through ``neighbour`` it also deletes those that :meth:`get` would
-        delete at ``now`` (past their DELETE_PERIOD): no query can see them any more."""
-        self.remove_precursor(neighbour)
+        It also deletes entries that :meth:`get` would delete at ``now`` (past their
+        DELETE_PERIOD; no query can see them any more): those through ``neighbour``, and
+        every one whenever the table has doubled since the last such purge (amortised
+        O(1) per entry put). Routes broken by a RERR, by expiry or by an earlier loss are
+        reached by neither index, and without the purge they would stay until their
+        destination is looked up: a 100-node, 100 s run's tables ended twice the size."""
+        entries = self._entries
+        for dest in self._used_by.pop(neighbour, ()):  # remove_precursor, inlined
+            entry = entries[dest]
+            entry._precursors = entry._precursors - {neighbour}
+        if len(entries) >= self._purge_at:
+            self._purge(now)
         via = self._via.get(neighbour)
         if via is None:
             return []
         valid = ROUTE_VALID  # RouteEntry.is_valid, inlined
         delete_period_s = self._delete_period_s
-        entries = self._entries
         broken = []
         dead = []
         for dest in via:
@@ -297,9 +302,23 @@ class RoutingTable:
             elif entry.state is not valid or life + delete_period_s < now:
                 dead.append(dest)  # exactly get()'s test for deletion
         for dest in dead:
-            self._delete(dest)
+            self._unindex(entries.pop(dest))
         broken.sort(key=_by_dest)
         return broken
+
+    def _purge(self, now: float) -> None:
+        """Delete every entry that :meth:`get` would delete at ``now``."""
+        valid = ROUTE_VALID
+        delete_period_s = self._delete_period_s
+        entries = self._entries
+        dead = [
+            dest
+            for dest, e in entries.items()
+            if e.lifetime_s < now and (e.state is not valid or e.lifetime_s + delete_period_s < now)
+        ]
+        for dest in dead:
+            self._unindex(entries.pop(dest))
+        self._purge_at = max(self._purge_min, 2 * len(entries))
 
     # ------------------------------------------------------------------ readers
     def get(self, dest: int, now: float) -> RouteEntry | None:
@@ -312,7 +331,7 @@ class RoutingTable:
             entry.lifetime_s += self._delete_period_s
             if entry.lifetime_s >= now:
                 return entry
-        self._delete(dest)
+        self._unindex(self._entries.pop(dest))
         return None
 
     def valid(self, dest: int, now: float) -> RouteEntry | None:
@@ -330,10 +349,11 @@ class RoutingTable:
 
     def any_active(self, now: float) -> bool:
         """Whether some usable entry is marked part of an active route at ``now``."""
-        return any(
-            e.active_until_s >= now and e.lifetime_s >= now and e.state is ROUTE_VALID
-            for e in self._entries.values()
-        )
+        valid = ROUTE_VALID
+        for e in self._entries.values():  # a loop, not any(genexpr): half the cost per entry
+            if e.active_until_s >= now and e.lifetime_s >= now and e.state is valid:
+                return True
+        return False
 
     def entries(self, now: float) -> list[RouteEntry]:
         """Every live entry (valid or invalid) at ``now``, sorted by destination."""
