@@ -195,33 +195,34 @@ class RoutingTable:
         self._used_by: dict[int, set[int]] = {}  # precursor -> destinations listing it
         self._purge_at = self._purge_min  # table size at which lose_neighbour purges
 
-    # ------------------------------------------------------------------ the indexes
-    def _index(self, entry: RouteEntry) -> None:
+    # ------------------------------------------------------------------ writers
+    def put(self, entry: RouteEntry) -> None:
+        """Insert or replace the entry for ``entry.dest``."""
         dest = entry.dest
+        entries = self._entries
+        old = entries.get(dest)
+        if old is entry:
+            return
+        if old is not None:
+            self._unindex(old)
+        entries[dest] = entry  # a replaced key keeps its place in the dict
         via = self._via.get(entry._next_hop)
         if via is None:
             self._via[entry._next_hop] = {dest}
         else:
             via.add(dest)
-        for neighbour in entry._precursors:
+        for neighbour in entry._precursors:  # (a new route has none)
             self._used_by.setdefault(neighbour, set()).add(dest)
 
     def _unindex(self, entry: RouteEntry) -> None:
+        """Take the entry that leaves the table out of both indexes."""
         dest = entry.dest
-        _discard(self._via, entry._next_hop, dest)
+        via = self._via[entry._next_hop]
+        via.discard(dest)
+        if not via:
+            del self._via[entry._next_hop]
         for neighbour in entry._precursors:
             _discard(self._used_by, neighbour, dest)
-
-    # ------------------------------------------------------------------ writers
-    def put(self, entry: RouteEntry) -> None:
-        """Insert or replace the entry for ``entry.dest``."""
-        old = self._entries.get(entry.dest)
-        if old is entry:
-            return
-        if old is not None:
-            self._unindex(old)
-        self._entries[entry.dest] = entry  # a replaced key keeps its place in the dict
-        self._index(entry)
 
     def set_next_hop(self, entry: RouteEntry, next_hop: int) -> None:
         """Route ``entry`` through neighbour ``next_hop``."""
@@ -229,14 +230,18 @@ class RoutingTable:
         if old == next_hop:
             return
         entry._next_hop = next_hop
-        if self._entries.get(entry.dest) is entry:  # (else a replaced entry: no index)
-            dest = entry.dest
-            _discard(self._via, old, dest)
-            via = self._via.get(next_hop)
-            if via is None:
-                self._via[next_hop] = {dest}
+        dest = entry.dest
+        if self._entries.get(dest) is entry:  # (else a replaced entry: no index)
+            index = self._via
+            via = index[old]
+            via.discard(dest)
+            if not via:
+                del index[old]
+            new = index.get(next_hop)
+            if new is None:
+                index[next_hop] = {dest}
             else:
-                via.add(dest)
+                new.add(dest)
 
     def add_precursor(self, entry: RouteEntry, neighbour: int) -> None:
         """List ``neighbour`` among the precursors of ``entry`` (§6.2, §6.6.2, §6.7)."""
