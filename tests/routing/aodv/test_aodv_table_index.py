@@ -214,10 +214,12 @@ TableAgainstModel.TestCase.settings = settings(
 test_table_against_model = TableAgainstModel.TestCase
 
 
-def test_next_hop_and_precursors_are_read_only_outside_the_table() -> None:
+def test_dest_next_hop_and_precursors_are_read_only_outside_the_table() -> None:
     table = RoutingTable(DELETE_PERIOD_S)
     entry = RouteEntry(4, 1, True, VALID, 2, 1, 10.0, {3})
     table.put(entry)
+    with pytest.raises(AttributeError):
+        entry.dest = 5  # type: ignore[misc]
     with pytest.raises(AttributeError):
         entry.next_hop = 2  # type: ignore[misc]
     with pytest.raises(AttributeError):
@@ -234,15 +236,16 @@ def test_next_hop_and_precursors_are_read_only_outside_the_table() -> None:
 
 
 def test_only_the_table_module_touches_the_indexed_fields() -> None:
-    """The indexes hold only if every change of ``_next_hop`` / ``_precursors`` goes
-    through RoutingTable: no other module of the package names those attributes."""
+    """The key and the indexes hold only if every change of ``_dest``, ``_next_hop`` and
+    ``_precursors`` goes through RoutingTable: no other module of the package names them."""
     root = Path(ugvnet.__file__).parent
     owner = root / "routing" / "aodv" / "table.py"
+    owned = ("_dest", "_next_hop", "_precursors")
     offenders = []
     for path in sorted(root.rglob("*.py")):
         if path == owner:
             continue
         for node in ast.walk(ast.parse(path.read_text(), str(path))):
-            if isinstance(node, ast.Attribute) and node.attr in ("_next_hop", "_precursors"):
+            if isinstance(node, ast.Attribute) and node.attr in owned:
                 offenders.append(f"{path.relative_to(root)}:{node.lineno}")
     assert offenders == []

@@ -64,15 +64,16 @@ class RouteEntry:
     of an active route (it carried an RREP or data recently), which decides whether
     Hellos are due in the "active-routes" Hello mode.
 
-    ``next_hop`` and ``precursors`` are read-only here: the :class:`RoutingTable` holding
-    the entry indexes its entries by both, so only its :meth:`~RoutingTable.set_next_hop`,
-    :meth:`~RoutingTable.add_precursor` and :meth:`~RoutingTable.clear_precursors` change
-    them (``precursors`` is a frozenset, and assigning either attribute raises
-    AttributeError). The other fields are plain attributes.
+    ``dest``, ``next_hop`` and ``precursors`` are read-only here: the :class:`RoutingTable`
+    holding the entry keys it by ``dest`` and indexes it by the other two, so only its
+    :meth:`~RoutingTable.set_next_hop`, :meth:`~RoutingTable.add_precursor` and
+    :meth:`~RoutingTable.clear_precursors` change them (``precursors`` is a frozenset, and
+    assigning any of the three raises AttributeError). The other fields are plain
+    attributes.
     """
 
     __slots__ = (
-        "dest",
+        "_dest",
         "dest_seq",
         "valid_seq",
         "state",
@@ -95,7 +96,7 @@ class RouteEntry:
         precursors: Iterable[int] = (),
         active_until_s: float = float("-inf"),
     ) -> None:
-        self.dest = dest
+        self._dest = dest
         self.dest_seq = dest_seq
         self.valid_seq = valid_seq
         self.state = state
@@ -108,6 +109,10 @@ class RouteEntry:
     if TYPE_CHECKING:
 
         @property
+        def dest(self) -> int:
+            """The destination this entry is the route to (the table's key)."""
+
+        @property
         def next_hop(self) -> int:
             """The neighbour that packets for ``dest`` go to."""
 
@@ -118,6 +123,7 @@ class RouteEntry:
     else:
         # Read-only views with a C getter: read per forwarded packet and per Hello, a
         # Python-level property would cost three times a slot read (timeit), this about 1.5
+        dest = property(attrgetter("_dest"), doc="The destination (the table's key).")
         next_hop = property(attrgetter("_next_hop"), doc="The neighbour towards ``dest``.")
         precursors = property(
             attrgetter("_precursors"), doc="The neighbours that use this node towards ``dest``."
@@ -129,7 +135,7 @@ class RouteEntry:
 
     def __repr__(self) -> str:
         return (
-            f"RouteEntry(dest={self.dest}, dest_seq={self.dest_seq}, "
+            f"RouteEntry(dest={self._dest}, dest_seq={self.dest_seq}, "
             f"valid_seq={self.valid_seq}, state={self.state}, hop_count={self.hop_count}, "
             f"next_hop={self._next_hop}, lifetime_s={self.lifetime_s}, "
             f"precursors={set(self._precursors)}, "
@@ -165,8 +171,7 @@ def offers_fresher_route(
     return not entry.is_valid(now) or hop_count < entry.hop_count
 
 
-def _by_dest(entry: RouteEntry) -> int:
-    return entry.dest
+_by_dest = attrgetter("_dest")  # sort key: an entry's destination
 
 
 class RoutingTable:
@@ -198,7 +203,7 @@ class RoutingTable:
     # ------------------------------------------------------------------ writers
     def put(self, entry: RouteEntry) -> None:
         """Insert or replace the entry for ``entry.dest``."""
-        dest = entry.dest
+        dest = entry._dest
         entries = self._entries
         old = entries.get(dest)
         if old is entry:
@@ -216,7 +221,7 @@ class RoutingTable:
 
     def _unindex(self, entry: RouteEntry) -> None:
         """Take the entry that leaves the table out of both indexes."""
-        dest = entry.dest
+        dest = entry._dest
         via = self._via[entry._next_hop]
         via.discard(dest)
         if not via:
@@ -230,7 +235,7 @@ class RoutingTable:
         if old == next_hop:
             return
         entry._next_hop = next_hop
-        dest = entry.dest
+        dest = entry._dest
         if self._entries.get(dest) is entry:  # (else a replaced entry: no index)
             index = self._via
             via = index[old]
@@ -248,8 +253,8 @@ class RoutingTable:
         if neighbour in entry._precursors:
             return
         entry._precursors = entry._precursors | {neighbour}
-        if self._entries.get(entry.dest) is entry:
-            self._used_by.setdefault(neighbour, set()).add(entry.dest)
+        if self._entries.get(entry._dest) is entry:
+            self._used_by.setdefault(neighbour, set()).add(entry._dest)
 
     def clear_precursors(self, entry: RouteEntry) -> None:
         """Empty the precursor list of ``entry`` (its RERR went out, §6.11)."""
@@ -257,9 +262,9 @@ class RoutingTable:
         if not old:
             return
         entry._precursors = _NO_PRECURSORS
-        if self._entries.get(entry.dest) is entry:
+        if self._entries.get(entry._dest) is entry:
             for neighbour in old:
-                _discard(self._used_by, neighbour, entry.dest)
+                _discard(self._used_by, neighbour, entry._dest)
 
     def hold(self, dest: int, until_s: float, now: float) -> None:
         """Keep an unusable entry for ``dest`` at least until ``until_s`` (§6.4: an entry
