@@ -21,6 +21,7 @@ import sys
 import threading
 import time
 import traceback
+import types
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -237,7 +238,7 @@ def unguarded_main_line() -> tuple[str, int] | None:
     module_name = getattr(getattr(main, "__spec__", None), "name", "")
     if path is None or module_name == "__main__" or module_name.endswith(".__main__"):
         return None  # an interactive session, or a package's __main__ (never re-imported)
-    frame = sys._getframe(1)
+    frame: types.FrameType | None = sys._getframe(1)
     script_line = None
     while frame is not None:
         code = frame.f_code
