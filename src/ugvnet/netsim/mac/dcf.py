@@ -513,21 +513,26 @@ class DcfMac:
                     self.nav_until[r] = nav_end
             if self.counting[r]:
                 self._freeze(r, now)
-        kind = mpdu.kind
-        if kind == MPDU_DATA:
-            if not decoded:
-                return
-            if dst == BROADCAST:
+        if dst == BROADCAST:
+            if decoded:
                 assert mpdu.frame is not None  # a data MPDU carries its frame
                 self.metrics.receptions += 1
                 self.nodes[r].receive(mpdu.frame, now, sig.t_start)
-            elif r == dst:
+        elif r == dst:
+            self._at_addressee(sig, mpdu, decoded, now)
+
+    def _at_addressee(self, sig: Signal, mpdu: Mpdu, decoded: bool, now: float) -> None:
+        """The end of unicast ``sig`` at its addressee ``mpdu.dst``, which ``decoded`` it
+        or not: a DATA frame is delivered and acknowledged, an RTS answered with a CTS
+        unless the NAV forbids it, and an awaited ACK or CTS ends the exchange."""
+        dst = mpdu.dst
+        kind = mpdu.kind
+        if kind == MPDU_DATA:
+            if decoded:
                 self._deliver_unicast(mpdu, sig.t_start)
                 self.kernel.schedule(
                     now + self.sifs_s, self._respond, (dst, MPDU_ACK, mpdu.src, 0.0)
                 )
-            return
-        if r != dst:
             return
         if kind == MPDU_RTS:
             if decoded and self.nav_until[dst] <= now + _EPS_S:
@@ -536,7 +541,7 @@ class DcfMac:
                     now + self.sifs_s, self._respond, (dst, MPDU_CTS, mpdu.src, duration)
                 )
             return
-        # ACK or CTS at its addressee: was it waiting for this one?
+        # ACK or CTS: is its addressee waiting for this one?
         if self.waiting[dst] is None or self.response[dst] is not sig:
             return
         if not decoded:
@@ -593,38 +598,13 @@ class DcfMac:
                     eifs[r] = False
                     if counting[r]:
                         self._freeze(r, now)
-        kind = mpdu.kind
-        if kind == MPDU_DATA:
-            if dst == BROADCAST:
-                if decoded:
-                    assert mpdu.frame is not None  # a data MPDU carries its frame
-                    self._deliver_broadcast(mpdu.frame, decoded, sig.t_start)
-                self._done(mpdu.src, now)
-                return
-            if dst in decoded:
-                self._deliver_unicast(mpdu, sig.t_start)
-                self.kernel.schedule(
-                    now + self.sifs_s, self._respond, (dst, MPDU_ACK, mpdu.src, 0.0)
-                )
+        if dst == BROADCAST:  # (only DATA is broadcast)
+            if decoded:
+                assert mpdu.frame is not None  # a data MPDU carries its frame
+                self._deliver_broadcast(mpdu.frame, decoded, sig.t_start)
+            self._done(mpdu.src, now)
             return
-        if kind == MPDU_RTS:
-            if dst in decoded and self.nav_until[dst] <= now + _EPS_S:
-                duration = mpdu.duration_s - self.sifs_s - self.cts_s
-                self.kernel.schedule(
-                    now + self.sifs_s, self._respond, (dst, MPDU_CTS, mpdu.src, duration)
-                )
-            return
-        # ACK or CTS: is its addressee waiting for it?
-        if self.waiting[dst] is None or self.response[dst] is not sig:
-            return
-        if dst not in decoded:
-            self._failed(dst)
-        elif kind == MPDU_ACK:
-            self._succeeded(dst)
-        else:
-            self.waiting[dst] = None
-            self.short_retries[dst] = 0  # the RTS got through
-            self.kernel.schedule(now + self.sifs_s, self._data_after_cts, dst)
+        self._at_addressee(sig, mpdu, dst in decoded, now)
 
     def _data_after_cts(self, i: int) -> None:
         self.after_cts[i] = True

@@ -241,12 +241,7 @@ class SinrPhy:
             gain *= self.power_at_range_mw
             gain *= ratio ** (-self.exponent)
             p = gain
-        self._serial += 1
-        # half duplex: the sender abandons what it was decoding
-        if self.lock[sender] >= 0:
-            self.lock[sender] = -1
-            self.lost += 1
-        self.tx_until[sender] = t_end
+        self._sender_starts(sender, t_end)
         if self.vectorised:
             if p is None:
                 p = np.full(rx.size, self.tx_power_mw)
@@ -259,17 +254,22 @@ class SinrPhy:
         busy.append(sender)
         return sig, busy
 
-    def _start_unit_disk(
-        self, sender: int, t: float, t_end: float, rate_bps: float, info: object
-    ) -> tuple[Signal, list[int]]:
-        """:meth:`start` on the unit disk under the loop bookkeeping (the same steps)."""
-        rx = self.topology.nodes_in_reach(sender, t, self.reach_m)
+    def _sender_starts(self, sender: int, t_end: float) -> None:
+        """A new frame's serial (``_serial``), and half duplex: the sender abandons what it
+        was decoding and transmits until ``t_end`` (s)."""
         self._serial += 1
         lock = self.lock
         if lock[sender] >= 0:
             lock[sender] = -1
             self.lost += 1
         self.tx_until[sender] = t_end
+
+    def _start_unit_disk(
+        self, sender: int, t: float, t_end: float, rate_bps: float, info: object
+    ) -> tuple[Signal, list[int]]:
+        """:meth:`start` on the unit disk under the loop bookkeeping (the same steps)."""
+        rx = self.topology.nodes_in_reach(sender, t, self.reach_m)
+        self._sender_starts(sender, t_end)
         sig = Signal(
             self._serial, sender, t, t_end, rate_bps, rx, [self.tx_power_mw] * len(rx), info
         )
@@ -515,12 +515,7 @@ class SinrPhy:
             power = gain.tolist()
         else:
             power = [self.tx_power_mw] * rx.size
-        self._serial += 1
-        lock = self.lock
-        if lock[sender] >= 0:
-            lock[sender] = -1
-            self.lost += 1
-        self.tx_until[sender] = t_end
+        self._sender_starts(sender, t_end)
         sig = Signal(self._serial, sender, t, t_end, rate_bps, rx.tolist(), power, info)
         return sig, delays
 
