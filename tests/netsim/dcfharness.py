@@ -126,21 +126,26 @@ class Harness:
         phy = self.mac.phy
         start, end = phy.start, phy.end
 
-        def spy_start(sender, t, t_end, rate, info):
-            sig, busy = start(sender, t, t_end, rate, info)
+        def record(sig, delays):
+            """Log ``sig`` as OnAir, its receivers in increasing order."""
+            order = np.argsort(sig.receivers, kind="stable")
             self.on_air.append(
                 OnAir(
-                    sender,
-                    KIND_NAMES[info.kind],
-                    info.dst,
-                    t,
-                    t_end,
-                    np.array(sig.receivers, dtype=np.intp),
-                    np.array(sig.power_mw, dtype=float),
+                    sig.sender,
+                    KIND_NAMES[sig.info.kind],
+                    sig.info.dst,
+                    sig.t_start,
+                    sig.t_end,
+                    np.array(sig.receivers, dtype=np.intp)[order],
+                    np.array(sig.power_mw, dtype=float)[order],
                     sig.serial,
-                    np.zeros(len(sig.receivers)),
+                    np.array(delays, dtype=float)[order],
                 )
             )
+
+        def spy_start(sender, t, t_end, rate, info):
+            sig, busy = start(sender, t, t_end, rate, info)
+            record(sig, np.zeros(len(sig.receivers)))
             return sig, busy
 
         def spy_end(sig):
@@ -158,20 +163,7 @@ class Harness:
 
         def spy_start_delayed(sender, t, t_end, rate, info):
             sig, delays = start_delayed(sender, t, t_end, rate, info)
-            order = np.argsort(sig.receivers)  # OnAir keeps receivers in increasing order
-            self.on_air.append(
-                OnAir(
-                    sender,
-                    KIND_NAMES[info.kind],
-                    info.dst,
-                    t,
-                    t_end,
-                    np.array(sig.receivers, dtype=np.intp)[order],
-                    np.array(sig.power_mw, dtype=float)[order],
-                    sig.serial,
-                    np.array(delays, dtype=float)[order],
-                )
-            )
+            record(sig, delays)
             return sig, delays
 
         def spy_arrive(sig, k, t, t_end):

@@ -69,7 +69,7 @@ medium busy.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import cast
 
 import numpy as np
@@ -380,14 +380,20 @@ class DcfMac:
         self.kernel.schedule(t_end, self._signal_end, sig)
         self._freeze_all(busy, now)
         if mpdu.kind == MPDU_DATA and mpdu.dst != BROADCAST or mpdu.kind == MPDU_RTS:
-            self._token += 1
-            token = self._token
-            self.waiting[i] = token
-            self.response[i] = None
-            self.kernel.schedule(
-                t_end + self.response_timeout_s, self._response_timeout, (i, token)
-            )
+            self._await_response(i, t_end + self.response_timeout_s, self._response_timeout)
         return sig
+
+    def _await_response(
+        self, i: int, at_s: float, on_timeout: Callable[[tuple[int, int]], None]
+    ) -> None:
+        """Node ``i`` now waits for the ACK or CTS of the frame it sends; ``on_timeout``
+        gets ``(i, token)`` at ``at_s`` and acts only if this wait is still the current
+        one (its token)."""
+        self._token += 1
+        token = self._token
+        self.waiting[i] = token
+        self.response[i] = None
+        self.kernel.schedule(at_s, on_timeout, (i, token))
 
     def _on_air_delayed(self, i: int, t_end: float, rate_bps: float, mpdu: Mpdu) -> Signal:
         """:meth:`_on_air` with propagation delay: the receivers' side at their own
@@ -403,13 +409,7 @@ class DcfMac:
         kernel.schedule_stamped(t_end, flight.departure_stamp, self._departures, flight)
         kind = mpdu.kind
         if kind == MPDU_DATA and mpdu.dst != BROADCAST or kind == MPDU_RTS:
-            self._token += 1
-            token = self._token
-            self.waiting[i] = token
-            self.response[i] = None
-            self.kernel.schedule(
-                t_end + self.response_timeout_s, self._response_timeout_delayed, (i, token)
-            )
+            self._await_response(i, t_end + self.response_timeout_s, self._response_timeout_delayed)
         elif kind == MPDU_ACK or kind == MPDU_CTS:
             self.response_flight[mpdu.dst] = flight
         return sig

@@ -233,14 +233,7 @@ class SinrPhy:
         rx, dist = self.topology.in_reach(sender, t, self.reach_m)
         p: np.ndarray | None = None  # unit disk: the transmit power at every receiver
         if self.rician:
-            gain = cast(RicianChannel, self.channel).fading_gain(self.rng, rx.size)
-            # P_R * g * (max(d, 1e-9) / R) ** -n with the same operations in the same order,
-            # in place where an array is new (``in_reach`` and ``fading_gain`` return new ones)
-            ratio = np.maximum(dist, 1e-9, out=dist)
-            ratio /= self.range_m
-            gain *= self.power_at_range_mw
-            gain *= ratio ** (-self.exponent)
-            p = gain
+            p = self._rician_power_mw(dist)  # (``in_reach`` returns a new array)
         self._sender_starts(sender, t_end)
         if self.vectorised:
             if p is None:
@@ -253,6 +246,17 @@ class SinrPhy:
             busy = self._arrive_loop(sig, sig.receivers, sig.power_mw, t, t_end) if rx.size else []
         busy.append(sender)
         return sig, busy
+
+    def _rician_power_mw(self, dist: np.ndarray) -> np.ndarray:
+        """Received power (mW) at receivers ``dist`` m away, one fading draw each:
+        P_R * g * (max(d, 1e-9) / R) ** -n, in place in ``dist`` (which it overwrites) and
+        in the new array of gains."""
+        gain = cast(RicianChannel, self.channel).fading_gain(self.rng, dist.size)
+        ratio = np.maximum(dist, 1e-9, out=dist)
+        ratio /= self.range_m
+        gain *= self.power_at_range_mw
+        gain *= ratio ** (-self.exponent)
+        return gain
 
     def _sender_starts(self, sender: int, t_end: float) -> None:
         """A new frame's serial (``_serial``), and half duplex: the sender abandons what it
@@ -507,12 +511,7 @@ class SinrPhy:
         dist = dist[order]
         delays = (dist * s_per_m).tolist()
         if self.rician:
-            gain = cast(RicianChannel, self.channel).fading_gain(self.rng, rx.size)
-            ratio = np.maximum(dist, 1e-9)
-            ratio /= self.range_m
-            gain *= self.power_at_range_mw
-            gain *= ratio ** (-self.exponent)
-            power = gain.tolist()
+            power = self._rician_power_mw(dist).tolist()  # (``dist`` is a new array)
         else:
             power = [self.tx_power_mw] * rx.size
         self._sender_starts(sender, t_end)
