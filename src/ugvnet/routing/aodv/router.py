@@ -947,7 +947,7 @@ class AodvRouter(Router):
         actions.append(SendControl(encode(rrep), next_hop, max(1, min(hops, 255)), jitter=False))
         return actions
 
-    def _recv_rrep(self, now: float, rrep: Rrep, sender: int, ttl: int = 1) -> list[Action]:
+    def _recv_rrep(self, now: float, rrep: Rrep, sender: int, ttl: int) -> list[Action]:
         self.stats["rrep_received"] += 1
         actions: list[Action] = []
         if not self._ns3_neighbour_routes:

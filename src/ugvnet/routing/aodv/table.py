@@ -290,10 +290,8 @@ class RoutingTable:
         O(1) per entry put). Routes broken by a RERR, by expiry or by an earlier loss are
         reached by neither index, and without the purge they would stay until their
         destination is looked up: a 100-node, 100 s run's tables ended twice the size."""
+        self.remove_precursor(neighbour)
         entries = self._entries
-        for dest in self._used_by.pop(neighbour, ()):  # remove_precursor, inlined
-            entry = entries[dest]
-            entry._precursors = entry._precursors - {neighbour}
         if len(entries) >= self._purge_at:
             self._purge(now)
         via = self._via.get(neighbour)
