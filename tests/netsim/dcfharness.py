@@ -15,7 +15,7 @@ from ugvnet.netsim.kernel import Kernel
 from ugvnet.netsim.mac.dcf import MPDU_ACK, MPDU_CTS, MPDU_DATA, MPDU_RTS, DcfMac
 from ugvnet.netsim.metrics import MetricsCollector
 from ugvnet.netsim.topology import PositionTable
-from ugvnet.routing.base import BROADCAST, DataPacket
+from ugvnet.routing.base import BROADCAST, ControlReceived, DataPacket
 
 KIND_NAMES = {MPDU_DATA: "DATA", MPDU_ACK: "ACK", MPDU_RTS: "RTS", MPDU_CTS: "CTS"}
 
@@ -55,10 +55,21 @@ class Sink:
     mac: DcfMac | None = None
     queue: list[Frame] = field(default_factory=list)
     busy: bool = False
-    received: list[tuple[float, Frame]] = field(default_factory=list)
+    received: list[tuple[float, Frame | ControlReceived]] = field(default_factory=list)
     failed: list[tuple[float, Frame]] = field(default_factory=list)
     done: list[float] = field(default_factory=list)
-    router: object = None
+
+    @property
+    def router(self) -> Sink:
+        """The sink stands in for the router too: the MAC hands a broadcast control
+        frame's event straight to ``router.handle`` (as the node driver's router)."""
+        return self
+
+    def handle(self, now: float, event: ControlReceived) -> list:
+        """A broadcast control frame arrived intact: recorded as its event (which has
+        the frame's ``sender``, ``payload`` and ``ttl``)."""
+        self.received.append((now, event))
+        return []
 
     def enqueue(self, frame: Frame, now: float) -> None:
         if self.busy:

@@ -82,7 +82,7 @@ from ugvnet.netsim.mac.backoff import BackoffDraws
 from ugvnet.netsim.metrics import MetricsCollector
 from ugvnet.netsim.phy.sinr import Signal, SinrPhy
 from ugvnet.netsim.topology import PositionTable
-from ugvnet.routing.base import BROADCAST
+from ugvnet.routing.base import BROADCAST, ControlReceived
 
 #: MPDU kinds on the air.
 MPDU_DATA, MPDU_ACK, MPDU_RTS, MPDU_CTS = 0, 1, 2, 3
@@ -160,6 +160,7 @@ class DcfMac:
         # own stream for backoffs: spawning does not advance the channel generator's state
         self.backoff = BackoffDraws(rng.spawn(1)[0])
         self.nodes: Sequence[FrameSink] = []
+        self._handlers: list = []  # per node, its router's handle (broadcast control)
         self.slot_s = cfg.slot_s
         self.sifs_s = cfg.sifs_s
         self.difs_s = cfg.sifs_s + 2.0 * cfg.slot_s
@@ -218,6 +219,7 @@ class DcfMac:
     def attach(self, nodes: Sequence[FrameSink]) -> None:
         """Connect the node drivers (index = node address)."""
         self.nodes = nodes
+        self._handlers = [node.router.handle for node in nodes]
 
     def stats(self) -> dict[str, int]:
         """DCF counters: ACK/RTS/CTS frames sent, duplicates discarded, receptions that
@@ -626,6 +628,17 @@ class DcfMac:
         self.metrics.receptions += len(decoded)
         now = self.kernel.now
         nodes = self.nodes
+        if frame.kind == CONTROL:
+            # one immutable event serves every receiver (what each node's receive() would
+            # build and hand its router; as the ideal MAC)
+            assert frame.payload is not None  # a control frame carries its message
+            event = ControlReceived(frame.payload, frame.sender, frame.ttl)
+            handlers = self._handlers
+            for r in decoded:
+                actions = handlers[r](now, event)
+                if actions:
+                    nodes[r].dispatch(actions, now)
+            return
         for r in decoded:
             nodes[r].receive(frame, now, t_tx)
 
