@@ -77,6 +77,11 @@ MOTION_SAMPLES = 21
 #: ns-3 3.44's AODV draws its broadcast jitter as ``MilliSeconds(GetInteger(0, 10))``:
 #: ``--ns3-aodv`` sets ugvnet's ``link.jitter_step_s`` to this (``--jitter-step-s`` overrides).
 NS3_JITTER_STEP_S = 0.001
+#: ns-3's ``WifiPhy::GetPreambleDetectionDuration()``, 4 us: a PHY decides on a preamble
+#: that long after it arrives, for the strongest of the frames that arrived meanwhile
+#: (``PhyEntity::EndPreambleDetectionPeriod``); ``--ns3-aodv`` sets ugvnet's
+#: ``link.phy.preamble_window_s`` to it (``--preamble-window-s`` overrides).
+NS3_PREAMBLE_WINDOW_S = 4e-6
 #: Bump when the ns-3 side changes, so that cached results are not reused.
 NS3_SIDE_VERSION = 1
 #: ns-3 ARP variants (the ``--arp`` names): ``static`` fills every ARP cache with permanent
@@ -778,6 +783,8 @@ def ugvnet_config(args: argparse.Namespace, nodes: int, seed: int) -> Any:
         link["jitter_step_s"] = args.jitter_step_s
     if args.propagation_delay == "on":
         link["dcf"] = {"propagation_delay": True}
+    if args.preamble_window_s:
+        link["phy"] = {"preamble_window_s": args.preamble_window_s}
     return config_from_dict(
         {
             "nodes": nodes,
@@ -1421,6 +1428,14 @@ def main(argv: list[str] | None = None) -> int:
         help="ugvnet link.dcf.propagation_delay (--mac dcf only; default off, or on with "
         "--ns3-aodv, as ns-3's ConstantSpeedPropagationDelayModel)",
     )
+    parser.add_argument(
+        "--preamble-window-s",
+        type=float,
+        default=None,
+        metavar="S",
+        help="ugvnet link.phy.preamble_window_s (--mac dcf only; default 0, or "
+        f"{NS3_PREAMBLE_WINDOW_S} with --ns3-aodv, ns-3's PreambleDetectionDuration)",
+    )
     parser.add_argument("--ns3-worker", nargs=3, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.ns3_worker:
@@ -1436,6 +1451,14 @@ def main(argv: list[str] | None = None) -> int:
         args.propagation_delay = "on" if args.ns3_aodv and args.mac == "dcf" else "off"
     elif args.propagation_delay == "on" and args.mac != "dcf":
         parser.error("--propagation-delay on needs --mac dcf (the other MACs have no option)")
+    if args.preamble_window_s is None:
+        args.preamble_window_s = (
+            NS3_PREAMBLE_WINDOW_S if args.ns3_aodv and args.mac == "dcf" else 0.0
+        )
+    elif args.preamble_window_s and args.mac != "dcf":
+        parser.error("--preamble-window-s needs --mac dcf (the other MACs have no option)")
+    if not 0 <= args.preamble_window_s <= 144e-6:  # PhyConfig's bound
+        parser.error(f"--preamble-window-s {args.preamble_window_s}: expected 0 .. 144e-6 s")
     arps = [a for a in args.arp.split(",") if a]
     if not arps or any(a not in ARP_MODES for a in arps):
         parser.error(f"--arp takes a comma list of {', '.join(ARP_MODES)}")
@@ -1478,6 +1501,7 @@ def main(argv: list[str] | None = None) -> int:
     label = args.mac + (" + collisions" if args.collisions else "")
     label += f", jitter_step_s={args.jitter_step_s}" if args.jitter_step_s else ""
     label += ", propagation_delay" if args.propagation_delay == "on" else ""
+    label += f", preamble_window_s={args.preamble_window_s}" if args.preamble_window_s else ""
     label += "".join(f", {k}={v}" for k, v in args.aodv_param.items())
     table = format_table(rows, arps, label)
     print(table)

@@ -107,6 +107,11 @@ class PhyConfig(StrictModel):
     cca_ed_dbm: float = -62.0  # energy detection (ns-3 CcaEdThreshold)
     cca_preamble_dbm: float = -82.0  # preamble detection (ns-3 CcaSensitivity)
     capture_margin_db: float | None = Field(None, ge=0)  # None: no frame capture (ns-3)
+    #: Preamble detection decided this long after a frame arrives, for the strongest frame
+    #: that arrived in the meantime, against all of them (ns-3: 4 us); 0: at the instant
+    #: it arrives, the first of frames arriving together winning (docs/netsim.md). At most
+    #: the long PLCP preamble (144 us), within which detection has to happen.
+    preamble_window_s: float = Field(0.0, ge=0, le=144e-6)
     noise_dbm: float | None = None
     power_at_range_dbm: float = -82.0  # = preamble_min_dbm: range_m is where detection ends
     #: Beyond the distance where a fade-free frame arrives this far below the noise, its

@@ -27,6 +27,16 @@ Preamble detection and capture (the rule the tests check)
     much stronger than the locked one and detectable: then the node drops the locked frame
     and locks onto the new one. Default: no capture, as ns-3 without a frame-capture model.
 
+    Preamble detection window (``preamble_window_s`` W > 0, ns-3: 4 us): the detection of
+    a locked frame is decided anew whenever another frame arrives less than W after it,
+    as ns-3 decides at the end of the window for the strongest frame that arrived in it,
+    against all of them: the node switches to the new frame if it is stronger and
+    detectable, else it drops the locked frame if that one's SINR is now below
+    ``preamble_detect_sinr_db`` (no reception, so no EIFS: the frames that collide in one
+    slot leave no node decoding, where W = 0 leaves the first of them locked and ending in
+    error). A dropped frame keeps the medium busy until it ends if it made it busy.
+    Frames that end within the window are not taken out of the decision.
+
 CCA
     A frame makes the medium busy at a node until the frame ends if the node detected its
     preamble with power at least ``cca_preamble_dbm`` or if the frame's power alone is at
@@ -157,6 +167,7 @@ class SinrPhy:
         self.capture = (
             None if config.capture_margin_db is None else dbm_to_mw(config.capture_margin_db)
         )
+        self.window_s = config.preamble_window_s
         if isinstance(channel, RicianChannel):
             self.exponent = channel.path_loss_exponent
             self.power_at_range_mw = dbm_to_mw(config.power_at_range_dbm)
@@ -164,8 +175,12 @@ class SinrPhy:
             # any other channel is taken as a unit disk: a fixed power within range
             self.tx_power_mw = dbm_to_mw(cast(UnitDiskChannel, channel).tx_power_dbm)
         self.reach_m = self.search_radius_m(channel, config)
-        if bookkeeping == "auto" and self.s_per_m is not None:
-            bookkeeping = "loop"  # one receiver at a time: the loop is the cheaper form
+        if bookkeeping == "auto" and (self.s_per_m is not None or self.window_s > 0.0):
+            # one receiver at a time: the loop is the cheaper form; the detection window
+            # is written for the loop only
+            bookkeeping = "loop"
+        if bookkeeping == "vector" and self.window_s > 0.0:
+            raise ValueError("the preamble detection window needs the loop bookkeeping")
         if bookkeeping == "auto":
             bookkeeping = (
                 "vector" if self._mean_reached(topology) >= VECTOR_MIN_RECEIVERS else "loop"
@@ -197,6 +212,7 @@ class SinrPhy:
             self.lock_mw = [0.0] * n
             self.lock_thr = [0.0] * n
             self.lock_ok = [False] * n
+            self.lock_at = [0.0] * n  # when the locked frame arrived (s)
             self.tx_until = [-math.inf] * n
             self.cca_until = [-math.inf] * n
         self._serial = 0
@@ -308,6 +324,7 @@ class SinrPhy:
         preamble_min, preamble_sinr = self.preamble_min_mw, self.preamble_sinr
         cca_pd, cca_ed = self.cca_pd_mw, self.cca_ed_mw
         capture = self.capture
+        window, lock_at = self.window_s, self.lock_at
         weak_mw = min(preamble_min, cca_ed)  # below both: cannot lock, cannot turn busy
         busy: list[int] = []
         lockers = sig.lockers
@@ -336,17 +353,32 @@ class SinrPhy:
                 # a frame being decoded fails once its SINR drops below its threshold
                 if lock_ok[r] and held < lock_thr[r] * (noise + total - held):
                     lock_ok[r] = False
-                # capture: a detectable frame stronger by the margin replaces the lock
-                new_lock = (
-                    capture is not None
-                    and pr >= capture * held
-                    and pr >= preamble_min
-                    and pr >= preamble_sinr * (noise + total - pr)
-                )
-                if new_lock and lock_ok[r]:
-                    self.lost += 1
+                if t < lock_at[r] + window:
+                    # within the locked frame's detection window: the stronger one if it is
+                    # detectable, else the locked one only while it still is
+                    new_lock = (
+                        pr > held
+                        and pr >= preamble_min
+                        and pr >= preamble_sinr * (noise + total - pr)
+                    )
+                    if new_lock:
+                        self.lost += 1
+                    elif held < preamble_sinr * (noise + total - held):
+                        lock[r] = -1
+                        self.lost += 1
+                else:
+                    # capture: a detectable frame stronger by the margin replaces the lock
+                    new_lock = (
+                        capture is not None
+                        and pr >= capture * held
+                        and pr >= preamble_min
+                        and pr >= preamble_sinr * (noise + total - pr)
+                    )
+                    if new_lock and lock_ok[r]:
+                        self.lost += 1
             if new_lock:
                 lock[r] = serial
+                lock_at[r] = t
                 lock_mw[r] = pr
                 lock_thr[r] = thr
                 lock_ok[r] = pr >= thr * (noise + total - pr)
