@@ -48,16 +48,24 @@ Half duplex
     A node that starts to transmit abandons the frame it was decoding; a transmitting node
     locks onto nothing (the frames still add to its interference sum).
 
-Bookkeeping (cost only; both give the same bits)
+Bookkeeping (cost only; all three give the same bits)
     A frame's start and end update every receiver's state with the same operations in the
-    same order, either vectorised over the receivers (numpy arrays) or in one plain-Python
-    pass (lists). A numpy call costs about 1 us whatever its size, so the vectorised form
-    (some 80 calls per frame) pays off only for many receivers: the unit disk reaches only
-    the nodes within range (about ten at 125 nodes in 2000 m x 1500 m); the Rician channel
-    counts powers down to the interference floor (about 1.3 km: ~117 of those 125 nodes,
-    most of them only adding interference, which the loop does cheaply). The default
-    ``"auto"`` picks the vectorised form when a node reaches at least
-    :data:`VECTOR_MIN_RECEIVERS` others on average at t = 0.
+    same order, either vectorised over the receivers (numpy arrays), or in one plain-Python
+    pass (lists), or, on the Rician channel, "hybrid": the power sums and frame counts of
+    all receivers vectorised, the lock and CCA rules in Python at the few receivers they can
+    change (those decoding, and those getting the frame at least at the preamble minimum or
+    the energy-detection threshold). A numpy call costs about 0.2-1 us whatever its size,
+    so the vectorised form (some 80 calls per frame) pays off only for many receivers: the
+    unit disk reaches only the nodes within range (about ten at 125 nodes in 2000 m x
+    1500 m), all of them getting the frame strongly. The Rician channel counts powers down
+    to the interference floor (about 1.3 km: ~117 of those 125 nodes), most of them only
+    adding interference: the loop does each of those in a few bytecodes, the hybrid does
+    them all in some 25 numpy calls and leaves the ~20 others (at 100 nodes) to Python.
+    The default ``"auto"`` picks, from the mean number of nodes a node reaches at t = 0,
+    the vectorised form on the unit disk from :data:`VECTOR_MIN_RECEIVERS` on and the
+    hybrid on the Rician channel from :data:`HYBRID_MIN_RECEIVERS` on, else the loop.
+    The compensated sums of the array forms use :func:`_rounding_error`, which gives the
+    scalar code's bits without its branch.
 """
 
 from __future__ import annotations
@@ -73,16 +81,22 @@ from ugvnet.netsim.config import DSSS_RATES_BPS, PhyConfig
 from ugvnet.netsim.topology import PositionTable
 
 #: How the per-receiver bookkeeping of a frame runs (:class:`SinrPhy`).
-Bookkeeping = Literal["auto", "loop", "vector"]
+Bookkeeping = Literal["auto", "loop", "vector", "hybrid"]
 
-#: With ``bookkeeping="auto"`` the vectorised bookkeeping is used from this many nodes
-#: reached per frame on (mean at t = 0); below it the plain-Python loop is cheaper
+#: With ``bookkeeping="auto"`` on the unit disk the vectorised bookkeeping is used from this
+#: many nodes reached per frame on (mean at t = 0); below it the plain-Python loop is cheaper
 #: (``python benchmarks/bench_netsim.py --bookkeeping``: with every receiver decoding, the
-#: two cost the same per frame at about 90-100 receivers; in whole Rician runs (30 s,
-#: ``aodv``), where most receivers only add interference and leave the loop early, the
-#: loop is faster at ~117 nodes reached per frame, the two cost the same at ~187 and the
-#: vectorised form is 1.2x faster at ~280).
+#: two cost the same per frame at about 90-100 receivers).
 VECTOR_MIN_RECEIVERS = 150
+
+#: With ``bookkeeping="auto"`` on the Rician channel the hybrid bookkeeping is used from this
+#: many nodes reached per frame on (mean at t = 0), the loop below. Replaying the PHY calls
+#: of whole ``dcf`` runs (Rician, ``aodv``, 20 s) under each, per frame: 50 nodes (~41
+#: reached) loop 27 us, hybrid 33 us; 75 (~63) 35 / 37; 100 (~85) 44 / 41 (``locpred``);
+#: 125 (~105) 51 / 45; 200 (~162) 71 / 55; 300 (~241) 127 / 92 (vectorised 99); 500
+#: (~401) 165 / 101 (vectorised 99): on this channel the hybrid is never clearly beaten by
+#: the vectorised form, so ``"auto"`` does not pick that one here.
+HYBRID_MIN_RECEIVERS = 75
 
 #: A per-node bookkeeping array: a numpy array (vectorised bookkeeping) or a list (loop).
 PerNode = Any
@@ -107,9 +121,10 @@ class Signal:
 
     ``receivers`` are the nodes it reaches (increasing order), ``power_mw`` their received
     powers (mW, same order): lists under the loop bookkeeping, arrays under the vectorised
-    one (:class:`SinrPhy`); ``info`` is the MAC's description of the frame (opaque here);
-    ``lockers`` the receivers that locked onto it when it started (increasing order; loop
-    bookkeeping only), the only nodes that can still be decoding it when it ends. With
+    and hybrid ones (:class:`SinrPhy`); ``info`` is the MAC's description of the frame
+    (opaque here); ``lockers`` the receivers that locked onto it when it started (increasing
+    order; loop and hybrid bookkeeping), the only nodes that can still be decoding it when
+    it ends. With
     propagation delay (:meth:`SinrPhy.start_delayed`) ``receivers`` are in order of
     arrival instead, lists.
     """
@@ -123,6 +138,18 @@ class Signal:
     power_mw: list[float] | np.ndarray
     info: object
     lockers: list[int] = field(default_factory=list)
+
+
+def _rounding_error(a: np.ndarray, b: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """The rounding error ``(a + b) - s`` of each ``s = a + b`` (exact; Knuth's TwoSum).
+
+    Bit for bit what :meth:`SinrPhy._add_power` adds to the compensation: its two branches
+    (Dekker's Fast2Sum, the larger magnitude first) also give the exact error, which is
+    representable, so the three agree; and where the sum is exact all three give +0.0
+    (tests/netsim/test_sinr_bookkeeping.py checks this on edge cases). Five array
+    operations instead of a branch per element."""
+    b_part = s - a
+    return (a - (s - b_part)) + (b - b_part)
 
 
 class SinrPhy:
@@ -163,15 +190,23 @@ class SinrPhy:
         else:
             # any other channel is taken as a unit disk: a fixed power within range
             self.tx_power_mw = dbm_to_mw(cast(UnitDiskChannel, channel).tx_power_dbm)
+        #: below both the preamble minimum and energy detection a frame can neither lock a
+        #: free node nor turn it busy (mW)
+        self.weak_mw = min(self.preamble_min_mw, self.cca_ed_mw)
         self.reach_m = self.search_radius_m(channel, config)
         if bookkeeping == "auto" and self.s_per_m is not None:
             bookkeeping = "loop"  # one receiver at a time: the loop is the cheaper form
         if bookkeeping == "auto":
-            bookkeeping = (
-                "vector" if self._mean_reached(topology) >= VECTOR_MIN_RECEIVERS else "loop"
-            )
+            reached = self._mean_reached(topology)
+            if self.rician:
+                bookkeeping = "hybrid" if reached >= HYBRID_MIN_RECEIVERS else "loop"
+            else:
+                bookkeeping = "vector" if reached >= VECTOR_MIN_RECEIVERS else "loop"
+        if bookkeeping == "hybrid" and not self.rician:
+            raise ValueError("the hybrid bookkeeping is for the Rician channel only")
         self.bookkeeping = bookkeeping
         self.vectorised = bookkeeping == "vector"
+        self.hybrid = bookkeeping == "hybrid"
         # per node: summed incoming power (mW), kept with Neumaier compensation because a
         # frame leaving the air is subtracted: a strong near frame would otherwise leave a
         # rounding residue larger than the noise floor (a few 1e-4 dB of error) behind it;
@@ -189,6 +224,19 @@ class SinrPhy:
             self.lock_ok: PerNode = np.zeros(n, dtype=bool)
             self.tx_until: PerNode = np.full(n, -np.inf)
             self.cca_until: PerNode = np.full(n, -np.inf)
+        elif self.hybrid:
+            # what every receiver of a frame updates (power sums, frame counts) and what
+            # picks the few receivers that need more (whether a node is decoding) as arrays;
+            # what only those few read and write, as lists (read one entry at a time)
+            self.power_mw = np.zeros(n)
+            self.power_comp_mw = np.zeros(n)
+            self.n_signals = np.zeros(n, dtype=np.int64)
+            self.lock = np.full(n, -1, dtype=np.int64)
+            self.lock_mw = [0.0] * n
+            self.lock_thr = [0.0] * n
+            self.lock_ok = [False] * n
+            self.tx_until = [-math.inf] * n
+            self.cca_until = [-math.inf] * n
         else:
             self.power_mw = [0.0] * n
             self.power_comp_mw = [0.0] * n
@@ -235,7 +283,10 @@ class SinrPhy:
         if self.rician:
             p = self._rician_power_mw(dist)  # (``in_reach`` returns a new array)
         self._sender_starts(sender, t_end)
-        if self.vectorised:
+        if self.hybrid:
+            sig = Signal(self._serial, sender, t, t_end, rate_bps, rx, p, info)
+            busy = self._arrive_hybrid(sig, rx, cast(np.ndarray, p)) if rx.size else []
+        elif self.vectorised:
             if p is None:
                 p = np.full(rx.size, self.tx_power_mw)
             sig = Signal(self._serial, sender, t, t_end, rate_bps, rx, p, info)
@@ -396,6 +447,89 @@ class SinrPhy:
             self.cca_until[busy_rx] = np.maximum(self.cca_until[busy_rx], sig.t_end)
         return busy_rx.tolist()
 
+    def _arrive_hybrid(self, sig: Signal, rx: np.ndarray, p: np.ndarray) -> list[int]:
+        """:meth:`_arrive_loop` at receivers ``rx`` (powers ``p``, mW; Rician channel): the
+        power sums and frame counts of all of them vectorised, then the lock and CCA rules
+        in Python at the few that can lock onto the frame, turn busy or lose their lock
+        (those decoding, and those getting the frame at least at the preamble minimum or
+        the energy-detection threshold), in the order of ``rx``."""
+        power_mw, power_comp_mw = self.power_mw, self.power_comp_mw
+        old = power_mw[rx]
+        new = old + p
+        comp = power_comp_mw[rx]
+        comp += _rounding_error(old, p, new)
+        power_mw[rx] = new
+        power_comp_mw[rx] = comp
+        self.n_signals[rx] += 1
+        pick = p >= self.weak_mw
+        pick |= self.lock[rx] >= 0
+        receivers = rx[pick].tolist()
+        if not receivers:
+            return []
+        new += comp  # the totals
+        return self._lock_and_cca(
+            sig, receivers, p[pick].tolist(), new[pick].tolist(), sig.t_start, sig.t_end
+        )
+
+    def _lock_and_cca(
+        self,
+        sig: Signal,
+        receivers: list[int],
+        powers: list[float],
+        totals: list[float],
+        t: float,
+        t_end: float,
+    ) -> list[int]:
+        """The lock and CCA rules of :meth:`_arrive_loop` at ``receivers`` (the frame's
+        powers ``powers`` and their summed powers ``totals`` including it, mW), which the
+        frame reaches at ``t`` and leaves at ``t_end`` (s); returns those whose medium turns
+        busy (in the order given)."""
+        serial = sig.serial
+        lock, lock_mw, lock_thr, lock_ok = self.lock, self.lock_mw, self.lock_thr, self.lock_ok
+        tx_until, cca_until = self.tx_until, self.cca_until
+        noise = self.noise_mw
+        thr = self.threshold[sig.rate_bps]
+        preamble_min, preamble_sinr = self.preamble_min_mw, self.preamble_sinr
+        cca_pd, cca_ed = self.cca_pd_mw, self.cca_ed_mw
+        capture = self.capture
+        busy: list[int] = []
+        lockers = sig.lockers
+        for r, pr, total in zip(receivers, powers, totals, strict=True):
+            if lock[r] < 0:
+                new_lock = (
+                    tx_until[r] <= t
+                    and pr >= preamble_min
+                    and pr >= preamble_sinr * (noise + total - pr)
+                )
+            else:
+                held = lock_mw[r]
+                # a frame being decoded fails once its SINR drops below its threshold
+                if lock_ok[r] and held < lock_thr[r] * (noise + total - held):
+                    lock_ok[r] = False
+                # capture: a detectable frame stronger by the margin replaces the lock
+                new_lock = (
+                    capture is not None
+                    and pr >= capture * held
+                    and pr >= preamble_min
+                    and pr >= preamble_sinr * (noise + total - pr)
+                )
+                if new_lock and lock_ok[r]:
+                    self.lost += 1
+            if new_lock:
+                lock[r] = serial
+                lock_mw[r] = pr
+                lock_thr[r] = thr
+                lock_ok[r] = pr >= thr * (noise + total - pr)
+                lockers.append(r)
+                if pr < cca_pd and pr < cca_ed:
+                    continue  # CCA by preamble detection: busy from cca_pd on
+            elif pr < cca_ed:
+                continue  # CCA by energy detection only
+            if cca_until[r] < t_end:
+                cca_until[r] = t_end
+            busy.append(r)
+        return busy
+
     def _add_power(self, r: int, delta_mw: float) -> float:
         """Add ``delta_mw`` to node ``r``'s power sum (Neumaier's compensated summation);
         return its new total (mW)."""
@@ -413,10 +547,7 @@ class SinrPhy:
         """:meth:`_add_power` for nodes ``rx`` at once."""
         old = self.power_mw[rx]
         new = old + delta_mw
-        lost = np.where(
-            np.abs(old) >= np.abs(delta_mw), (old - new) + delta_mw, (delta_mw - new) + old
-        )
-        comp = self.power_comp_mw[rx] + lost
+        comp = self.power_comp_mw[rx] + _rounding_error(old, delta_mw, new)
         self.power_mw[rx] = new
         self.power_comp_mw[rx] = comp
         return new + comp
@@ -426,7 +557,9 @@ class SinrPhy:
         """The frame ``sig`` leaves the air: ``(decoded, errored)`` nodes in increasing
         order — nodes that decoded it, and nodes that had locked onto it and lost it to
         interference."""
-        if self.vectorised:
+        if self.hybrid:
+            decoded, errored = self._leave_hybrid(sig)
+        elif self.vectorised:
             decoded, errored = self._leave_vector(sig)
         else:
             decoded, errored = self._leave_loop(sig, sig.receivers, sig.power_mw, sig.lockers)
@@ -494,6 +627,40 @@ class SinrPhy:
         errored = rx[mine & ~ok]
         self.lock[rx[mine]] = -1
         return decoded.tolist(), errored.tolist()
+
+    def _leave_hybrid(self, sig: Signal) -> tuple[list[int], list[int]]:
+        """:meth:`_leave_loop` with the power sums and frame counts vectorised (Rician
+        channel; the lockers, a few, in Python)."""
+        rx = cast(np.ndarray, sig.receivers)
+        if rx.size == 0:
+            return [], []
+        n_signals, power_mw, power_comp_mw = self.n_signals, self.power_mw, self.power_comp_mw
+        left = n_signals[rx]
+        left -= 1
+        n_signals[rx] = left
+        minus_p = -cast(np.ndarray, sig.power_mw)
+        old = power_mw[rx]
+        new = old + minus_p
+        comp = power_comp_mw[rx]
+        comp += _rounding_error(old, minus_p, new)
+        silent = left == 0
+        # a node with no frame left hears nothing: clear what rounding left
+        new[silent] = 0.0
+        comp[silent] = 0.0
+        power_mw[rx] = new
+        power_comp_mw[rx] = comp
+        decoded: list[int] = []
+        errored: list[int] = []
+        serial = sig.serial
+        lock, lock_ok = self.lock, self.lock_ok
+        for r in sig.lockers:
+            if lock[r] == serial:
+                lock[r] = -1
+                if lock_ok[r]:
+                    decoded.append(r)
+                else:
+                    errored.append(r)
+        return decoded, errored
 
     # ------------------------------------------------------------------ propagation delay
     def start_delayed(
