@@ -13,7 +13,7 @@ machine is shared: wall times are noisy, CPU times less so.
     python benchmarks/bench_netsim.py --scaling         # whole AODV runs, N = 100 ... 2000
     python benchmarks/bench_netsim.py --search-scaling  # neighbour search alone, N up to 3200
     python benchmarks/bench_netsim.py --macs [--nodes 50 125] [--channel rician] [--calls]
-    python benchmarks/bench_netsim.py --bookkeeping  # SINR PHY: loop vs vectorised per frame
+    python benchmarks/bench_netsim.py --bookkeeping  # SINR PHY: loop, hybrid, vectorised
     python benchmarks/bench_netsim.py --protocols [--nodes 100] [--mac dcf] [--calls]  # vs aodv
     python benchmarks/bench_netsim.py --digests     # result digests, to compare two trees
 
@@ -42,10 +42,13 @@ interference from nodes up to about 1.3 km away). ``--calls`` adds each MAC's Py
 function calls (one more run under ``cProfile``, as for ``--protocols``) and their ratio
 to ``ideal``'s.
 
-``--bookkeeping`` times the SINR PHY's two bookkeepings (:class:`~ugvnet.netsim.phy.sinr.SinrPhy`)
-per frame as the number of nodes a frame reaches grows, every receiver decoding, then whole
-``dcf`` runs on the Rician channel under each (``--protocol``, ``--nodes``; where
-``VECTOR_MIN_RECEIVERS`` comes from).
+``--bookkeeping`` times the SINR PHY's loop and vectorised bookkeepings
+(:class:`~ugvnet.netsim.phy.sinr.SinrPhy`) per frame as the number of nodes a frame reaches
+grows, every receiver decoding (where ``VECTOR_MIN_RECEIVERS`` comes from), then whole
+``dcf`` runs on the Rician channel under the loop, hybrid and vectorised bookkeeping
+(``--protocol``, ``--nodes``, ``--duration``, ``--repeat``; identical results checked):
+each one's CPU time, and the PHY's CPU per frame with one run's PHY calls replayed under
+each (where ``HYBRID_MIN_RECEIVERS`` comes from).
 
 ``--scaling`` runs whole AODV simulations at constant density (100 nodes per 3 km², the
 2000 m x 1500 m area grown with N at the same aspect, one CBR flow per 100 nodes, RWP at
@@ -67,6 +70,8 @@ quadratically without.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import copy
 import cProfile
 import hashlib
 import json
@@ -74,6 +79,7 @@ import math
 import pstats
 import tempfile
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -284,30 +290,117 @@ def bookkeeping_costs(sizes: list[int], frames: int = 2000, repeat: int = 5) -> 
         print(f"{k:9d} {cost['loop']:8.1f} {cost['vector']:9.1f}")
 
 
+@contextlib.contextmanager
+def forced_bookkeeping(form: str) -> Iterator[None]:
+    """Every :class:`~ugvnet.netsim.phy.sinr.SinrPhy` built inside uses bookkeeping ``form``."""
+    from ugvnet.netsim.phy import sinr
+
+    init = sinr.SinrPhy.__init__
+
+    def forced(self, *args, **kwargs):
+        init(self, *args, **kwargs, bookkeeping=form)
+
+    sinr.SinrPhy.__init__ = forced  # type: ignore[method-assign]
+    try:
+        yield
+    finally:
+        sinr.SinrPhy.__init__ = init  # type: ignore[method-assign]
+
+
+def recorded_phy_calls(cfg: SimulationConfig) -> tuple[dict, list[tuple]]:
+    """One run of ``cfg``: what its PHY was built from (the generator as it was then) and
+    its ``start`` (sender, t, t_end, rate, serial) and ``end`` (serial,) calls, in order."""
+    from ugvnet.netsim.phy import sinr
+
+    init, start, end = sinr.SinrPhy.__init__, sinr.SinrPhy.start, sinr.SinrPhy.end
+    made: dict = {}
+    calls: list[tuple] = []
+
+    def recorded_init(self, topology, channel, config, rng, *args, **kwargs):
+        made.update(topology=topology, channel=channel, config=config, rng=copy.deepcopy(rng))
+        init(self, topology, channel, config, rng, *args, **kwargs)
+
+    def recorded_start(self, sender, t, t_end, rate_bps, info):
+        sig, busy = start(self, sender, t, t_end, rate_bps, info)
+        calls.append((sender, t, t_end, rate_bps, sig.serial))
+        return sig, busy
+
+    def recorded_end(self, sig):
+        calls.append((sig.serial,))
+        return end(self, sig)
+
+    sinr.SinrPhy.__init__ = recorded_init  # type: ignore[method-assign]
+    sinr.SinrPhy.start, sinr.SinrPhy.end = recorded_start, recorded_end  # type: ignore[method-assign]
+    try:
+        simulate(cfg)
+    finally:
+        sinr.SinrPhy.__init__, sinr.SinrPhy.start, sinr.SinrPhy.end = init, start, end  # type: ignore[method-assign]
+    return made, calls
+
+
+def replayed_us_per_frame(made: dict, calls: list[tuple], form: str) -> float:
+    """CPU us per frame of the PHY alone: ``calls`` replayed on a fresh PHY under ``form``."""
+    from ugvnet.netsim.phy.sinr import SinrPhy
+
+    phy = SinrPhy(
+        made["topology"], made["channel"], made["config"], copy.deepcopy(made["rng"]), form
+    )
+    on_air = {}
+    cpu0 = time.process_time()
+    for c in calls:
+        if len(c) > 1:
+            on_air[c[4]] = phy.start(c[0], c[1], c[2], c[3], None)[0]
+        else:
+            phy.end(on_air.pop(c[0]))
+    return (time.process_time() - cpu0) / max(1, len(calls) // 2) * 1e6
+
+
 def bookkeeping_runs(
     sizes: list[int], duration_s: float, repeat: int, protocol: str, channel: str = "rician"
 ) -> None:
-    """Whole ``dcf`` runs under each bookkeeping (the same results, checked): on the
-    Rician channel most receivers of a frame only add interference, which the loop does
-    cheaply, so its crossover lies higher than :func:`bookkeeping_costs` shows."""
-    from ugvnet.netsim.phy import sinr
+    """Whole ``dcf`` runs under each bookkeeping (the same results, checked; CPU s, best of
+    ``repeat``), and the PHY's own cost per frame: one run's ``start``/``end`` calls
+    replayed on a fresh PHY under each bookkeeping (best of ``repeat``, alternating). On
+    the Rician channel most receivers of a frame only add interference, which the loop does
+    cheaply, so its crossover with the array forms lies higher than
+    :func:`bookkeeping_costs` shows. ``reached``: the mean number of nodes a node reaches
+    at t = 0, which ``bookkeeping="auto"`` compares with its thresholds; ``auto``: its
+    choice."""
+    from ugvnet.netsim.phy.sinr import SinrPhy
 
-    print(f"{'nodes':>5} {'protocol':>11} {'loop cpu s':>10} {'vector cpu s':>12}")
-    auto = sinr.VECTOR_MIN_RECEIVERS
-    try:
-        for nodes in sizes:
-            raw = scenario(nodes, duration_s, 1, "dcf", protocol).model_dump()
-            raw["channel"]["model"] = channel
-            cfg = config_from_dict(raw)
-            cpu, kept = {}, []
-            for name, threshold in (("loop", math.inf), ("vector", 0)):
-                sinr.VECTOR_MIN_RECEIVERS = threshold  # what bookkeeping="auto" compares with
-                metrics, _wall, cpu[name] = timed(cfg, "auto", repeat)
-                kept.append({k: v for k, v in metrics.items() if k not in VOLATILE})
-            assert kept[0] == kept[1], "the bookkeepings disagree"
-            print(f"{nodes:5d} {protocol:>11} {cpu['loop']:10.2f} {cpu['vector']:12.2f}")
-    finally:
-        sinr.VECTOR_MIN_RECEIVERS = auto
+    forms = ["loop", "hybrid", "vector"] if channel == "rician" else ["loop", "vector"]
+    print(
+        f"{'nodes':>5} {'protocol':>11} {'reached':>7} {'frames':>6} "
+        + " ".join(f"{f + ' cpu s':>12}" for f in forms)
+        + " "
+        + " ".join(f"{f + ' us/frame':>15}" for f in forms)
+        + f" {'auto':>6}"
+    )
+    for nodes in sizes:
+        raw = scenario(nodes, duration_s, 1, "dcf", protocol).model_dump()
+        raw["channel"]["model"] = channel
+        cfg = config_from_dict(raw)
+        cpu, kept = {}, []
+        for form in forms:
+            with forced_bookkeeping(form):
+                metrics, _wall, cpu[form] = timed(cfg, "auto", repeat)
+            kept.append({k: v for k, v in metrics.items() if k not in VOLATILE})
+        assert all(k == kept[0] for k in kept), "the bookkeepings disagree"
+        made, calls = recorded_phy_calls(cfg)
+        per_frame = {form: math.inf for form in forms}
+        for _ in range(repeat):
+            for form in forms:
+                per_frame[form] = min(per_frame[form], replayed_us_per_frame(made, calls, form))
+        auto = SinrPhy(made["topology"], made["channel"], made["config"], np.random.default_rng(0))
+        print(
+            f"{nodes:5d} {protocol:>11} {auto._mean_reached(made['topology']):7.1f} "
+            f"{len(calls) // 2:6d} "
+            + " ".join(f"{cpu[f]:12.2f}" for f in forms)
+            + " "
+            + " ".join(f"{per_frame[f]:15.1f}" for f in forms)
+            + f" {auto.bookkeeping:>6}",
+            flush=True,
+        )
 
 
 def python_calls(cfg: SimulationConfig) -> int:
@@ -395,7 +488,7 @@ def main() -> None:
         "--channel", default="unit-disk", help="channel model of --macs and --digests"
     )
     parser.add_argument(
-        "--bookkeeping", action="store_true", help="SINR PHY: loop vs vectorised, per frame"
+        "--bookkeeping", action="store_true", help="SINR PHY: loop, hybrid, vectorised"
     )
     parser.add_argument("--protocols", action="store_true", help="cost of each protocol vs aodv")
     parser.add_argument(

@@ -59,8 +59,10 @@ Bookkeeping (cost only; all three give the same bits)
     unit disk reaches only the nodes within range (about ten at 125 nodes in 2000 m x
     1500 m), all of them getting the frame strongly. The Rician channel counts powers down
     to the interference floor (about 1.3 km: ~117 of those 125 nodes), most of them only
-    adding interference: the loop does each of those in a few bytecodes, the hybrid does
-    them all in some 25 numpy calls and leaves the ~20 others (at 100 nodes) to Python.
+    adding interference: the loop does each of those in a few dozen bytecodes, the hybrid
+    does them all in about 25 numpy calls at the frame's start and 20 at its end, and
+    leaves the ~20 others (at 100 nodes: ~12 decoding, ~9 getting the frame strongly) to
+    Python.
     The default ``"auto"`` picks, from the mean number of nodes a node reaches at t = 0,
     the vectorised form on the unit disk from :data:`VECTOR_MIN_RECEIVERS` on and the
     hybrid on the Rician channel from :data:`HYBRID_MIN_RECEIVERS` on, else the loop.
@@ -90,15 +92,17 @@ Bookkeeping = Literal["auto", "loop", "vector", "hybrid"]
 VECTOR_MIN_RECEIVERS = 150
 
 #: With ``bookkeeping="auto"`` on the Rician channel the hybrid bookkeeping is used from this
-#: many nodes reached per frame on (mean at t = 0), the loop below. Replaying the PHY calls
-#: of whole ``dcf`` runs (Rician, ``aodv``, 20 s) under each, per frame: 50 nodes (~41
-#: reached) loop 27 us, hybrid 33 us; 75 (~63) 35 / 37; 100 (~85) 44 / 41 (``locpred``);
-#: 125 (~105) 51 / 45; 200 (~162) 71 / 55; 300 (~241) 127 / 92 (vectorised 99); 500
-#: (~401) 165 / 101 (vectorised 99): on this channel the hybrid is never clearly beaten by
-#: the vectorised form, so ``"auto"`` does not pick that one here.
+#: many nodes reached per frame on (mean at t = 0), the loop below. The PHY's CPU per frame,
+#: a whole run's calls replayed under each (``python benchmarks/bench_netsim.py
+#: --bookkeeping --nodes 50 75 100 125 200 --duration 20 --repeat 2``, Rician, ``aodv``),
+#: loop / hybrid / vectorised: 50 nodes (~40 reached) 33 / 41 / 58 us; 75 (~60) 42 / 45 /
+#: 58; 100 (~79) 53 / 49 / 79; 125 (~98) 55 / 49 / 68; 200 (~165) 77 / 57 / 68. The
+#: vectorised form, which also runs the lock and CCA rules at every receiver, costs more
+#: than the hybrid at each of these, so ``"auto"`` does not pick it on this channel.
 HYBRID_MIN_RECEIVERS = 75
 
-#: A per-node bookkeeping array: a numpy array (vectorised bookkeeping) or a list (loop).
+#: A per-node bookkeeping array: a numpy array (vectorised bookkeeping; some under the
+#: hybrid one) or a list (loop).
 PerNode = Any
 
 #: Thermal noise over the 22 MHz DSSS channel with a 7 dB noise figure, dBm (ns-3 default).
@@ -483,7 +487,8 @@ class SinrPhy:
         """The lock and CCA rules of :meth:`_arrive_loop` at ``receivers`` (the frame's
         powers ``powers`` and their summed powers ``totals`` including it, mW), which the
         frame reaches at ``t`` and leaves at ``t_end`` (s); returns those whose medium turns
-        busy (in the order given)."""
+        busy (in the order given). The loop keeps its copy of these lines inline (no call
+        per receiver); tests/netsim/test_sinr_bookkeeping.py checks that the two agree."""
         serial = sig.serial
         lock, lock_mw, lock_thr, lock_ok = self.lock, self.lock_mw, self.lock_thr, self.lock_ok
         tx_until, cca_until = self.tx_until, self.cca_until
@@ -578,10 +583,8 @@ class SinrPhy:
         those that lost it."""
         # _add_power(r, -pr) inline: with delta = -pr, ``abs(old) >= abs(delta)`` is
         # ``old >= pr or -old >= pr`` (pr > 0)
-        decoded: list[int] = []
-        errored: list[int] = []
         power_mw, power_comp_mw = self.power_mw, self.power_comp_mw
-        n_signals, lock, lock_ok = self.n_signals, self.lock, self.lock_ok
+        n_signals = self.n_signals
         for r, pr in zip(receivers, powers, strict=True):
             left = n_signals[r] - 1
             n_signals[r] = left
@@ -597,8 +600,16 @@ class SinrPhy:
                 else:
                     power_comp_mw[r] += (-pr - new) + old
                 power_mw[r] = new
+        return self._release(sig, lockers)
+
+    def _release(self, sig: Signal, lockers: list[int] | np.ndarray) -> tuple[list[int], list[int]]:
+        """The frame ``sig`` ends: of ``lockers``, those still decoding it stop, split into
+        those that decoded it and those that lost it (in the order given)."""
         # only a node that locked onto the frame at its start can be decoding it now (it may
         # have dropped it since: half duplex, capture)
+        decoded: list[int] = []
+        errored: list[int] = []
+        lock, lock_ok = self.lock, self.lock_ok
         serial = sig.serial
         for r in lockers:
             if lock[r] == serial:
@@ -649,18 +660,7 @@ class SinrPhy:
         comp[silent] = 0.0
         power_mw[rx] = new
         power_comp_mw[rx] = comp
-        decoded: list[int] = []
-        errored: list[int] = []
-        serial = sig.serial
-        lock, lock_ok = self.lock, self.lock_ok
-        for r in sig.lockers:
-            if lock[r] == serial:
-                lock[r] = -1
-                if lock_ok[r]:
-                    decoded.append(r)
-                else:
-                    errored.append(r)
-        return decoded, errored
+        return self._release(sig, sig.lockers)
 
     # ------------------------------------------------------------------ propagation delay
     def start_delayed(
