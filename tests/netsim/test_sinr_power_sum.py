@@ -27,7 +27,7 @@ def _phy(positions, bookkeeping):
     return SinrPhy(topo, channel, config, np.random.default_rng(7), bookkeeping)
 
 
-@pytest.mark.parametrize("bookkeeping", ["loop", "vector"])
+@pytest.mark.parametrize("bookkeeping", ["loop", "vector", "hybrid"])
 def test_a_strong_frame_leaving_leaves_no_residue_in_the_interference_sum(bookkeeping) -> None:
     # node 0 listens; node 1 sits 3 cm away (tens of dB above everything else), the other
     # senders are a few hundred metres away, near the noise floor

@@ -363,7 +363,7 @@ class SinrPhy:
         preamble_min, preamble_sinr = self.preamble_min_mw, self.preamble_sinr
         cca_pd, cca_ed = self.cca_pd_mw, self.cca_ed_mw
         capture = self.capture
-        weak_mw = min(preamble_min, cca_ed)  # below both: cannot lock, cannot turn busy
+        weak_mw = self.weak_mw  # below both: cannot lock, cannot turn busy
         busy: list[int] = []
         lockers = sig.lockers
         for r, pr in zip(receivers, powers, strict=True):
