@@ -12,7 +12,7 @@ import pytest
 from pydantic import ValidationError
 
 from ugvnet.cli.app import main
-from ugvnet.routing.aodv.messages import Rerr, Rrep, Rreq, decode, encode, make_hello
+from ugvnet.routing.aodv.messages import Rerr, Rrep, RrepAck, Rreq, decode, encode, make_hello
 from ugvnet.routing.aodv.params import AodvParams
 from ugvnet.routing.aodv.router import AodvRouter
 from ugvnet.routing.base import (
@@ -146,10 +146,13 @@ def test_a_route_learnt_after_the_purge_survives_failures() -> None:
     assert r.routes.valid(9, 2.9).next_hop == 1
 
 
-@pytest.mark.parametrize(("scope", "expires_s"), [("any", 3.5), ("neighbour-list", 2.5)])
-def test_only_the_rfc_table_is_extended_by_an_rrep(scope, expires_s) -> None:
+@pytest.mark.parametrize(("scope", "expires_s"), [("any", 3.5), ("neighbour-list", 4.5)])
+def test_an_rrep_extends_the_rfc_table_and_ns3s_list_differently(scope, expires_s) -> None:
     """§6.9 (ugvnet): any packet from a known neighbour refreshes it for the Hello
-    lifetime. ns-3's ``RecvReply`` does not call ``Neighbors::Update``."""
+    lifetime (1.5 + 2 s). ns-3's ``RecvReply`` does not call ``Neighbors::Update``, but the
+    RREP is a unicast datagram for this node, and ``RouteInput``'s local delivery lists the
+    next hop of the valid route to its IP source (the Hello's one-hop route to 1) for
+    ACTIVE_ROUTE_TIMEOUT: 1.5 + 3 s."""
     r = AodvRouter(0, AodvParams(link_failure_scope=scope))
     rx(r, 0.5, make_hello(1, seq=1, lifetime_ms=2000), sender=1)
     rx(r, 1.5, Rrep(dest=9, dest_seq=1, orig=0, lifetime_ms=6000, hop_count=1), sender=1)
@@ -157,20 +160,82 @@ def test_only_the_rfc_table_is_extended_by_an_rrep(scope, expires_s) -> None:
 
 
 def test_first_rreq_lists_its_sender_but_a_duplicate_does_not() -> None:
-    """``RecvRequest`` calls ``m_nb.Update`` after its duplicate check."""
+    """``RecvRequest`` calls ``m_nb.Update`` (ALLOWED_HELLO_LOSS * HELLO_INTERVAL, 2 s)
+    after its duplicate check."""
     first = AodvRouter(2, NS3_LIST)
     rreq = Rreq(1, 9, 0, 0, 1, hop_count=0, unknown_seq=True)
     rx(first, 0.0, rreq, sender=1, ttl=5)  # first copy, from 1
-    rx(first, 0.1, Rrep(dest=9, dest_seq=1, orig=2, lifetime_ms=6000, hop_count=1), sender=1)
-    first.handle(0.2, LinkFailure(1, payload=b"\x00"))
-    assert first.routes.valid(9, 0.2) is None
+    assert first.neighbour_table.expires_at(1) == pytest.approx(2.0)
 
     dup = AodvRouter(2, NS3_LIST)
     rx(dup, 0.0, rreq, sender=3, ttl=5)  # first copy from 3; the copy from 1 is a duplicate
     rx(dup, 0.01, rreq, sender=1, ttl=5)
-    rx(dup, 0.1, Rrep(dest=9, dest_seq=1, orig=2, lifetime_ms=6000, hop_count=1), sender=1)
-    dup.handle(0.2, LinkFailure(1, payload=b"\x00"))
-    assert dup.routes.valid(9, 0.2).next_hop == 1
+    assert 1 not in dup.neighbour_table and 3 in dup.neighbour_table
+
+
+def route_via_1_after_a_duplicate_rreq(params):
+    """Node 0 hears an RREQ first from 3, then its duplicate from 1 (no listing, but §6.5
+    or ns-3's ``UpdateRouteToNeighbor`` leaves a valid one-hop route to 1), then an RREP
+    forwarded by 1 makes the route to 9 go through 1."""
+    r = AodvRouter(0, params)
+    rreq = Rreq(1, 8, 0, 5, 1, hop_count=1, unknown_seq=True)
+    rx(r, 0.0, rreq, sender=3, ttl=5)
+    rx(r, 0.01, rreq, sender=1, ttl=5)
+    assert 1 not in r.neighbour_table and r.routes.valid(1, 0.01) is not None
+    rx(r, 0.1, Rrep(dest=9, dest_seq=1, orig=0, lifetime_ms=6000, hop_count=1), sender=1)
+    return r
+
+
+@pytest.mark.parametrize("update", ["rfc", "every-message"])
+def test_an_rrep_from_a_neighbour_with_a_valid_route_lists_it(update) -> None:
+    """ns-3 3.44 sends an RREP as a UDP datagram to the next hop's address, so it reaches
+    ``RouteInput``'s unicast local delivery, which calls ``m_nb.Update`` for the next hop
+    of the valid route to the datagram's source (the neighbour itself) for
+    ACTIVE_ROUTE_TIMEOUT (3 s): a MAC failure towards it within 3 s closes it and the
+    routes through it."""
+    r = route_via_1_after_a_duplicate_rreq(
+        AodvParams(link_failure_scope="neighbour-list", neighbour_route_update=update)
+    )
+    assert r.neighbour_table.expires_at(1) == pytest.approx(0.1 + 3.0)
+    (send,) = data_sent(r.handle(3.0, AppSend(pkt(uid=1))))
+    assert send.next_hop == 1
+    r.handle(3.05, LinkFailure(1, packet=send.packet))
+    assert r.routes.valid(9, 3.05) is None
+
+
+def test_the_route_to_the_sender_is_looked_up_before_the_message_updates_it() -> None:
+    """``RouteInput`` runs before ``RecvAodv``'s ``UpdateRouteToNeighbor``: an RREP from a
+    neighbour with no valid route entry lists nobody, although the message leaves a valid
+    one-hop route to it; the source then stays on it through MAC failures."""
+    r = AodvRouter(
+        0, AodvParams(link_failure_scope="neighbour-list", neighbour_route_update="every-message")
+    )
+    rx(r, 0.0, Rrep(dest=9, dest_seq=1, orig=0, lifetime_ms=6000, hop_count=1), sender=1)
+    assert 1 not in r.neighbour_table and r.routes.valid(1, 0.0) is not None
+    (send,) = data_sent(r.handle(1.0, AppSend(pkt(uid=1))))
+    r.handle(1.1, LinkFailure(1, packet=send.packet))
+    assert r.routes.valid(9, 1.1).next_hop == 1
+
+
+def test_an_rrep_ack_lists_its_sender_but_a_hello_does_so_only_for_its_lifetime() -> None:
+    """An RREP-ACK is unicast too (``SendReplyAck``), so ``RouteInput`` lists its sender
+    for ACTIVE_ROUTE_TIMEOUT; a Hello is broadcast and lists it only through
+    ``ProcessHello``, for ALLOWED_HELLO_LOSS * HELLO_INTERVAL (2 s)."""
+    r = AodvRouter(0, NS3_LIST)
+    rx(r, 0.0, make_hello(1, seq=1, lifetime_ms=2000), sender=1)
+    assert r.neighbour_table.expires_at(1) == pytest.approx(2.0)
+    rx(r, 1.0, RrepAck(), sender=1)  # the Hello's one-hop route to 1 is valid until 2 s
+    assert r.neighbour_table.expires_at(1) == pytest.approx(4.0)
+
+
+def test_rfc_table_is_unchanged_by_the_ns3_listing() -> None:
+    """The default (§6.9 table, ``link_failure_scope = "any"``) refreshes a known
+    neighbour for the Hello lifetime on any packet; the RREP scenario above breaks the
+    route on the failure as §6.11 case (i) requires, listing or not."""
+    r = route_via_1_after_a_duplicate_rreq(AodvParams())
+    (send,) = data_sent(r.handle(1.0, AppSend(pkt(uid=1))))
+    r.handle(1.05, LinkFailure(1, packet=send.packet))
+    assert r.routes.valid(9, 1.05) is None
 
 
 def relay_with_routes():

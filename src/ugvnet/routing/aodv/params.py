@@ -90,13 +90,18 @@ class AodvParams(StrictModel):
         a Hello (``ProcessHello``, ALLOWED_HELLO_LOSS * HELLO_INTERVAL), by a first RREQ
         from that neighbour (``RecvRequest``, the same lifetime), and for
         ACTIVE_ROUTE_TIMEOUT by data this node forwards (``Forwarding``: the next hop and
-        the next hop towards the source) or receives as the destination (``RouteInput``:
-        the next hop towards the source); not by data this node originates
-        (``RouteOutput`` refreshes only the routes), RREPs, RERRs or duplicate RREQs. This
-        list replaces §6.9's neighbour table. Expired entries become link breaks only when
-        the list is purged (``Neighbors::Purge``: on a timer of HELLO_INTERVAL restarted by
-        each purge, on a new entry, on a MAC failure), so a route learnt through a
-        neighbour shortly after its entry expired still ends at the purge. A failure
+        the next hop towards the source) and by every unicast datagram delivered to this
+        node (``RouteInput``: the next hop of the valid route to the datagram's source,
+        looked up before the message is processed): data for this node (the next hop
+        towards its source) and AODV's own unicast messages, RREPs and RREP-ACKs (the
+        neighbour that sent them; unicast RERRs too in ns-3, but a received RERR does not
+        say whether it was unicast, so here they list nobody); not by data this node
+        originates (``RouteOutput`` refreshes only the routes), broadcast RERRs or
+        duplicate RREQs. This list replaces §6.9's neighbour table. Expired entries become
+        link breaks only when the list is purged (``Neighbors::Purge``: on a timer of
+        HELLO_INTERVAL restarted by each purge, on a new entry, on a MAC failure), so a
+        route learnt through a neighbour shortly after its entry expired still ends at the
+        purge. A failure
         towards an unlisted next hop changes nothing, so a source's route through a next
         hop that left and was purged stays in use, kept alive by the data it loses. Either
         way the packet that failed is dropped (``link_break``): ns-3's MAC drops the MPDU

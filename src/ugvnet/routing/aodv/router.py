@@ -607,6 +607,13 @@ class AodvRouter(Router):
 
     # ================================================================== events
     def _on_control(self, now: float, event: ControlReceived) -> list[Action]:
+        if self._ns3_neighbours:  # ns-3's RouteInput sees a datagram before its AODV does
+            listed = self._ns3_list_unicast_sender(now, event)
+            if listed:
+                return listed + self._process_control(now, event)
+        return self._process_control(now, event)
+
+    def _process_control(self, now: float, event: ControlReceived) -> list[Action]:
         sender = event.sender
         if self._ns3_neighbour_routes:  # ns-3's RecvAodv, before it parses the message
             self._ns3_update_route_to_neighbour(now, sender)
@@ -1137,6 +1144,27 @@ class AodvRouter(Router):
         new = neighbour not in table
         table.heard(neighbour, now, lifetime_s)
         return self._ns3_purge(now) if new else []
+
+    def _ns3_list_unicast_sender(self, now: float, event: ControlReceived) -> list[Action]:
+        """ns-3 3.44's ``RouteInput`` for a unicast datagram delivered to this node: with a
+        valid route to the datagram's IP source it lists that route's next hop for
+        ACTIVE_ROUTE_TIMEOUT (``m_nb.Update``), before the AODV socket gets the message
+        (``RecvAodv``, then ``UpdateRouteToNeighbor``: the route is looked up as it was
+        before this message). AODV's own unicast messages take this path, and for them the
+        IP source is the neighbour that sent them: every RREP that is not a Hello
+        (forwarded, intermediate, gratuitous) and every RREP-ACK. A RERR may be unicast or
+        broadcast and the event does not say which, so RERRs list nobody here (ns-3 lists
+        the sender of a unicast one)."""
+        msg = hear_shared(event.payload).message
+        if type(msg) is Rrep:
+            if is_hello(msg, event.sender):
+                return []
+        elif type(msg) is not RrepAck:
+            return []
+        back = self.routes.valid(event.sender, now)
+        if back is None:
+            return []
+        return self._ns3_list(back.next_hop, now, self._art)
 
     def _ns3_purge(self, now: float) -> list[Action]:
         """ns-3's ``Neighbors::Purge``: every expired entry is a link break (its
