@@ -35,10 +35,11 @@ ns-3 results do not depend on ugvnet's link layer; they are cached per trace, fl
 settings under ``--cache`` so that ``--mac csma`` after ``--mac ideal`` only reruns ugvnet.
 
 ``--fates DIR`` replays ns-3 once more with a per-packet event log (IPv4 transmissions and
-drops, Wi-Fi MAC drops) and prints the fate of every data packet on both sides and the
-RREPs by kind (docs/ns3-validation.md, "Packet by packet"). ``--aodv-param NAME=VALUE``
-sets ugvnet's ``AodvParams`` fields; ``--ns3-aodv`` sets every switch that reproduces a
-departure of ns-3 3.44's AODV from RFC 3561 (:data:`NS3_AODV_SWITCHES`).
+drops, Wi-Fi MAC drops, the flow sources' IPv4 receptions) and prints the fate of every
+data packet on both sides and the RREPs by kind (docs/ns3-validation.md, "Packet by
+packet"). ``--aodv-param NAME=VALUE`` sets ugvnet's ``AodvParams`` fields;
+``--ns3-aodv`` sets every switch that reproduces a departure of ns-3 3.44's AODV from
+RFC 3561 (:data:`NS3_AODV_SWITCHES`).
 
 Usage (docs/ns3-validation.md)::
 
@@ -221,7 +222,8 @@ SamplePositions()
 // it and may start a discovery for TO), "X t node
 // reason D index" an IPv4 drop of a data packet (Ipv4L3Protocol::DropReason), "M t node
 // reason WHAT to RECEIVER" a Wi-Fi MPDU dropped by the MAC (WifiMacDropReason, the
-// receiver's node or -1 for a broadcast). WHAT is "D index src
+// receiver's node or -1 for a broadcast), "R t node WHAT from SENDER" an IPv4 datagram
+// received by a flow source (SENDER: its IPv4 source). WHAT is "D index src
 // dst" for data, "Q orig dst id hop dst_seq unknown ttl" for an RREQ (ttl: the IP TTL),
 // "P dst orig hop dst_seq class" for an RREP (class: dest, inter or fwd), "E" RERR, "K"
 // RREP-ACK, "H" Hello.
@@ -371,10 +373,20 @@ EventTx(std::string context, Ptr<const Packet> packet, Ptr<Ipv4> ipv4, uint32_t 
     g_events << "T " << Simulator::Now().GetSeconds() << " " << node << " " << what << "\n";
 }
 
+std::set<uint32_t> g_rx_logged; // the flow sources: their receptions get "R" lines
+
 void
 EventRx(std::string context, Ptr<const Packet> packet, Ptr<Ipv4> ipv4, uint32_t interface)
 {
-    Describe(packet->Copy(), NodeOfContext(context), true); // remembers RREPs only
+    uint32_t node = NodeOfContext(context);
+    std::string what = Describe(packet->Copy(), node, true); // remembers RREPs
+    if (!what.empty() && g_rx_logged.count(node))
+    {
+        Ipv4Header ip;
+        packet->PeekHeader(ip);
+        g_events << "R " << Simulator::Now().GetSeconds() << " " << node << " " << what
+                 << " from " << NodeOfAddress(ip.GetSource()) << "\n";
+    }
 }
 
 void
@@ -474,6 +486,7 @@ Setup(const char* spec_path)
             f >> s >> d;
             flow_src.push_back(s);
             flow_dst.push_back(d);
+            g_rx_logged.insert(s);
         }
         else if (key == "gen")
         {
