@@ -515,3 +515,25 @@ def test_bad_switch_values_give_one_line_and_status_2(tmp_path, capsys, toml, fi
     assert info.value.code == 2, err
     lines = err.strip().splitlines()
     assert len(lines) == 1 and field in lines[0] and "Traceback" not in err
+
+
+def test_an_rrep_from_a_neighbour_closed_by_the_purge_lists_nobody() -> None:
+    """An ns-3 episode (docs/ns3-validation.md item 14, seed 10): a Hello lists 63 until
+    2 s after it; a MAC drop towards another node restarts the purge timer; the purge
+    after 63's expiry closes it and invalidates its one-hop entry
+    (``SendRerrWhenBreaksLinkToNextHop``); later messages from 63 leave that entry
+    invalid (``UpdateRouteToNeighbor``), so its RREP lists nobody in ``RouteInput`` and the
+    source stays on 63 through the failure."""
+    r = AodvRouter(
+        24, AodvParams(link_failure_scope="neighbour-list", neighbour_route_update="every-message")
+    )
+    rx(r, 27.774, make_hello(63, seq=1, lifetime_ms=2000), sender=63)
+    r.handle(29.03, LinkFailure(62, payload=b"\x00"))  # purges: 63 not expired yet
+    assert purge(r, 30.03) == pytest.approx(31.03)
+    assert 63 not in r.neighbour_table and r.routes.valid(63, 30.03) is None
+    rx(r, 30.267, Rrep(dest=1, dest_seq=0, orig=24, lifetime_ms=6000, hop_count=5), sender=63)
+    assert 63 not in r.neighbour_table and r.routes.valid(63, 30.267) is None
+    (send,) = data_sent(r.handle(30.5, AppSend(pkt(uid=118, src=24, dst=1))))
+    assert send.next_hop == 63
+    r.handle(30.549, LinkFailure(63, packet=send.packet))
+    assert r.routes.valid(1, 30.549).next_hop == 63
