@@ -222,8 +222,9 @@ SamplePositions()
 // it and may start a discovery for TO), "X t node
 // reason D index" an IPv4 drop of a data packet (Ipv4L3Protocol::DropReason), "M t node
 // reason WHAT to RECEIVER" a Wi-Fi MPDU dropped by the MAC (WifiMacDropReason, the
-// receiver's node or -1 for a broadcast), "R t node WHAT from SENDER" an IPv4 datagram
-// received by a flow source (SENDER: its IPv4 source). WHAT is "D index src
+// receiver's node or -1 for a broadcast), "R t node WHAT from SENDER ENTRY" an IPv4
+// datagram received by a flow source (SENDER: its IPv4 source; ENTRY: the receiver's route
+// entry for SENDER before the datagram is routed, as in "L" lines). WHAT is "D index src
 // dst" for data, "Q orig dst id hop dst_seq unknown ttl" for an RREQ (ttl: the IP TTL),
 // "P dst orig hop dst_seq class" for an RREP (class: dest, inter or fwd), "E" RERR, "K"
 // RREP-ACK, "H" Hello.
@@ -385,7 +386,8 @@ EventRx(std::string context, Ptr<const Packet> packet, Ptr<Ipv4> ipv4, uint32_t 
         Ipv4Header ip;
         packet->PeekHeader(ip);
         g_events << "R " << Simulator::Now().GetSeconds() << " " << node << " " << what
-                 << " from " << NodeOfAddress(ip.GetSource()) << "\n";
+                 << " from " << NodeOfAddress(ip.GetSource()) << " "
+                 << RouteEntryText(node, ip.GetSource()) << "\n";
     }
 }
 
