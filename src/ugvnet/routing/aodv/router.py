@@ -198,6 +198,8 @@ class AodvRouter(Router):
         # ns-3's neighbour list replaces the §6.9 table with link_failure_scope = "neighbour-list"
         self._ns3_neighbours = p.link_failure_scope == "neighbour-list"
         self.neighbour_table = Ns3NeighbourList() if self._ns3_neighbours else NeighbourTable()
+        if self._ns3_neighbours:  # (an instance attribute: no test on the default path)
+            self._on_control = self._on_control_listed  # type: ignore[method-assign]
         self.rreq_cache = RreqCache(p.path_discovery_time_s)
         self.discoveries: dict[int, Discovery] = {}
         self.blacklist: dict[int, float] = {}  # neighbour -> blacklisted until (s)
@@ -606,14 +608,15 @@ class AodvRouter(Router):
         return self._send_rreq(now, dest, disc)
 
     # ================================================================== events
-    def _on_control(self, now: float, event: ControlReceived) -> list[Action]:
-        if self._ns3_neighbours:  # ns-3's RouteInput sees a datagram before its AODV does
-            listed = self._ns3_list_unicast_sender(now, event)
-            if listed:
-                return listed + self._process_control(now, event)
-        return self._process_control(now, event)
+    def _on_control_listed(self, now: float, event: ControlReceived) -> list[Action]:
+        """:meth:`_on_control` under ``link_failure_scope = "neighbour-list"``: ns-3's
+        ``RouteInput`` sees a datagram before its AODV does
+        (:meth:`_ns3_list_unicast_sender`)."""
+        listed = self._ns3_list_unicast_sender(now, event)
+        actions = type(self)._on_control(self, now, event)
+        return listed + actions if listed else actions
 
-    def _process_control(self, now: float, event: ControlReceived) -> list[Action]:
+    def _on_control(self, now: float, event: ControlReceived) -> list[Action]:
         sender = event.sender
         if self._ns3_neighbour_routes:  # ns-3's RecvAodv, before it parses the message
             self._ns3_update_route_to_neighbour(now, sender)
