@@ -304,8 +304,9 @@ class SinrPhy:
             p = self._rician_power_mw(dist)  # (``in_reach`` returns a new array)
         self._sender_starts(sender, t_end)
         if self.hybrid:
+            assert p is not None  # the hybrid bookkeeping is for the Rician channel only
             sig = Signal(self._serial, sender, t, t_end, rate_bps, rx, p, info)
-            busy = self._arrive_hybrid(sig, rx, cast(np.ndarray, p)) if rx.size else []
+            busy = self._arrive_hybrid(sig, rx, p) if rx.size else []
         elif self.vectorised:
             if p is None:
                 p = np.full(rx.size, self.tx_power_mw)
