@@ -264,9 +264,11 @@ class SinrPhy:
             self.lock_mw = [0.0] * n
             self.lock_thr = [0.0] * n
             self.lock_ok = [False] * n
-            self.lock_at = [0.0] * n  # when the locked frame arrived (s)
             self.tx_until = [-math.inf] * n
             self.cca_until = [-math.inf] * n
+        # when the locked frame arrived (s); read by the loop's rules only (the detection
+        # window), which propagation delay also uses under any bookkeeping
+        self.lock_at = [0.0] * n
         self._serial = 0
         #: receptions lost to interference, half duplex or capture (counted once each)
         self.lost = 0
@@ -521,7 +523,9 @@ class SinrPhy:
         powers ``powers`` and their summed powers ``totals`` including it, mW), which the
         frame reaches at ``t`` and leaves at ``t_end`` (s); returns those whose medium turns
         busy (in the order given). The loop keeps its copy of these lines inline (no call
-        per receiver); tests/netsim/test_sinr_bookkeeping.py checks that the two agree."""
+        per receiver); tests/netsim/test_sinr_bookkeeping.py checks that the two agree. The
+        loop's copy also applies the preamble detection window, which is why a window
+        forces the loop bookkeeping."""
         serial = sig.serial
         lock, lock_mw, lock_thr, lock_ok = self.lock, self.lock_mw, self.lock_thr, self.lock_ok
         tx_until, cca_until = self.tx_until, self.cca_until
