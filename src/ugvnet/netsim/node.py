@@ -23,7 +23,7 @@ hop path (who handed it to whom, when) so tests can check it travelled over real
 from __future__ import annotations
 
 from collections import deque
-from collections.abc import Hashable
+from collections.abc import Callable, Hashable
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -90,6 +90,7 @@ class NodeDriver:
         "busy",
         "timers",
         "_fire_cb",
+        "_fire_when_due_cb",
         "_router_handle",
     )
 
@@ -114,6 +115,7 @@ class NodeDriver:
         self.busy = False
         self.timers: dict[Hashable, Handle] = {}
         self._fire_cb = self._fire  # one bound method for every timer, not one per timer
+        self._fire_when_due_cb = self._fire_when_due
         self._router_handle = router.handle  # (bound once: every timer and frame calls it)
 
     # ------------------------------------------------------------------ events in
@@ -162,7 +164,7 @@ class NodeDriver:
             return
         if len(actions) == 1:
             action = actions[0]
-            if type(action) is SetTimer and action.key == key:
+            if type(action) is SetTimer and action.key == key and action.due is None:
                 # The timer re-arms itself (a neighbour heard again before its expiry: most
                 # timer events of a run with Hellos): its entry, event included, goes back
                 # on the heap, ordered as the new entry dispatch() would schedule.
@@ -170,6 +172,22 @@ class NodeDriver:
                 self.timers[key] = kernel.reschedule(handle, at if at > now else now)
                 return
         self.dispatch(actions, now)
+
+    def _fire_when_due(self, timer: tuple[TimerExpired, Callable[[], float | None]]) -> None:
+        # A timer set with SetTimer.due: while its work is not due yet, re-arm it where it
+        # will be, as the router promised to answer; the same heap order as _fire's re-arm
+        # (the next seq, taken at this instant), without the router's call.
+        event, due = timer
+        kernel = self.kernel
+        now = kernel.now
+        at = due()
+        if at is not None and at > now:
+            kernel.reschedule(self.timers[event.key], at)
+            return
+        del self.timers[event.key]  # the entry the kernel is running now
+        actions = self._router_handle(now, event)
+        if actions:
+            self.dispatch(actions, now)
 
     # ------------------------------------------------------------------ actions out
     def dispatch(self, actions: list, now: float) -> None:
@@ -184,9 +202,16 @@ class NodeDriver:
                     old.cancel()
                 at = action.at_s
                 kernel = self.kernel
-                timers[action.key] = kernel.schedule(
-                    at if at > kernel.now else kernel.now, self._fire_cb, TimerExpired(action.key)
-                )
+                at = at if at > kernel.now else kernel.now
+                due = action.due
+                if due is None:
+                    timers[action.key] = kernel.schedule(
+                        at, self._fire_cb, TimerExpired(action.key)
+                    )
+                else:
+                    timers[action.key] = kernel.schedule(
+                        at, self._fire_when_due_cb, (TimerExpired(action.key), due)
+                    )
             elif kind is SendControl:
                 self._send_control(action, now)
             elif kind is SendData:

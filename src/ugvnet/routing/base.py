@@ -12,8 +12,8 @@ them on a wire or in a pcap unchanged.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Hashable
-from dataclasses import dataclass
+from collections.abc import Callable, Hashable
+from dataclasses import dataclass, field
 from enum import StrEnum
 
 from ugvnet.routing._frozen import slot_init
@@ -232,10 +232,21 @@ class SetTimer:
     """Fire :class:`TimerExpired` with ``key`` at absolute time ``at_s``.
 
     Setting a key that is already pending replaces it.
+
+    ``due``, if given, asks when the timer's work is due (absolute seconds, or None when
+    there is none any more) without changing anything. It is the router's promise that,
+    whenever ``due()`` returns a time later than the instant the timer fires, its answer to
+    that :class:`TimerExpired` is exactly ``[SetTimer(key, due(), due)]``: the timer re-arms
+    itself there. A driver may then re-arm it without waking the router (the simulator's
+    :class:`~ugvnet.netsim.node.NodeDriver` does, for the neighbour-expiry timers: most timer
+    events of a run with Hellos are a neighbour heard again before its expiry); a driver
+    that ignores ``due`` hands every expiry to the router and gets the same actions. (A
+    hint, not part of the timer: equality and repr leave it out.)
     """
 
     key: Hashable
     at_s: float
+    due: Callable[[], float | None] | None = field(default=None, compare=False, repr=False)
 
 
 @slot_init

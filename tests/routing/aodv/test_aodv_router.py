@@ -453,11 +453,16 @@ def test_two_missed_hello_intervals_expire_a_neighbour() -> None:
     assert t.at_s == pytest.approx(2.0)  # ALLOWED_HELLO_LOSS * HELLO_INTERVAL
     assert r.routes.valid(7, 0.0).dest_seq == 3 and 7 in r.current_neighbours(1.0)
     rx(r, 1.0, make_hello(7, seq=3, lifetime_ms=2000), sender=7)  # heard at 1 s
+    # SetTimer.due's promise: due() says where the timer re-arms while the neighbour is
+    # heard, before the router is asked
+    assert t.due is not None and t.due() == pytest.approx(3.0)
     again = r.handle(2.0, TimerExpired(t.key))
     assert again == [SetTimer(t.key, 3.0)] and 7 in r.current_neighbours(2.0)
+    assert again[0].due is not None and again[0].due() == 3.0
     # Hellos due at 2 s and 3 s are missed: lost at 3 s
     r.handle(3.0, TimerExpired(t.key))
     assert 7 not in r.current_neighbours(3.0) and r.stats["neighbours_lost"] == 1
+    assert t.due() is None  # forgotten: no work left for the timer
     assert r.routes.valid(7, 3.0) is None
 
 

@@ -33,6 +33,7 @@ import math
 from collections import deque
 from collections.abc import Hashable
 from dataclasses import dataclass, replace
+from functools import partial
 from typing import TypeVar
 
 from ugvnet.routing.aodv.messages import (
@@ -1102,9 +1103,12 @@ class AodvRouter(Router):
         # any packet refreshes a known neighbour for the default Hello lifetime, the Hello
         # for its own (NeighbourTable.hello makes that one update)
         if self.neighbour_table.hello(sender, now, lifetime_s, default_s):
-            expires_s = self.neighbour_table.expires_at(sender)
+            table = self.neighbour_table
+            expires_s = table.expires_at(sender)
             assert expires_s is not None  # heard just now
-            actions.append(SetTimer(("neighbour", sender), expires_s))
+            actions.append(
+                SetTimer(("neighbour", sender), expires_s, partial(table.expires_at, sender))
+            )
         entry = self.routes.get(sender, now)
         until = now + lifetime_s
         if entry is None:
@@ -1130,11 +1134,13 @@ class AodvRouter(Router):
         return actions
 
     def _neighbour_timer(self, now: float, neighbour: int, key: Hashable) -> list[Action]:
-        expires = self.neighbour_table.expires_at(neighbour)
+        table = self.neighbour_table
+        expires = table.expires_at(neighbour)
         if expires is None:
             return []
         if expires > now:  # heard again meanwhile: check again at the new expiry
-            return [SetTimer(key, expires)]  # (the same key, ("neighbour", neighbour))
+            # (the same key, ("neighbour", neighbour); SetTimer.due's promise is this line)
+            return [SetTimer(key, expires, partial(table.expires_at, neighbour))]
         self.stats["neighbours_lost"] += 1
         return self._lose_neighbour(now, neighbour)
 
