@@ -133,7 +133,10 @@ def _run_target(
     """Run target ``name`` for ``cases`` cases; put the stats on ``queue`` (and write them
     to ``partial`` every 25 cases, so a soak stopped early still shows its numbers)."""
     resource.setrlimit(resource.RLIMIT_AS, (MEMORY_LIMIT_BYTES, MEMORY_LIMIT_BYTES))
-    os.chdir(tempfile.mkdtemp(prefix=f"ugvnet-fuzz-{name}-"))  # outputs a case names go here
+    from tests.fuzz import targets as t
+
+    # outputs a case names go here (t.cli_args keeps them relative or harmless)
+    os.chdir(t.case_folder(Path(tempfile.mkdtemp(prefix=f"ugvnet-fuzz-{name}-"))))
 
     def on_limit(signum, _frame):
         raise CaseTimeout(signal.Signals(signum).name)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+from pathlib import Path
 from typing import Any
 
 from hypothesis import strategies as st
@@ -40,8 +41,37 @@ _TEXT = st.one_of(
 )  # fmt: skip
 
 
+#: Options naming a file or folder that the command writes.
+OUTPUT_OPTIONS = frozenset({"--pcap", "--trace-out", "--out", "--save-data", "--html"})
+#: How deep under its temporary folder a case runs (:func:`case_folder`): deeper than the
+#: ``..`` steps a generated value can hold (12 characters), so no relative path leaves it.
+CASE_DEPTH = 6
+
+
+def contained_output(value: str) -> str:
+    """An output path of a generated case, kept inside the case's folder.
+
+    The fuzz runs as root in CI and in the soak: an output option given ``/etc/passwd``
+    or a generated ``/q`` overwrote those files. An absolute path becomes the same path
+    relative to the case's folder (``etc/passwd``), so the case still names a file in
+    folders that do not exist yet, or an existing folder; only ``/dev/null`` and paths
+    under ``/proc/`` (writing there fails or changes nothing) stay absolute."""
+    if value == "/dev/null" or value.startswith("/proc/") or not value.startswith("/"):
+        return value
+    return value.lstrip("/") or "."
+
+
+def case_folder(base: Path) -> Path:
+    """A new working folder :data:`CASE_DEPTH` levels under ``base`` (created)."""
+    folder = base.joinpath(*["case"] * CASE_DEPTH)
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder
+
+
 @st.composite
 def cli_args(draw) -> list[str]:
+    """A command line; its output paths are relative or harmless (:func:`contained_output`),
+    to be run in a :func:`case_folder`."""
     command = draw(st.sampled_from(sorted(_OPTIONS)))
     argv = command.split()
     if command == "campaign run":
@@ -49,7 +79,9 @@ def cli_args(draw) -> list[str]:
     if command == "view":
         argv.append(draw(st.sampled_from(["run.json.gz", "/dev/null", "/etc/passwd", ".", ""])))
     for _ in range(draw(st.integers(1, 3))):
-        argv += [draw(st.sampled_from(_OPTIONS[command])), draw(st.one_of(_NUMBERS, _TEXT))]
+        option = draw(st.sampled_from(_OPTIONS[command]))
+        value = draw(st.one_of(_NUMBERS, _TEXT))
+        argv += [option, contained_output(value) if option in OUTPUT_OPTIONS else value]
     return argv
 
 
@@ -352,8 +384,6 @@ def config_files() -> st.SearchStrategy[tuple[str, dict[str, Any]]]:
 def check_config_file(case: tuple[str, dict[str, Any]]) -> int:
     """Write the case's configuration as ``fuzz-config.toml`` in the current directory
     and run its command on it (:func:`run_cli`, the file's own sizes kept)."""
-    from pathlib import Path
-
     command, data = case
     path = Path("fuzz-config.toml").resolve()
     path.write_text(toml_text(data), encoding="utf-8")
