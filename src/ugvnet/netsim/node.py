@@ -139,7 +139,8 @@ class NodeDriver:
             event: Event = DataReceived(packet, frame.sender)
         else:
             assert frame.payload is not None  # a control frame carries its message
-            event = ControlReceived(frame.payload, frame.sender, frame.ttl)
+            unicast = frame.next_hop != BROADCAST
+            event = ControlReceived(frame.payload, frame.sender, frame.ttl, unicast)
         actions = self._router_handle(now, event)
         if actions:
             self.dispatch(actions, now)

@@ -122,11 +122,17 @@ _set_datagram = DataPacket.__dict__["datagram"].__set__
 @slot_init
 @dataclass(frozen=True, slots=True)
 class ControlReceived:
-    """A routing-protocol message arrived from neighbour ``sender`` with IP TTL ``ttl``."""
+    """A routing-protocol message arrived from neighbour ``sender`` with IP TTL ``ttl``.
+
+    ``unicast`` says whether the frame was addressed to this node (True) or broadcast
+    (False, the default). Drivers that cannot tell leave it False; so does a broadcast,
+    whose one event the link layer shares among all its receivers.
+    """
 
     payload: bytes
     sender: int
     ttl: int
+    unicast: bool = False
 
 
 @slot_init

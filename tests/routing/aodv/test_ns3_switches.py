@@ -537,3 +537,55 @@ def test_an_rrep_from_a_neighbour_closed_by_the_purge_lists_nobody() -> None:
     assert send.next_hop == 63
     r.handle(30.549, LinkFailure(63, packet=send.packet))
     assert r.routes.valid(1, 30.549).next_hop == 63
+
+
+def unlisted_source_with_route_via_1():
+    """Node 0 with a route to 9 via 1 from an RREP that 1 sent before 0 had a route to 1
+    (so the RREP listed nobody, item 14) and a valid one-hop route to 1 it left."""
+    r = AodvRouter(
+        0, AodvParams(link_failure_scope="neighbour-list", neighbour_route_update="every-message")
+    )
+    rx(r, 0.0, Rrep(dest=9, dest_seq=1, orig=0, lifetime_ms=6000, hop_count=1), sender=1)
+    assert 1 not in r.neighbour_table and r.routes.valid(1, 0.0) is not None
+    return r
+
+
+@pytest.mark.parametrize("unicast", [True, False])
+def test_a_unicast_rerr_lists_its_sender_and_a_broadcast_one_does_not(unicast) -> None:
+    """ns-3 3.44 sends a RERR for a single precursor, or for a packet it cannot forward
+    when it has a valid route back to the packet's source, with ``socket->SendTo`` to that
+    neighbour's address (``SendRerrMessage``, ``SendRerrWhenNoRouteToForward``); such a
+    datagram takes ``RouteInput``'s unicast local delivery, which lists the next hop of the
+    valid route to its IP source, the sender, for ACTIVE_ROUTE_TIMEOUT. A RERR broadcast to
+    several precursors takes the broadcast branch, which lists nobody; with the sender
+    unlisted, a MAC failure towards it changes nothing."""
+    r = unlisted_source_with_route_via_1()
+    rerr = Rerr(((7, 3),))  # about a destination this node does not route through 1
+    r.handle(0.5, ControlReceived(encode(rerr), 1, 1, unicast))
+    assert (1 in r.neighbour_table) is unicast
+    if unicast:
+        assert r.neighbour_table.expires_at(1) == pytest.approx(0.5 + 3.0)
+    (send,) = data_sent(r.handle(1.0, AppSend(pkt(uid=1))))
+    assert send.next_hop == 1
+    r.handle(1.05, LinkFailure(1, packet=send.packet))
+    assert (r.routes.valid(9, 1.05) is None) is unicast
+
+
+def test_a_unicast_rerr_lists_its_sender_and_still_invalidates_what_it_reports() -> None:
+    """``RouteInput`` lists, then ``RecvError`` processes: a unicast RERR from 1 reporting
+    9 lists 1 (its one-hop route stays valid) and invalidates the route to 9 through 1."""
+    r = unlisted_source_with_route_via_1()
+    r.handle(0.5, ControlReceived(encode(Rerr(((9, 2),))), 1, 1, True))
+    assert r.neighbour_table.expires_at(1) == pytest.approx(3.5)
+    assert r.routes.valid(9, 0.5) is None and r.routes.valid(1, 0.5) is not None
+
+
+def test_rfc_table_ignores_whether_a_rerr_came_unicast() -> None:
+    """The default §6.9 table refreshes a known neighbour on any packet alike."""
+    tables = []
+    for unicast in (True, False):
+        r = AodvRouter(0, AodvParams())
+        rx(r, 0.0, make_hello(1, seq=1, lifetime_ms=2000), sender=1)
+        r.handle(1.0, ControlReceived(encode(Rerr(((7, 3),))), 1, 1, unicast))
+        tables.append(r.neighbour_table.expires_at(1))
+    assert tables[0] == tables[1]

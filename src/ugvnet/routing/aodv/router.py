@@ -1155,12 +1155,17 @@ class AodvRouter(Router):
         (``RecvAodv``, then ``UpdateRouteToNeighbor``: the route is looked up as it was
         before this message). AODV's own unicast messages take this path, and for them the
         IP source is the neighbour that sent them: every RREP that is not a Hello
-        (forwarded, intermediate, gratuitous) and every RREP-ACK. A RERR may be unicast or
-        broadcast and the event does not say which, so RERRs list nobody here (ns-3 lists
-        the sender of a unicast one)."""
+        (forwarded, intermediate, gratuitous) and every RREP-ACK, which AODV always sends
+        unicast, and a RERR when it came unicast (``event.unicast``: ns-3 unicasts a RERR
+        to a single precursor or to the next hop towards a data packet's source, and
+        broadcasts it otherwise; a broadcast takes ``RouteInput``'s broadcast branch, which
+        lists nobody)."""
         msg = hear_shared(event.payload).message
         if type(msg) is Rrep:
             if is_hello(msg, event.sender):
+                return []
+        elif type(msg) is Rerr:
+            if not event.unicast:
                 return []
         elif type(msg) is not RrepAck:
             return []
