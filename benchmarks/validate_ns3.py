@@ -231,8 +231,9 @@ SamplePositions()
 // datagram received by a flow source (SENDER: its IPv4 source; ENTRY: the receiver's route
 // entry for SENDER before the datagram is routed, as in "L" lines). WHAT is "D index src
 // dst" for data, "Q orig dst id hop dst_seq unknown ttl" for an RREQ (ttl: the IP TTL),
-// "P dst orig hop dst_seq class" for an RREP (class: dest, inter or fwd), "E" RERR, "K"
-// RREP-ACK, "H" Hello.
+// "P dst orig hop dst_seq class" for an RREP (class: dest, inter or fwd), "E count to
+// dest..." for a RERR (count unreachable destinations; to: the IPv4 destination's node, -1
+// for a broadcast), "K" RREP-ACK, "H" Hello.
 // Connecting trace sources draws no random numbers: the run is the same as without them.
 std::ofstream g_events;
 std::map<Mac48Address, uint32_t> g_mac_node; // a device's MAC address -> its node
@@ -314,9 +315,20 @@ Describe(Ptr<Packet> p, uint32_t node, bool received)
         o << "P " << dst << " " << orig << " " << hop << " " << r.GetDstSeqno() << " " << cls;
         break;
     }
-    case aodv::AODVTYPE_RERR:
-        o << "E";
+    case aodv::AODVTYPE_RERR: {
+        aodv::RerrHeader e;
+        p->RemoveHeader(e);
+        // the IPv4 destination: a node (unicast) or -1 (10.0.255.255, broadcast)
+        bool bcast = (ip.GetDestination().Get() & 0xffff) == 0xffff;
+        int to = bcast ? -1 : int(NodeOfAddress(ip.GetDestination()));
+        o << "E " << int(e.GetDestCount()) << " " << to;
+        std::pair<Ipv4Address, uint32_t> un;
+        while (e.RemoveUnDestination(un))
+        {
+            o << " " << NodeOfAddress(un.first);
+        }
         break;
+    }
     case aodv::AODVTYPE_RREP_ACK:
         o << "K";
         break;

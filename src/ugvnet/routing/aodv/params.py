@@ -20,10 +20,12 @@ LinkFailureScope = Literal["any", "neighbour-list"]
 HelloDeferral = Literal["rfc", "after-rreq"]
 ControlUnicast = Literal["direct", "via-route"]
 NeighbourRouteUpdate = Literal["rfc", "every-message"]
+RerrScope = Literal["rfc", "every-entry"]
 
 #: The ``AodvParams`` fields and values that reproduce ns-3 3.44's departures from RFC 3561
-#: (docs/ns3-validation.md, "Packet by packet", items 2, 3, 6, 7, 8, 10 and 12); the defaults stay
-#: the RFC's. ``benchmarks/validate_ns3.py --ns3-aodv`` and the fuzz targets use them.
+#: (docs/ns3-validation.md, "Packet by packet", items 2, 3, 6, 7, 8, 10, 12 and 16); the
+#: defaults stay the RFC's. ``benchmarks/validate_ns3.py --ns3-aodv`` and the fuzz targets
+#: use them.
 NS3_AODV_SWITCHES: dict[str, str | float] = {
     "seq_on_break": "unchanged",
     "rrep_forwarding": "every",
@@ -34,6 +36,7 @@ NS3_AODV_SWITCHES: dict[str, str | float] = {
     "neighbour_route_update": "every-message",
     "rrep_ack_for_neighbour": True,
     "rrep_via_invalid_reverse_route": True,
+    "rerr_scope": "every-entry",
 }
 
 
@@ -180,6 +183,26 @@ class AodvParams(StrictModel):
         "using the reverse route", which must be valid; so does the default (False).
         With ``control_unicast = "via-route"`` such an RREP often waits for a discovery of
         its next hop (docs/ns3-validation.md, item 12). Only for comparisons with ns-3.
+    ``rerr_scope``
+        Which routes a RERR reports and to whom. ``"rfc"`` (default, §6.11): the *valid*
+        routes through the broken next hop (or through the RERR's sender), to their
+        precursors other than that sender; a precursor list is emptied once its RERR is
+        sent, and a lost neighbour leaves every precursor list. ``"every-entry"``: as ns-3
+        3.44's ``SendRerrWhenBreaksLinkToNextHop`` and ``RecvError``, which take every
+        entry through that neighbour still in the table, valid or invalid
+        (``RoutingTable::GetListOfDestinationWithNextHop``), with the neighbour's own entry
+        on a link break (and send nothing, invalidating nothing, when it has none), to the
+        union of their precursors, the RERR's sender not excluded; ns-3 never removes a
+        precursor except by replacing the whole entry (an RREP that updates the route,
+        ``UpdateRouteToNeighbor``'s rebuild), so lists outlive their RERRs and the
+        neighbours in them. ``SendRerrMessage`` then unicasts to a single precursor with a
+        valid route (else sends nothing), broadcasts to several when at least one has a
+        valid route, and counts only the unicasts against RERR_RATELIMIT; a RERR for a
+        data packet that cannot be forwarded (``SendRerrWhenNoRouteToForward``) goes to
+        the next hop of the valid route back to the packet's source, else is broadcast,
+        and is not counted either. ns-3 reads the RERR's N flag at another bit (the "Wire
+        interop" section of docs/ns3-validation.md), so here N is not read. Only for
+        comparisons with ns-3 (docs/ns3-validation.md, item 16).
     ``delete_period_k``
         K in DELETE_PERIOD = K * max(ACTIVE_ROUTE_TIMEOUT, HELLO_INTERVAL) (§10, K = 5).
     ``local_repair``
@@ -237,6 +260,7 @@ class AodvParams(StrictModel):
     neighbour_route_update: NeighbourRouteUpdate = "rfc"
     rrep_ack_for_neighbour: bool = False
     rrep_via_invalid_reverse_route: bool = False
+    rerr_scope: RerrScope = "rfc"
 
     @model_validator(mode="after")
     def _consistent(self) -> AodvParams:

@@ -121,6 +121,10 @@ STAT_NAMES = (
 )
 
 
+def _entry_dest(entry: RouteEntry) -> int:
+    return entry.dest
+
+
 def _with_extensions(msg: MessageT, extensions: Extensions) -> MessageT:
     """``msg`` with ``extensions`` (the same object when they are unchanged)."""
     if extensions == msg.extensions:
@@ -231,6 +235,7 @@ class AodvRouter(Router):
         self._rerr_later: dict[int, list[bytes]] = {}  # precursor -> RERRs (via-route)
         # neighbour_route_update = "every-message" (AodvParams): ns-3's UpdateRouteToNeighbor
         self._ns3_neighbour_routes = p.neighbour_route_update == "every-message"
+        self._ns3_rerr = p.rerr_scope == "every-entry"  # ns-3's RERR bookkeeping (AodvParams)
         # duplicates may skip decoding only when no subclass wants to see them
         self._fast_duplicates = type(self).on_duplicate_rreq is AodvRouter.on_duplicate_rreq
 
@@ -356,7 +361,10 @@ class AodvRouter(Router):
                 if entry is not None and entry.valid_seq and self._break_bumps_seq:
                     entry.dest_seq = seq_increment(entry.dest_seq)  # §6.11 rule 1, case (ii)
                 seq = entry.dest_seq if entry is not None and entry.valid_seq else 0
-                actions += self._send_rerr(now, [(packet.dst, seq)], {came_from})
+                if self._ns3_rerr:
+                    actions += self._ns3_rerr_no_route(now, packet, seq)
+                else:
+                    actions += self._send_rerr(now, [(packet.dst, seq)], {came_from})
             else:
                 self.stats["rerr_rate_limited"] += 1
         had_route = broken_next_hop is not None or entry is not None
@@ -994,6 +1002,8 @@ class AodvRouter(Router):
             fwd.dest_seq, fwd.valid_seq, fwd.state = rrep.dest_seq, True, RouteState.VALID
             self.routes.set_next_hop(fwd, sender)
             fwd.hop_count, fwd.lifetime_s = hop, lifetime
+            if self._ns3_rerr:  # ns-3's RecvReply replaces the entry: no precursors
+                self.routes.clear_precursors(fwd)
         if used:
             fwd.active_until_s = now + self._art
         if rrep.orig == self.address or self.waiting_after_reboot(now):  # §6.13: no forwarding
@@ -1226,6 +1236,8 @@ class AodvRouter(Router):
         actions = self.on_neighbour_lost(now, neighbour)
         if known:
             actions.append(CancelTimer(("neighbour", neighbour)))
+        if self._ns3_rerr:
+            return actions + self._ns3_break_link(now, neighbour)
         broken = self.routes.lose_neighbour(neighbour, now)  # precursors dropped too
         for entry in broken:
             if entry.valid_seq and self._break_bumps_seq:
@@ -1240,6 +1252,8 @@ class AodvRouter(Router):
     def _recv_rerr(self, now: float, rerr: Rerr, sender: int) -> list[Action]:
         self.stats["rerr_received"] += 1
         actions = self.on_rerr(now, rerr, sender)
+        if self._ns3_rerr:
+            return actions + self._ns3_recv_rerr(now, rerr, sender)
         affected: list[RouteEntry] = []
         for dest, seq in rerr.unreachable:
             entry = self.routes.valid(dest, now)
@@ -1318,6 +1332,99 @@ class AodvRouter(Router):
             actions += self._unicast_via_route(now, payload, neighbour, 1)
         return actions
 
+    # ================================================================== ns-3's RERRs
+    def _ns3_break_link(self, now: float, neighbour: int) -> list[Action]:
+        """``rerr_scope = "every-entry"``: ns-3 3.44's ``SendRerrWhenBreaksLinkToNextHop``.
+        Nothing at all without an entry for ``neighbour``; else one RERR for that entry and
+        every entry through ``neighbour`` still in the table, valid or not, to the union of
+        their precursors (:meth:`_ns3_send_rerr`), sent before the valid ones among them are
+        invalidated (``InvalidateRoutesWithDst``). No precursor list changes (local repair
+        is not modelled here: ns-3 has none)."""
+        own = self.routes.get(neighbour, now)
+        if own is None:
+            return []
+        entries = self.routes.live_via(neighbour, now)
+        if own.next_hop != neighbour:  # (a route to it through another node: listed too)
+            entries = sorted([own, *entries], key=_entry_dest)
+        actions: list[Action] = []
+        if self.report_link_break(now, neighbour):
+            actions = self._ns3_send_rerr(now, entries)
+        for entry in entries:
+            if entry.state is ROUTE_VALID:
+                if entry.valid_seq and self._break_bumps_seq:
+                    entry.dest_seq = seq_increment(entry.dest_seq)
+                entry.state = RouteState.INVALID
+                entry.lifetime_s = now + self._delete_period_s
+        return actions
+
+    def _ns3_recv_rerr(self, now: float, rerr: Rerr, sender: int) -> list[Action]:
+        """``rerr_scope = "every-entry"``: ns-3 3.44's ``RecvError``: the RERR's
+        destinations that have an entry through ``sender`` (valid or not) are reported on
+        (:meth:`_ns3_send_rerr`, the sender not excluded), then the valid ones invalidated."""
+        seqs = dict(rerr.unreachable)
+        entries = [e for e in self.routes.live_via(sender, now) if e.dest in seqs]
+        actions: list[Action] = []
+        if entries and not self.waiting_after_reboot(now):  # §6.13: forward no control
+            actions = self._ns3_send_rerr(now, entries)
+        for entry in entries:
+            if entry.state is ROUTE_VALID:
+                if self._break_bumps_seq:  # §6.11 (iii), as the RFC path
+                    seq = seqs[entry.dest]
+                    entry.dest_seq = seq_max(entry.dest_seq, seq) if entry.valid_seq else seq
+                    entry.valid_seq = True
+                entry.state = RouteState.INVALID
+                entry.lifetime_s = now + self._delete_period_s
+        return actions
+
+    def _ns3_send_rerr(self, now: float, entries: list[RouteEntry]) -> list[Action]:
+        """ns-3 3.44's ``SendRerrMessage`` for a RERR listing ``entries`` to the union of
+        their precursors: nothing without precursors or past RERR_RATELIMIT; to a single
+        precursor only with a valid route to it (then as :meth:`_rerr_to_one_precursor`
+        with ``control_unicast = "via-route"``), counted against the limit; to several,
+        broadcast when at least one has a valid route, not counted. Precursor lists are
+        kept."""
+        precursors: set[int] = set().union(*(e.precursors for e in entries))
+        if not precursors:
+            return []
+        if not self._rerr_allowed(now):
+            self.stats["rerr_rate_limited"] += 1
+            return []
+        unreachable = [(e.dest, e.dest_seq) for e in entries]
+        payloads = [
+            encode(Rerr(tuple(unreachable[start : start + 255])))
+            for start in range(0, len(unreachable), 255)
+        ]
+        routes = self.routes
+        if len(precursors) == 1:
+            (neighbour,) = precursors
+            if routes.valid(neighbour, now) is None:
+                return []
+            self._rerr_times.append(now)
+            self.stats["rerr_sent"] += len(payloads)
+            if self._control_via_route:
+                self._rerr_later.setdefault(neighbour, []).extend(payloads)
+                return [SetTimer(("rerr_later", neighbour), now)]
+            return [SendControl(payload, neighbour, 1, jitter=False) for payload in payloads]
+        if all(routes.valid(n, now) is None for n in precursors):
+            return []
+        self.stats["rerr_sent"] += len(payloads)
+        self._last_broadcast_s = now
+        return [SendControl(payload, BROADCAST, 1) for payload in payloads]
+
+    def _ns3_rerr_no_route(self, now: float, packet: DataPacket, seq: int) -> list[Action]:
+        """ns-3 3.44's ``SendRerrWhenNoRouteToForward`` (the caller checked the rate
+        limit, which it does not count): a RERR for the packet's destination to the next
+        hop of the valid route back to the packet's source, else broadcast, at once."""
+        payload = encode(Rerr(((packet.dst, seq),)))
+        self.stats["rerr_sent"] += 1
+        back = self.routes.valid(packet.src, now)
+        if back is None:
+            self._last_broadcast_s = now
+            return [SendControl(payload, BROADCAST, 1, jitter=False)]
+        if self._control_via_route:
+            return self._unicast_via_route(now, payload, back.next_hop, 1)
+        return [SendControl(payload, back.next_hop, 1, jitter=False)]
+
     def _rerr_allowed(self, now: float) -> bool:
         """Whether RERR_RATELIMIT leaves room for one more RERR at ``now`` (§6.11)."""
         times = self._rerr_times
@@ -1395,6 +1502,8 @@ class AodvRouter(Router):
             self.routes.set_next_hop(entry, neighbour)
             entry.valid_seq = False
             entry.lifetime_s = max(entry.lifetime_s, until)
+            if self._ns3_rerr:  # ns-3 rebuilds this entry: no precursors
+                self.routes.clear_precursors(entry)
 
     def _ns3_first_rreq(self, now: float, rreq: Rreq, sender: int, ttl: int) -> list[Action]:
         """A first RREQ with ``neighbour_route_update = "every-message"``. ns-3 3.44's

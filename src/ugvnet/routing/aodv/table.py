@@ -355,6 +355,12 @@ class RoutingTable:
         usable = [entries[d] for d in self._via.get(next_hop, ())]
         return sorted((e for e in usable if e.is_valid(now)), key=_by_dest)
 
+    def live_via(self, next_hop: int, now: float) -> list[RouteEntry]:
+        """Every entry still in the table at ``now`` (valid or invalid, as :meth:`get`
+        decides) whose next hop is ``next_hop``, sorted by destination."""
+        live = (self.get(d, now) for d in sorted(self._via.get(next_hop, ())))
+        return [e for e in live if e is not None and e._next_hop == next_hop]
+
     def any_active(self, now: float) -> bool:
         """Whether some usable entry is marked part of an active route at ``now``."""
         valid = ROUTE_VALID
