@@ -1,9 +1,8 @@
-"""``rerr_scope = "every-entry"`` and ``discovery_failure = "delete-entry"``: ns-3 3.44's
-RERR bookkeeping (docs/ns3-validation.md, item 16), against the RFC 3561 §6.11 default.
-Each scenario follows the ns-3 functions named in its docstring:
-``SendRerrWhenBreaksLinkToNextHop``, ``RecvError``, ``SendRerrMessage``,
-``SendRerrWhenNoRouteToForward``, ``RouteRequestTimerExpire`` (``aodv-routing-protocol.cc``)
-and ``RoutingTable::GetListOfDestinationWithNextHop`` (``aodv-rtable.cc``)."""
+"""``rerr_scope = "every-entry"``: ns-3 3.44's RERR bookkeeping (docs/ns3-validation.md,
+item 16), against the RFC 3561 §6.11 default. Each scenario follows the ns-3 functions
+named in its docstring: ``SendRerrWhenBreaksLinkToNextHop``, ``RecvError``,
+``SendRerrMessage``, ``SendRerrWhenNoRouteToForward`` (``aodv-routing-protocol.cc``) and
+``RoutingTable::GetListOfDestinationWithNextHop`` (``aodv-rtable.cc``)."""
 
 from __future__ import annotations
 
@@ -175,39 +174,3 @@ def test_an_unknown_rerr_scope_is_rejected() -> None:
 
     with pytest.raises(ValidationError):
         AodvParams(rerr_scope="all")
-
-
-def discovery_that_gives_up(failure):
-    """Node 0's one-hop entry for neighbour 9 (from 9's Hello) breaks at 1 s; data for 9
-    starts a discovery whose RREQs go unanswered until it gives up (§6.3) at 21.72 s.
-    9 is still heard meanwhile (RERRs from 15 s on), which with ns-3's
-    ``UpdateRouteToNeighbor`` raises the entry's lifetime and leaves it invalid (item 10),
-    so the entry outlives the discovery. Returns the router and the time it gave up."""
-    from ugvnet.routing.base import AppSend, SetTimer, TimerExpired
-
-    params = AodvParams(neighbour_route_update="every-message", discovery_failure=failure)
-    r = AodvRouter(0, params)
-    hello(r, 0.0, 9)
-    r.handle(1.0, LinkFailure(9, payload=b"\x00"))
-    assert r.routes.get(9, 1.0) is not None and r.routes.valid(9, 1.0) is None
-    packet = DataPacket(uid=1, src=0, dst=9, size_bytes=512, created_s=1.0, ttl=64)
-    out = r.handle(1.0, AppSend(packet))
-    now, heard = 1.0, False
-    while timers := [a for a in out if isinstance(a, SetTimer) and a.key == ("discovery", 9)]:
-        now = timers[0].at_s
-        if now > 21.0 and not heard:  # every 2.5 s, within ACTIVE_ROUTE_TIMEOUT (3 s)
-            for t in (15.0, 17.5, 20.0):
-                rx(r, t, Rerr(((5, 1),)), sender=9)
-            heard = True
-        out = r.handle(now, TimerExpired(("discovery", 9)))
-    assert heard and 9 not in r.discoveries and r.stats["route_discovery_failures"] == 1
-    return r, now
-
-
-@pytest.mark.parametrize(("failure", "kept"), [("rfc", True), ("delete-entry", False)])
-def test_a_discovery_that_gives_up_deletes_the_entry_only_as_ns3(failure, kept) -> None:
-    """ns-3's ``RouteRequestTimerExpire``: ``if (toDst.GetRreqCnt() == m_rreqRetries)`` it
-    calls ``m_routingTable.DeleteRoute(dst)`` and drops the queued packets; the RFC says
-    nothing of the entry, which stays invalid until it expires."""
-    r, gave_up_s = discovery_that_gives_up(failure)
-    assert (r.routes.get(9, gave_up_s) is not None) is kept

@@ -21,7 +21,6 @@ HelloDeferral = Literal["rfc", "after-rreq"]
 ControlUnicast = Literal["direct", "via-route"]
 NeighbourRouteUpdate = Literal["rfc", "every-message"]
 RerrScope = Literal["rfc", "every-entry"]
-DiscoveryFailure = Literal["rfc", "delete-entry"]
 
 #: The ``AodvParams`` fields and values that reproduce ns-3 3.44's departures from RFC 3561
 #: (docs/ns3-validation.md, "Packet by packet", items 2, 3, 6, 7, 8, 10, 12 and 16); the
@@ -38,7 +37,6 @@ NS3_AODV_SWITCHES: dict[str, str | float] = {
     "rrep_ack_for_neighbour": True,
     "rrep_via_invalid_reverse_route": True,
     "rerr_scope": "every-entry",
-    "discovery_failure": "delete-entry",
 }
 
 
@@ -205,14 +203,6 @@ class AodvParams(StrictModel):
         and is not counted either. ns-3 reads the RERR's N flag at another bit (the "Wire
         interop" section of docs/ns3-validation.md), so here N is not read. Only for
         comparisons with ns-3 (docs/ns3-validation.md, item 16).
-    ``discovery_failure``
-        What a route discovery that gives up (§6.3, after RREQ_RETRIES) does to the
-        route entry of its destination. ``"rfc"`` (default): nothing; an invalid entry
-        stays until DELETE_PERIOD has passed, with its hop count (§6.4's next ring) and
-        precursors. ``"delete-entry"``: as ns-3 3.44's ``RouteRequestTimerExpire``, which
-        calls ``m_routingTable.DeleteRoute(dst)``, so the entry and its precursor list are
-        gone (with ``rerr_scope = "every-entry"`` a later break of that neighbour then
-        sends no RERR). Only for comparisons with ns-3 (docs/ns3-validation.md, item 16).
     ``delete_period_k``
         K in DELETE_PERIOD = K * max(ACTIVE_ROUTE_TIMEOUT, HELLO_INTERVAL) (§10, K = 5).
     ``local_repair``
@@ -271,7 +261,6 @@ class AodvParams(StrictModel):
     rrep_ack_for_neighbour: bool = False
     rrep_via_invalid_reverse_route: bool = False
     rerr_scope: RerrScope = "rfc"
-    discovery_failure: DiscoveryFailure = "rfc"
 
     @model_validator(mode="after")
     def _consistent(self) -> AodvParams:

@@ -236,7 +236,6 @@ class AodvRouter(Router):
         # neighbour_route_update = "every-message" (AodvParams): ns-3's UpdateRouteToNeighbor
         self._ns3_neighbour_routes = p.neighbour_route_update == "every-message"
         self._ns3_rerr = p.rerr_scope == "every-entry"  # ns-3's RERR bookkeeping (AodvParams)
-        self._delete_failed_route = p.discovery_failure == "delete-entry"
         # duplicates may skip decoding only when no subclass wants to see them
         self._fast_duplicates = type(self).on_duplicate_rreq is AodvRouter.on_duplicate_rreq
 
@@ -853,8 +852,6 @@ class AodvRouter(Router):
                 del self.discoveries[dest]
                 self._control_waiting.pop(dest, None)  # (control_unicast = "via-route")
                 self.stats["route_discovery_failures"] += 1
-                if self._delete_failed_route:  # ns-3's RouteRequestTimerExpire (AodvParams)
-                    self.routes.delete(dest)
                 return self._flush_buffer(now, dest, DropReason.NO_ROUTE)
             disc.retries += 1
         else:  # §6.4: next ring, NET_DIAMETER once past TTL_THRESHOLD

@@ -266,12 +266,6 @@ class RoutingTable:
             for neighbour in old:
                 _discard(self._used_by, neighbour, entry._dest)
 
-    def delete(self, dest: int) -> None:
-        """Forget the entry for ``dest``, if there is one."""
-        entry = self._entries.pop(dest, None)
-        if entry is not None:
-            self._unindex(entry)
-
     def hold(self, dest: int, until_s: float, now: float) -> None:
         """Keep an unusable entry for ``dest`` at least until ``until_s`` (§6.4: an entry
         waiting for an RREP is not expunged before now + 2 * NET_TRAVERSAL_TIME)."""
