@@ -25,6 +25,7 @@ positions and velocities, which is how the closed-form link-lifetime test is run
 
 from __future__ import annotations
 
+import struct
 from collections.abc import Callable, Sequence
 from types import MappingProxyType
 from typing import Annotated, Any, Literal
@@ -195,12 +196,16 @@ class BatchedLocalizer:
 def estimate_events(state: GaussianState) -> list[LocationEstimate]:
     """One :class:`LocationEstimate` per node from a batched state (N events).
 
-    Built with ``map``/``zip`` over the rows of all N covariances at once: every filter
-    step makes N x 7 tuples, and a per-node comprehension spent 1.6x as long on them."""
+    Every filter step makes N x 7 tuples of floats: ``struct.iter_unpack`` reads them
+    straight from the arrays' bytes (the same float64 values as ``tolist()``, without its
+    intermediate lists; a per-node comprehension spent 1.6x as long as ``tolist()`` and
+    ``map``, which spent 1.3x as long as this, ``timeit`` on a 100-node state)."""
     n, dim = state.x.shape
-    rows = map(tuple, state.P.reshape(n * dim, dim).tolist())
+    row = struct.Struct(f"={dim}d")  # one row: dim native float64s
+    rows = row.iter_unpack(np.asarray(state.P, dtype=float).tobytes())  # C order: row by row
     covariances = zip(*[rows] * dim, strict=True)  # one iterator dim times: dim rows a node
-    return list(map(LocationEstimate, map(tuple, state.x.tolist()), covariances))
+    means = row.iter_unpack(np.asarray(state.x, dtype=float).tobytes())
+    return list(map(LocationEstimate, means, covariances))
 
 
 #: (positions(t), velocities(t)) of all nodes: what the service needs from the simulator.
@@ -255,21 +260,31 @@ class LocalizationService(NodeService):
             "position_rmse_m": float(np.sqrt(self._sq_pos_err / n)),
             "velocity_rmse_mps": float(np.sqrt(self._sq_vel_err / n)),
         }
-        preds = [
-            (t, r.address, v, p) for r in routers for (t, v, p) in getattr(r, "predictions", ())
-        ]
-        if preds and self._times:
+        # the predictions of every router, in router order, as four columns: one zip per
+        # router instead of a 4-tuple per prediction and NumPy parsing a list of them
+        made_s: list[float] = []
+        by: list[int] = []
+        about: list[int] = []
+        predicted: list[float] = []
+        for r in routers:
+            recorded = getattr(r, "predictions", ())
+            if recorded:
+                t, v, life = zip(*recorded, strict=True)
+                made_s += t
+                by += [r.address] * len(recorded)
+                about += v
+                predicted += life
+        if made_s and self._times:
             params = getattr(routers[0], "params", None)
             range_m = float(getattr(params, "range_m", 250.0))
             cap_s = float(getattr(params, "lifetime_cap_s", np.inf))
-            arr = np.asarray(preds, dtype=float)
             err, censored = lifetime_errors(
                 np.asarray(self._times),
                 np.stack(self._positions),
-                arr[:, 0],
-                arr[:, 1].astype(int),
-                arr[:, 2].astype(int),
-                arr[:, 3],
+                np.array(made_s, dtype=float),
+                np.array(by, dtype=np.int64),
+                np.array(about, dtype=np.int64),
+                np.array(predicted, dtype=float),
                 range_m,
                 cap_s,
             )
@@ -287,7 +302,7 @@ def lifetime_errors(
     predicted_s: np.ndarray,
     range_m: float,
     cap_s: float = np.inf,
-    chunk: int = 2048,
+    chunk: int = 256,
 ) -> tuple[np.ndarray, int]:
     """Predicted minus actual residual link lifetime (s) for every prediction.
 
@@ -304,7 +319,10 @@ def lifetime_errors(
     70 000 predictions, one per Hello heard, on a few thousand links), so the distance
     series (K,) and the "next step out of range at or after step k" table (K + 1,) are
     computed once per distinct link, ``chunk`` links at a time, and each prediction only
-    looks its answer up: O(K x links + predictions) instead of O(K x predictions).
+    looks its answer up: O(K x links + predictions) instead of O(K x predictions). Blocks
+    of 256 links keep each (K, chunk) array small enough to be reused from the allocator
+    instead of fresh pages (2048: 37 ms, 256: 24 ms for 8 189 links and K = 201,
+    ``timeit``-style best of 5 on a saved 100-node run's predictions).
     """
     K = times_s.shape[0]
     n = positions_m.shape[1] if positions_m.ndim == 3 else 0
@@ -322,10 +340,18 @@ def lifetime_errors(
     order = np.argsort(link_of, kind="stable")
     bounds = np.searchsorted(link_of[order], np.arange(0, links.shape[0] + chunk, chunk))
     steps = np.arange(K)[:, None]
+    # x and y series apart, (K, N) each: gathering (K, L) columns of them and taking
+    # sqrt(dx * dx + dy * dy) gives exactly ``np.linalg.norm(..., axis=-1)`` of the (K, L, 2)
+    # differences (which squares, adds the two terms and takes the root), at a fraction of
+    # the cost (norm's reduction over an axis of length 2 was most of this function)
+    xs = np.ascontiguousarray(positions_m[..., 0])
+    ys = np.ascontiguousarray(positions_m[..., 1])
     for c, lo in enumerate(range(0, links.shape[0], chunk)):
         ids = links[lo : lo + chunk]
         a, b = ids // n, ids % n
-        d = np.linalg.norm(positions_m[:, a] - positions_m[:, b], axis=-1)  # (K, L)
+        dx = xs[:, a] - xs[:, b]
+        dy = ys[:, a] - ys[:, b]
+        d = np.sqrt(dx * dx + dy * dy)  # (K, L) distances
         # next_out[k, l]: the first step >= k at which link l is out of range (K: none)
         next_out = np.full((K + 1, ids.shape[0]), K, dtype=np.int64)
         next_out[:K] = np.where(d > range_m, steps, K)
