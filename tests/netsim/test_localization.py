@@ -7,6 +7,7 @@ import pytest
 
 from ugvnet.config_io import build_model
 from ugvnet.errors import InputError
+from ugvnet.estimation.ekf import GaussianState
 from ugvnet.netsim.localization import (
     BatchedLocalizer,
     LocalizationParams,
@@ -85,6 +86,26 @@ def test_same_seed_same_estimates_and_events_shape():
     ev = estimate_events(a)
     assert len(ev) == 6 and len(ev[0].state) == 6 and len(ev[0].cov) == 6
     assert ev[2].state[0] == pytest.approx(a.x[2, 0])
+
+
+@pytest.mark.parametrize("layout", ["float64", "float32", "transposed"])
+def test_estimate_events_carry_each_nodes_rows_exactly(layout):
+    """Node i's event holds row i of the means and the rows of covariance i, as Python
+    floats with the arrays' values, whatever the arrays' dtype or memory layout."""
+    rng = np.random.default_rng(11)
+    x = rng.standard_normal((4, 6)) * 1e3
+    cov = rng.standard_normal((4, 6, 6))
+    if layout == "float32":
+        x, cov = x.astype(np.float32), cov.astype(np.float32)
+    elif layout == "transposed":  # views in another order than C's
+        x = np.asfortranarray(x)
+        cov = np.ascontiguousarray(cov.transpose(1, 2, 0)).transpose(2, 0, 1)
+    events = estimate_events(GaussianState(x=x, P=cov))
+    assert len(events) == 4
+    for i, ev in enumerate(events):
+        assert ev.state == tuple(float(v) for v in x[i])
+        assert ev.cov == tuple(tuple(float(v) for v in row) for row in cov[i])
+        assert all(type(v) is float for v in ev.state + sum(ev.cov, ()))
 
 
 @pytest.mark.parametrize("name", ["ukf", "imm", "pf"])
