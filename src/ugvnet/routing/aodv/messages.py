@@ -425,6 +425,10 @@ class SharedDecoder:
     reference to the payload, so the identity cannot be reused while it is remembered, and
     only immutable ``bytes`` are remembered. Failures are not remembered (the decoder raises
     again for every receiver, so each counts the malformed message itself).
+
+    Per-reception call sites hold the bound ``__call__`` (``SharedDecoder(f).__call__``):
+    Python 3.11 runs a bound method's call in the caller's evaluation loop, while calling
+    the instance goes through the type's call slot (about 70 ns against 120 ns, ``timeit``).
     """
 
     __slots__ = ("_decoder", "_last")
@@ -445,7 +449,7 @@ class SharedDecoder:
 
 
 #: :func:`decode` shared among the receivers of one transmission (see :class:`SharedDecoder`).
-decode_shared: Callable[[bytes], Message] = SharedDecoder(decode)
+decode_shared: Callable[[bytes], Message] = SharedDecoder(decode).__call__
 
 
 _RREQ_KEY = struct.Struct(">4xII4xI4x")  # RREQ ID, destination IP, originator IP
@@ -501,7 +505,7 @@ def hear(payload: bytes) -> Heard:
 #: :func:`hear` shared among the receivers of one transmission (see :class:`SharedDecoder`):
 #: each receiver of a broadcast then does one identity test instead of decoding and
 #: classifying the same bytes again.
-hear_shared: Callable[[bytes], Heard] = SharedDecoder(hear)
+hear_shared: Callable[[bytes], Heard] = SharedDecoder(hear).__call__
 
 
 # ----------------------------------------------------------------------------- Hellos

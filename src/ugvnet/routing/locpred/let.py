@@ -155,11 +155,15 @@ def link_lifetime_scalar(
 
 def sigma_summary_scalar(cov: tuple[tuple[float, ...], ...]) -> tuple[float, float]:
     """:func:`sigma_summary` of one 6x6 covariance given as nested tuples (floats)."""
+    row_x, row_vx, row_y, row_vy = cov[0], cov[1], cov[3], cov[4]
+    return (
+        _largest_sd_scalar(row_x[0], row_y[3], row_x[3], row_y[0]),
+        _largest_sd_scalar(row_vx[1], row_vy[4], row_vx[4], row_vy[1]),
+    )
 
-    def largest(i: int, j: int) -> float:
-        a, d = cov[i][i], cov[j][j]
-        b = 0.5 * (cov[i][j] + cov[j][i])
-        lam = 0.5 * (a + d) + math.sqrt(0.25 * (a - d) ** 2 + b * b)
-        return math.sqrt(max(lam, 0.0))
 
-    return largest(0, 3), largest(1, 4)
+def _largest_sd_scalar(a: float, d: float, b_ij: float, b_ji: float) -> float:
+    """:func:`_largest_sd` of the block ``[[a, b_ij], [b_ji, d]]`` with plain floats."""
+    b = 0.5 * (b_ij + b_ji)
+    lam = 0.5 * (a + d) + math.sqrt(0.25 * (a - d) ** 2 + b * b)
+    return math.sqrt(0.0 if lam < 0.0 else lam)  # max(lam, 0.0): the same value, -0.0 and NaN too
