@@ -7,7 +7,7 @@ import math
 import pytest
 
 from ugvnet.errors import InputError
-from ugvnet.routing.locpred.contact import ContactTable, sample_of, sample_start
+from ugvnet.routing.locpred.contact import ContactTable, sample_of, sample_start, sample_window
 
 
 def run_fig2(expiry: int = 2, last: int = 20) -> tuple[list[int], list[int]]:
@@ -107,6 +107,19 @@ def test_sample_start_is_the_exact_first_time_of_each_sample(interval):
         assert sample_of(start, interval) == k
         assert sample_of(math.nextafter(start, -math.inf), interval) == k - 1
     assert sample_start(1, 1.0) == pytest.approx(1.0 - 1e-9)  # the boundary slack
+
+
+def test_sample_window_is_sample_of_k_whichever_interval_asked_before():
+    # callers with different intervals and samples in turn: the remembered window of one
+    # call never answers another; each window holds exactly the times of its sample
+    asks = [(k, interval) for k in (0, 1, 1, 2, 999) for interval in (1.0, 0.3, 1.0, 2.5)]
+    for k, interval in asks:
+        lo, hi = sample_window(k, interval)
+        assert (
+            sample_of(lo, interval) == k and sample_of(math.nextafter(hi, -math.inf), interval) == k
+        )
+        assert sample_of(math.nextafter(lo, -math.inf), interval) == k - 1
+        assert sample_of(hi, interval) == k + 1
 
 
 def test_bad_expiry_is_input_error():

@@ -52,6 +52,26 @@ def sample_start(k: int, hello_interval_s: float) -> float:
     return t
 
 
+# (k, hello_interval_s, window) of the last sample_window call
+_last_window: tuple[int, float, tuple[float, float]] = (0, math.nan, (math.inf, -math.inf))
+
+
+def sample_window(k: int, hello_interval_s: float) -> tuple[float, float]:
+    """``(sample_start(k), sample_start(k + 1))``: the times ``t`` with
+    ``sample_of(t) == k`` are exactly ``lo <= t < hi``.
+
+    The last answer is remembered (a pure function's memo, shared by every caller): the
+    nodes of a run enter each sample one after the other and all ask for the same window.
+    """
+    global _last_window
+    last_k, last_interval, window = _last_window
+    if last_k == k and last_interval == hello_interval_s:
+        return window
+    window = (sample_start(k, hello_interval_s), sample_start(k + 1, hello_interval_s))
+    _last_window = (k, hello_interval_s, window)
+    return window
+
+
 @dataclass(slots=True)
 class Contact:
     """Contact record of one neighbour.
@@ -96,21 +116,23 @@ class ContactTable:
         k_in = ``sample`` and c = 1. A Hello in a sample already counted changes nothing.
         """
         c = self._contacts.get(neighbour)
-        if c is not None and sample - c.last_heard > self.expiry_samples:
+        if c is not None:
+            last = c.last_heard
+            if sample - last <= self.expiry_samples:
+                if sample > last:
+                    c.count += 1
+                    c.last_heard = sample
+                return c.count
             # Silent long enough to have expired even if expire() was not called in between.
-            c = None
-        if c is None:
-            self._contacts[neighbour] = Contact(k_in=sample, last_heard=sample, count=1)
-            return 1
-        if sample > c.last_heard:
-            c.count += 1
-            c.last_heard = sample
-        return c.count
+        self._contacts[neighbour] = Contact(sample, sample, 1)  # k_in, last_heard, count
+        return 1
 
     def _silent(self, sample: int) -> list[int]:
-        return sorted(
-            v for v, c in self._contacts.items() if sample - 1 - c.last_heard >= self.expiry_samples
-        )
+        # sample - 1 - last_heard >= expiry_samples, with the bound computed once (integers)
+        latest = sample - 1 - self.expiry_samples
+        gone = [v for v, c in self._contacts.items() if c.last_heard <= latest]
+        gone.sort()  # (a list comprehension and sort: every node, every sample)
+        return gone
 
     def expire(self, sample: int) -> list[int]:
         """Remove neighbours silent for ``expiry_samples`` complete samples before ``sample``.

@@ -94,7 +94,7 @@ from ugvnet.routing.base import (
     SendControl,
     SetTimer,
 )
-from ugvnet.routing.locpred.contact import ContactTable, sample_of, sample_start
+from ugvnet.routing.locpred.contact import ContactTable, sample_of, sample_window
 from ugvnet.routing.locpred.extensions import (
     EMPTY_PATH,
     KINEMATIC_STATE_TYPE,
@@ -130,8 +130,8 @@ Metric = Literal["contact", "lifetime"]
 
 # Every receiver of one transmission holds the same decoded message and so the same
 # extension data bytes: they share one parsed (frozen) extension value.
-_decode_path_metric = SharedDecoder(PathMetric.decode)
-_decode_kinematic_state = SharedDecoder(KinematicState.decode)
+_decode_path_metric = SharedDecoder(PathMetric.decode).__call__
+_decode_kinematic_state = SharedDecoder(KinematicState.decode).__call__
 
 
 class LocPredParams(AodvParams):
@@ -248,6 +248,7 @@ class LocPredRouter(AodvRouter):
         assert p.my_route_timeout_s is not None  # resolved by AodvParams' validator
         self._option_keep_s: float = p.my_route_timeout_s
         self._range_m, self._k_sigma, self._cap_s = p.range_m, p.k_sigma, p.lifetime_cap_s
+        self._record_interval_s = p.record_interval_s
 
     # ================================================================== contact time
     def _sample(self, now: float) -> int:
@@ -255,8 +256,7 @@ class LocPredRouter(AodvRouter):
         # HELLO_INTERVAL: inside the current sample's window no division is needed.
         if not self._sample_lo <= now < self._sample_hi:
             k = self._sample_k = sample_of(now, self._interval)
-            self._sample_lo = sample_start(k, self._interval)
-            self._sample_hi = sample_start(k + 1, self._interval)
+            self._sample_lo, self._sample_hi = sample_window(k, self._interval)
         return self._sample_k
 
     def _expire(self, now: float) -> None:
@@ -513,10 +513,10 @@ class LocPredRouter(AodvRouter):
     # ================================================================== Hellos, estimates
     def on_hello(self, now: float, sender: int, hello: Rrep) -> list[Action]:
         self._metric_memo = None  # the contact (and, with lifetimes, the estimate) changes
-        sample = self._sample_k if self._sample_lo <= now < self._sample_hi else self._sample(now)
-        if sample != self._expired_sample:  # (the test _expire makes first)
+        # expire first unless this sample is expired already; then _sample_k is now's sample
+        if not self._sample_lo <= now < self._sample_hi or self._sample_k != self._expired_sample:
             self._expire(now)
-        self.contacts.heard(sender, sample)
+        self.contacts.heard(sender, self._sample_k)
         for ext in hello.extensions:
             if ext.type != KINEMATIC_STATE_TYPE:
                 continue
@@ -530,7 +530,7 @@ class LocPredRouter(AodvRouter):
                 kin = self._kin[sender] = _Kinematics(state, now)
             else:
                 kin.state, kin.heard_s = state, now
-            if self._own is not None and now - kin.last_record_s >= self.params.record_interval_s:
+            if self._own is not None and now - kin.last_record_s >= self._record_interval_s:
                 kin.last_record_s = now
                 self.predictions.append((now, sender, self.link_lifetime_s(sender, now)))
                 self.stats["let_predictions"] += 1
