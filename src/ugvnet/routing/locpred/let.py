@@ -132,14 +132,34 @@ def link_lifetime_scalar(
 ) -> float:
     """:func:`link_lifetime` for one link with plain floats (the router's per-message path,
     where NumPy's call overhead would dominate); same formula, same conventions."""
+    return link_lifetime_xy(
+        dp[0], dp[1], dv[0], dv[1], range_m, sigma_p_m, sigma_v_mps, k_sigma, cap_s
+    )
+
+
+def link_lifetime_xy(
+    dx_m: float,
+    dy_m: float,
+    dvx_mps: float,
+    dvy_mps: float,
+    range_m: float,
+    sigma_p_m: float,
+    sigma_v_mps: float,
+    k_sigma: float,
+    cap_s: float,
+) -> float:
+    """:func:`link_lifetime_scalar` with the relative position ``(dx_m, dy_m)`` and velocity
+    ``(dvx_mps, dvy_mps)`` as separate floats and every parameter given (no tuples to build
+    and unpack: the router predicts a lifetime for every RREQ copy and every recorded
+    Hello)."""
     ks_p = k_sigma * sigma_p_m
     ks_v = k_sigma * sigma_v_mps
     r_eff = range_m - ks_p
-    c = dp[0] * dp[0] + dp[1] * dp[1] - r_eff * r_eff
+    c = dx_m * dx_m + dy_m * dy_m - r_eff * r_eff
     if c >= 0.0 or r_eff <= 0.0:
         return 0.0
-    a = dv[0] * dv[0] + dv[1] * dv[1] - ks_v * ks_v
-    b = dp[0] * dv[0] + dp[1] * dv[1] + r_eff * ks_v
+    a = dvx_mps * dvx_mps + dvy_mps * dvy_mps - ks_v * ks_v
+    b = dx_m * dvx_mps + dy_m * dvy_mps + r_eff * ks_v
     if abs(a) <= _STILL_SPEED2:
         t = -c / (2.0 * b) if b > 0.0 else math.inf
     else:

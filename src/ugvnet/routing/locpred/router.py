@@ -103,7 +103,7 @@ from ugvnet.routing.locpred.extensions import (
     KinematicState,
     PathMetric,
 )
-from ugvnet.routing.locpred.let import link_lifetime_scalar, sigma_summary_scalar
+from ugvnet.routing.locpred.let import link_lifetime_xy, sigma_summary_scalar
 
 #: LocPred counters added to ``stats``.
 LOCPRED_STAT_NAMES = (
@@ -291,21 +291,27 @@ class LocPredRouter(AodvRouter):
         estimate and the one on its last Hello, both extrapolated to ``now`` at constant
         velocity; 0 when either estimate is missing."""
         kin = self._kin.get(neighbour)
-        if kin is None or self._own is None:
+        own = self._own
+        if kin is None or own is None:
             return 0.0
-        t_own, x, sp_own, sv_own = self._own
-        dt_own = now - t_own
-        dt_nbr = now - kin.state.time_s
+        t_own, x, sp_own, sv_own = own
         s = kin.state
-        dp = (
-            s.x_m + s.vx_mps * dt_nbr - (x[0] + x[1] * dt_own),
-            s.y_m + s.vy_mps * dt_nbr - (x[3] + x[4] * dt_own),
+        dt_own = now - t_own
+        dt_nbr = now - s.time_s
+        vx, vy = s.vx_mps, s.vy_mps
+        sv_nbr = s.sigma_v_mps
+        return link_lifetime_xy(
+            s.x_m + vx * dt_nbr - (x[0] + x[1] * dt_own),  # relative position (m)
+            s.y_m + vy * dt_nbr - (x[3] + x[4] * dt_own),
+            vx - x[1],  # relative velocity (m/s)
+            vy - x[4],
+            self._range_m,
+            # the extrapolation itself adds sigma_v * age to each position uncertainty
+            math.hypot(sp_own + sv_own * dt_own, s.sigma_p_m + sv_nbr * dt_nbr),
+            math.hypot(sv_own, sv_nbr),
+            self._k_sigma,
+            self._cap_s,
         )
-        dv = (s.vx_mps - x[1], s.vy_mps - x[4])
-        # The extrapolation itself adds sigma_v * age to each position uncertainty.
-        sp = math.hypot(sp_own + sv_own * dt_own, s.sigma_p_m + s.sigma_v_mps * dt_nbr)
-        sv = math.hypot(sv_own, s.sigma_v_mps)
-        return link_lifetime_scalar(dp, dv, self._range_m, sp, sv, self._k_sigma, self._cap_s)
 
     def link_metric(self, neighbour: int, now: float) -> PathMetric:
         """The metric of the one link to ``neighbour``: its contact time and lifetime."""
