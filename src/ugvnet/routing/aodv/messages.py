@@ -144,6 +144,13 @@ class MessageType(IntEnum):
     RREP_ACK = 4
 
 
+# The type octets as plain ints for the per-message tests of decode and peek_rreq_key: an
+# IntEnum member read from its class goes through a descriptor on Python 3.11 (the same
+# reason as table.ROUTE_VALID); the values compare equal to the members.
+_TYPE_RREQ, _TYPE_RREP = int(MessageType.RREQ), int(MessageType.RREP)
+_TYPE_RERR, _TYPE_RREP_ACK = int(MessageType.RERR), int(MessageType.RREP_ACK)
+
+
 #: Extension type of the RFC's Hello Interval extension (§9.1): 4-byte interval in ms.
 HELLO_INTERVAL_EXTENSION = 1
 
@@ -360,7 +367,7 @@ def decode(payload: bytes) -> Message:
         raise TruncatedMessage("empty payload: an AODV message needs at least 2 bytes")
     kind = payload[0]
     n = len(payload)
-    if kind == MessageType.RREQ:
+    if kind == _TYPE_RREQ:
         _require_length(payload, _RREQ.size, "RREQ")
         _, flags, _, hops, rid, dst, dseq, org, oseq = _RREQ.unpack_from(payload)
         return Rreq(
@@ -377,7 +384,7 @@ def decode(payload: bytes) -> Message:
             bool(flags & _U),
             () if n == _RREQ.size else _decode_extensions(payload, _RREQ.size, "RREQ"),
         )
-    if kind == MessageType.RREP:
+    if kind == _TYPE_RREP:
         _require_length(payload, _RREP.size, "RREP")
         _, flags, pfx, hops, dst, dseq, org, life = _RREP.unpack_from(payload)
         return Rrep(
@@ -391,7 +398,7 @@ def decode(payload: bytes) -> Message:
             pfx & 0x1F,
             () if n == _RREP.size else _decode_extensions(payload, _RREP.size, "RREP"),
         )
-    if kind == MessageType.RERR:
+    if kind == _TYPE_RERR:
         _require_length(payload, _HEAD.size, "RERR header")
         _, flags, _, count = _HEAD.unpack_from(payload)
         if count == 0:
@@ -407,7 +414,7 @@ def decode(payload: bytes) -> Message:
             no_delete=bool(flags & _N),
             extensions=_decode_extensions(payload, end, "RERR"),
         )
-    if kind == MessageType.RREP_ACK:
+    if kind == _TYPE_RREP_ACK:
         _require_length(payload, 2, "RREP-ACK")
         return RrepAck(extensions=_decode_extensions(payload, 2, "RREP-ACK"))
     raise UnknownMessageType(
@@ -462,7 +469,7 @@ def peek_rreq_key(payload: bytes) -> tuple[int, int] | None:
     Lets a router drop duplicate RREQs (most RREQs a node hears) without building the
     message; anything else goes through :func:`decode`.
     """
-    if len(payload) != _RREQ.size or payload[0] != MessageType.RREQ:
+    if len(payload) != _RREQ.size or payload[0] != _TYPE_RREQ:
         return None
     rreq_id, dest_ip, orig_ip = _RREQ_KEY.unpack(payload)
     orig = orig_ip - _SUBNET - 1
@@ -496,10 +503,22 @@ def hear(payload: bytes) -> Heard:
     except MessageError:
         return Heard(None, peek_rreq_key(payload), None, frozenset())
     hello_of = None
-    if isinstance(msg, Rrep) and msg.hop_count == 0 and msg.orig in (msg.dest, UNSPECIFIED):
-        hello_of = msg.dest  # is_hello's test, with the sender left open
-    unskippable = frozenset(e.type for e in msg.extensions if e.type >= 128)
-    return Heard(msg, peek_rreq_key(payload), hello_of, unskippable)
+    rreq_key = None
+    if isinstance(msg, Rrep):
+        if msg.hop_count == 0 and msg.orig in (msg.dest, UNSPECIFIED):
+            hello_of = msg.dest  # is_hello's test, with the sender left open
+    elif isinstance(msg, Rreq) and not msg.extensions:
+        rreq_key = peek_rreq_key(payload)  # (None for any other payload that decodes)
+    extensions = msg.extensions
+    unskippable = _NONE_UNSKIPPABLE
+    for e in extensions:  # (most messages carry none: no set to build)
+        if e.type >= 128:
+            unskippable = frozenset(e.type for e in extensions if e.type >= 128)
+            break
+    return Heard(msg, rreq_key, hello_of, unskippable)
+
+
+_NONE_UNSKIPPABLE: frozenset[int] = frozenset()
 
 
 #: :func:`hear` shared among the receivers of one transmission (see :class:`SharedDecoder`):
