@@ -1105,22 +1105,22 @@ class AodvRouter(Router):
             expires_s = self.neighbour_table.expires_at(sender)
             assert expires_s is not None  # heard just now
             actions.append(SetTimer(("neighbour", sender), expires_s))
-        entry = self.routes.get(sender, now)
+        routes = self.routes
+        entry = routes.get(sender, now)
         until = now + lifetime_s
         if entry is None:
-            self.routes.put(RouteEntry(sender, hello.dest_seq, True, ROUTE_VALID, 1, sender, until))
+            routes.put(RouteEntry(sender, hello.dest_seq, True, ROUTE_VALID, 1, sender, until))
         else:
             # §6.9: an active route to the neighbour, which "MUST subsequently contain the
             # latest Destination Sequence Number from the Hello message" (even a lower one).
-            usable = entry.state is ROUTE_VALID and entry.lifetime_s >= now  # is_valid
+            old_life_s = entry.lifetime_s
+            usable = entry.state is ROUTE_VALID and old_life_s >= now  # is_valid
             entry.dest_seq, entry.valid_seq = hello.dest_seq, True
             entry.state, entry.hop_count = ROUTE_VALID, 1
             if entry.next_hop != sender:  # (set_next_hop's own test, without the call)
-                self.routes.set_next_hop(entry, sender)
-            if usable or self._ns3_neighbour_routes:  # ns-3's ProcessHello: max, always
-                if until > entry.lifetime_s:  # max(entry.lifetime_s, until), no call
-                    entry.lifetime_s = until
-            else:
+                routes.set_next_hop(entry, sender)
+            # ns-3's ProcessHello: max, always; max(old, until) written out, no call
+            if until > old_life_s or not (usable or self._ns3_neighbour_routes):
                 entry.lifetime_s = until
         if sender in self.discoveries or sender in self._buffer:  # (_route_available's test)
             actions += self._route_available(now, sender)
