@@ -9,7 +9,9 @@ from ugvnet.routing.aodv.messages import (
     UNSPECIFIED,
     Extension,
     MessageError,
+    Rerr,
     Rrep,
+    RrepAck,
     Rreq,
     SharedDecoder,
     decode,
@@ -74,6 +76,10 @@ def test_mutable_buffers_are_not_remembered() -> None:
     [
         _rreq_bytes(7),
         encode(Rreq(3, 4, 5, 6, 7, extensions=(Extension(200, b"x"),))),
+        encode(Rreq(3, 4, 5, 6, 7, extensions=(Extension(100, bytes(8)),))),  # skippable
+        encode(Rerr(((3, 4),))),
+        encode(RrepAck()),
+        _rreq_bytes(7)[:1] + bytes(23),  # an RREQ's type and length, addresses out of range
         encode(make_hello(3, 5, 2000)),
         encode(make_hello(3, 5, 2000, (Extension(130, b"ab"), Extension(5, b"c")))),
         encode(Rrep(dest=3, dest_seq=8, orig=UNSPECIFIED, lifetime_ms=2000)),  # INET's Hello
