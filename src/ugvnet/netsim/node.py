@@ -180,15 +180,11 @@ class NodeDriver:
         # (the next seq, taken at this instant), without the router's call.
         event, due = timer
         kernel = self.kernel
-        now = kernel.now
         at = due()
-        if at is not None and at > now:
+        if at is not None and at > kernel.now:
             kernel.reschedule(self.timers[event.key], at)
             return
-        del self.timers[event.key]  # the entry the kernel is running now
-        actions = self._router_handle(now, event)
-        if actions:
-            self.dispatch(actions, now)
+        self._fire(event)  # due: the router decides (its re-arm carries due, so dispatch)
 
     # ------------------------------------------------------------------ actions out
     def dispatch(self, actions: list, now: float) -> None:
@@ -201,9 +197,8 @@ class NodeDriver:
                 old = timers.get(action.key)
                 if old is not None:
                     old.cancel()
-                at = action.at_s
                 kernel = self.kernel
-                at = at if at > kernel.now else kernel.now
+                at = action.at_s if action.at_s > kernel.now else kernel.now
                 due = action.due
                 if due is None:
                     timers[action.key] = kernel.schedule(
