@@ -57,6 +57,7 @@ class Sink:
     busy: bool = False
     received: list[tuple[float, Frame | ControlReceived]] = field(default_factory=list)
     failed: list[tuple[float, Frame]] = field(default_factory=list)
+    expired: list[tuple[float, Frame]] = field(default_factory=list)
     done: list[float] = field(default_factory=list)
 
     @property
@@ -72,6 +73,7 @@ class Sink:
         return []
 
     def enqueue(self, frame: Frame, now: float) -> None:
+        frame.queued_s = now  # as the node driver: the queue lifetime counts from here
         if self.busy:
             self.queue.append(frame)
         else:
@@ -90,6 +92,9 @@ class Sink:
 
     def link_failed(self, frame: Frame, now: float) -> None:
         self.failed.append((now, frame))
+
+    def frame_expired(self, frame: Frame, now: float) -> None:
+        self.expired.append((now, frame))
 
     def dispatch(self, actions: list, now: float) -> None:
         raise AssertionError("the harness has no router")

@@ -84,6 +84,10 @@ class _Sink:
         if frame.kind != ARP:
             self.node.link_failed(frame, now)
 
+    def frame_expired(self, frame: Frame, now: float) -> None:
+        if frame.kind != ARP:
+            self.node.frame_expired(frame, now)
+
     def dispatch(self, actions: list, now: float) -> None:
         self.node.dispatch(actions, now)
 

@@ -143,6 +143,12 @@ class DcfConfig(StrictModel):
     rts_threshold_bytes: int | None = Field(None, ge=0)
     mac_header_bytes: int = Field(36, ge=0)  # MAC header 24 + LLC/SNAP 8 + FCS 4
     propagation_delay: bool = False
+    #: A frame still untransmitted this long after it was queued is discarded when the MAC
+    #: wins channel access for it (ns-3's WifiMacQueue MaxDelay, 0.5 s); None: no limit.
+    queue_lifetime_s: float | None = Field(None, gt=0, le=1e6)
+    #: A discarded unicast reaches the router as LinkFailure, as in ns-3 3.44's AODV, whose
+    #: NotifyTxError ignores why the MAC dropped a frame; False: it is only counted.
+    queue_expiry_feedback: bool = False
 
     @field_validator("data_rate_bps", "basic_rate_bps")
     @classmethod
@@ -157,6 +163,8 @@ class DcfConfig(StrictModel):
     def _window(self) -> DcfConfig:
         if self.cw_max < self.cw_min:
             raise ValueError(f"cw_max {self.cw_max} < cw_min {self.cw_min}")
+        if self.queue_expiry_feedback and self.queue_lifetime_s is None:
+            raise InputError("queue_expiry_feedback", True, "false unless queue_lifetime_s is set")
         return self
 
 

@@ -36,7 +36,9 @@ class Frame:
 
     ``payload`` is the routing message (control frames); ``packet`` the application datagram
     (data frames). ``ip_bytes`` is the IP datagram length (payload + 28). ``attempts``
-    counts the transmissions of this frame after the first (MAC retries).
+    counts the transmissions of this frame after the first (MAC retries). ``queued_s`` is
+    when the node driver put it on its transmit queue (None for frames that did not come
+    through one, such as ARP's own); the ``dcf`` MAC's queue lifetime counts from it.
     """
 
     kind: int
@@ -47,6 +49,7 @@ class Frame:
     payload: bytes | None = None
     packet: DataPacket | None = None
     attempts: int = 0
+    queued_s: float | None = None
 
 
 def dsss_airtime_s(psdu_bytes: int, rate_bps: float, plcp_s: float = 192e-6) -> float:
@@ -73,6 +76,9 @@ class FrameSink(Protocol):
 
     def link_failed(self, frame: Frame, now: float) -> None:
         """A unicast ``frame`` could not be delivered (retries exhausted)."""
+
+    def frame_expired(self, frame: Frame, now: float) -> None:
+        """The MAC discarded ``frame`` unsent: it outstayed the queue lifetime."""
 
     def dispatch(self, actions: list, now: float) -> None:
         """Carry out router ``actions`` at ``now``."""

@@ -16,7 +16,9 @@ order:
 - ``Deliver`` / ``Drop``: counted in the metrics.
 - ``SetTimer`` / ``CancelTimer``: kernel entries by key, replaced or cancelled lazily.
 
-A full queue drops the frame (``queue_overflow``). The driver records each data packet's
+A full queue drops the frame (``queue_overflow``); a data frame the MAC discards unsent
+for outstaying its queue lifetime (``link.dcf.queue_lifetime_s``) is counted as
+``queue_expired``. The driver records each data packet's
 hop path (who handed it to whom, when) so tests can check it travelled over real links.
 """
 
@@ -50,6 +52,10 @@ from ugvnet.routing.base import (
 if TYPE_CHECKING:
     from ugvnet.netsim.kernel import Handle, Kernel
     from ugvnet.netsim.metrics import MetricsCollector
+
+#: Drop reason of a data frame the MAC discarded unsent after its queue lifetime (a reason
+#: of the link layer's, so it appears in ``metrics["drops"]`` only in runs that have one).
+QUEUE_EXPIRED = "queue_expired"
 
 
 class JitterSource:
@@ -155,6 +161,12 @@ class NodeDriver:
             event = LinkFailure(frame.next_hop, payload=frame.payload)
         self.dispatch(self.router.handle(now, event), now)
 
+    def frame_expired(self, frame: Frame, now: float) -> None:
+        """The MAC discarded ``frame`` unsent: it outstayed the queue lifetime."""
+        if frame.kind == DATA:
+            assert frame.packet is not None  # a data frame carries its datagram
+            self.metrics.drop(frame.packet, QUEUE_EXPIRED, self.address, now)
+
     def _fire(self, event: TimerExpired) -> None:
         key = event.key
         handle = self.timers.pop(key)  # the entry the kernel is running now
@@ -256,6 +268,7 @@ class NodeDriver:
     # ------------------------------------------------------------------ transmit queue
     def enqueue(self, frame: Frame, now: float) -> None:
         """Put ``frame`` on the FIFO transmit queue (start at once if the radio is idle)."""
+        frame.queued_s = now
         if not self.busy:
             self.busy = True
             self.medium.transmit(frame, now)

@@ -44,7 +44,18 @@ NAV and RTS/CTS
 
 Queue
     The node driver's FIFO transmit queue (``link.queue_frames``) is the MAC queue: the MAC
-    holds one frame at a time; a full queue drops and counts the frame.
+    holds one frame at a time; a full queue drops and counts the frame. With
+    ``queue_lifetime_s`` set (off by default; ns-3's WifiMacQueue MaxDelay is 0.5 s), a
+    frame that has not been transmitted within that time of entering the queue is
+    discarded when the MAC wins channel access for it, and so is every frame queued behind
+    it that has outstayed the lifetime too; the first one that has not is sent in the same
+    access, and when none is left the node draws a post-backoff. A frame that has been
+    transmitted once is never cut short (ns-3 skips in-flight MPDUs), so retries run to the
+    retry limit. A discarded unicast reaches the router as
+    :class:`~ugvnet.routing.base.LinkFailure` with ``queue_expiry_feedback`` (ns-3 3.44's
+    AODV treats every MAC drop so); otherwise it is counted (``frames_expired``, and a data
+    frame as the drop reason ``queue_expired``). ns-3 also removes expired frames when it
+    looks at the queue after a transmission; here they wait for the access.
 
 Propagation delay (``dcf.propagation_delay``, off by default)
     Off, every node sees a frame from its start to its end. On, a receiver at distance d
@@ -181,6 +192,11 @@ class DcfMac:
         self.short_limit = cfg.short_retry_limit
         self.long_limit = cfg.long_retry_limit
         self.rts_threshold = cfg.rts_threshold_bytes
+        self.queue_lifetime_s = cfg.queue_lifetime_s
+        self.queue_expiry_feedback = cfg.queue_expiry_feedback
+        # True while an expired frame's node hands over its next frame (_expire_and_pull):
+        # _accept then only takes it, and _expire_and_pull decides
+        self._pulling = False
         # per-node state, one owner: this object
         self.frame: list[Frame | None] = [None] * n
         self.cw = [cfg.cw_min] * n
@@ -210,6 +226,8 @@ class DcfMac:
             "duplicates_discarded": 0,
             "receptions_errored": 0,
         }
+        if cfg.queue_lifetime_s is not None:  # (a counter only where it can count)
+            self.counters["frames_expired"] = 0
 
     @staticmethod
     def search_radius_m(link: LinkConfig, channel: Channel) -> float:
@@ -250,7 +268,7 @@ class DcfMac:
             and self.rts_threshold is not None
             and frame.ip_bytes + self.header_bytes > self.rts_threshold
         )
-        if self.timer[i] is not None:
+        if self.timer[i] is not None or self._pulling:
             return  # a (post-)backoff is counting or waiting: the frame goes when it ends
         now = self.kernel.now
         if now + _EPS_S >= self._idle_from(i) + self._ifs(i):
@@ -336,6 +354,11 @@ class DcfMac:
         now = self.kernel.now
         self.after_cts[i] = False
         if frame.attempts == 0:
+            if self.queue_lifetime_s is not None and self._expired(frame, now):
+                fresh = self._expire_and_pull(i, now)
+                if fresh is None:
+                    return
+                frame = fresh
             self._count_first_transmission(frame, now)
         if frame.next_hop == BROADCAST:
             self.metrics.frames_on_air += 1
@@ -351,6 +374,35 @@ class DcfMac:
             self._on_air(i, now + self.rts_s, self.basic_rate, mpdu)
             return
         self._send_data(i)
+
+    def _expired(self, frame: Frame, now: float) -> bool:
+        """Whether ``frame`` has outstayed the queue lifetime at ``now`` (ns-3: its expiry
+        instant, queued + MaxDelay, is not after now)."""
+        lifetime = self.queue_lifetime_s
+        assert lifetime is not None  # only asked with a lifetime set
+        return frame.queued_s is not None and frame.queued_s + lifetime <= now
+
+    def _expire_and_pull(self, i: int, now: float) -> Frame | None:
+        """Node ``i`` won channel access for an expired frame: discard it and the expired
+        frames queued behind it; returns the first one that has not expired, now in
+        service (None: the queue ran empty, and a post-backoff is drawn)."""
+        node = self.nodes[i]
+        frame = self.frame[i]
+        while frame is not None and self._expired(frame, now):
+            self.frame[i] = None
+            self.counters["frames_expired"] += 1
+            if self.queue_expiry_feedback and frame.next_hop != BROADCAST:
+                node.link_failed(frame, now)
+            else:
+                node.frame_expired(frame, now)
+            self._pulling = True
+            node.transmit_done(now)  # the node hands over its next frame, if any
+            self._pulling = False
+            frame = self.frame[i]
+        if frame is None:
+            self._draw_backoff(i)
+            self._access(i)
+        return frame
 
     def _send_data(self, i: int) -> None:
         frame = self.frame[i]
