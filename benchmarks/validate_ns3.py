@@ -39,7 +39,10 @@ drops, Wi-Fi MAC drops, the flow sources' IPv4 receptions) and prints the fate o
 data packet on both sides and the RREPs by kind (docs/ns3-validation.md, "Packet by
 packet"). ``--aodv-param NAME=VALUE`` sets ugvnet's ``AodvParams`` fields;
 ``--ns3-aodv`` sets every switch that reproduces a departure of ns-3 3.44's AODV from
-RFC 3561 (:data:`NS3_AODV_SWITCHES`).
+RFC 3561 (:data:`NS3_AODV_SWITCHES`). ``--replicates K`` replays every trace and flow K
+times on each side with other random draws (ugvnet's seed, ns-3's ``RngRun``) and prints
+each simulator against itself beside ugvnet against ns-3: the noise that a comparison of
+single runs carries (docs/ns3-validation.md, "Each simulator against itself").
 
 Usage (docs/ns3-validation.md)::
 
@@ -83,6 +86,13 @@ NS3_JITTER_STEP_S = 0.001
 #: (``PhyEntity::EndPreambleDetectionPeriod``); ``--ns3-aodv`` sets ugvnet's
 #: ``link.phy.preamble_window_s`` to it (``--preamble-window-s`` overrides).
 NS3_PREAMBLE_WINDOW_S = 4e-6
+#: ns-3's ``WifiMacQueue`` (item 17): MaxSize 500 packets, the one in service included
+#: (ugvnet's MAC holds that one outside ``link.queue_frames``), and MaxDelay 500 ms, with
+#: every MAC drop reported to AODV (``NotifyTxError`` ignores the reason); ``--ns3-queue``.
+NS3_QUEUE = {"queue_frames": 499, "queue_lifetime_s": 0.5, "queue_expiry_feedback": True}
+#: Seeds of a run's replicates (``--replicates``) are the run's seed plus multiples of this,
+#: far from every seed a table uses.
+REPLICATE_SEED_STRIDE = 1_000_000
 #: Bump when the ns-3 side changes, so that cached results are not reused.
 NS3_SIDE_VERSION = 1
 #: ns-3 ARP variants (the ``--arp`` names): ``static`` fills every ARP cache with permanent
@@ -727,7 +737,7 @@ def _spec_text(spec: dict[str, Any]) -> str:
         f"trace {spec['trace']}",
         f"range_m {spec['range_m']!r}",
         f"arp_mode {ARP_MODES[spec['arp']]}",
-        f"run {spec['seed']}",
+        f"run {replicate_seed(spec['seed'], spec.get('replicate', 0))}",
         f"bytes {spec['size_bytes']}",
         f"port {spec['port']}",
         f"duration_s {spec['duration_s']!r}",
@@ -799,8 +809,17 @@ def ns3_aodv_attributes(params: Any) -> dict[str, str]:
 
 
 # ----------------------------------------------------------------------------- ugvnet side
-def ugvnet_config(args: argparse.Namespace, nodes: int, seed: int) -> Any:
-    """The scenario as a validated :class:`~ugvnet.netsim.config.SimulationConfig`."""
+def ugvnet_config(
+    args: argparse.Namespace,
+    nodes: int,
+    seed: int,
+    replay: tuple[Path, list[tuple[int, int]]] | None = None,
+) -> Any:
+    """The scenario as a validated :class:`~ugvnet.netsim.config.SimulationConfig`.
+
+    ``replay`` (a setdest trace and the flows of an earlier run) makes a replicate: the
+    motion read from the trace and those flows, so that only the link layer's and
+    routers' random draws come from ``seed``."""
     from ugvnet.netsim.config import config_from_dict
 
     link: dict[str, Any] = {"mac": args.mac}
@@ -812,21 +831,33 @@ def ugvnet_config(args: argparse.Namespace, nodes: int, seed: int) -> Any:
         link["dcf"] = {"propagation_delay": True}
     if args.preamble_window_s:
         link["phy"] = {"preamble_window_s": args.preamble_window_s}
+    if args.ns3_queue == "on":
+        link["queue_frames"] = NS3_QUEUE["queue_frames"]
+        link["dcf"] = link.get("dcf", {}) | {
+            "queue_lifetime_s": NS3_QUEUE["queue_lifetime_s"],
+            "queue_expiry_feedback": NS3_QUEUE["queue_expiry_feedback"],
+        }
+    mobility: dict[str, Any] = {"model": "rwp", "params": {"speed_mps": 45.0, "pause_s": 0.0}}
+    traffic: dict[str, Any] = {
+        "pairs": args.pairs,
+        "rate_pps": CBR_RATE_PPS,
+        "size_bytes": 512,
+        "start_s": 1.0,
+    }
+    if replay is not None:
+        trace, flows = replay
+        mobility = {"model": "trace", "params": {"path": str(trace)}}
+        traffic["flows"] = [{"src": a, "dst": b} for a, b in flows]
     return config_from_dict(
         {
             "nodes": nodes,
             "area": {"width_m": 2000.0, "height_m": 1500.0},
             "duration_s": args.duration,
             "seed": seed,
-            "mobility": {"model": "rwp", "params": {"speed_mps": 45.0, "pause_s": 0.0}},
+            "mobility": mobility,
             "channel": {"model": "unit-disk", "range_m": args.range},
             "link": link,
-            "traffic": {
-                "pairs": args.pairs,
-                "rate_pps": CBR_RATE_PPS,
-                "size_bytes": 512,
-                "start_s": 1.0,
-            },
+            "traffic": traffic,
             # ns-3's AODV has no "Hellos only on active routes" mode: every node sends them
             "protocol": {"name": "aodv", "params": {"hello_mode": "all", **args.aodv_param}},
             "outputs": {"record_paths": bool(args.fates)},
@@ -847,8 +878,6 @@ def run_ugvnet(args: argparse.Namespace, nodes: int, seed: int, workdir: Path) -
     result = simulate(config)
     cpu_s = time.process_time() - cpu0
     write_setdest(trace, result.mobility, config.duration_s)  # for ns-3; not in cpu_s
-    m = result.metrics
-    r = m["router"]
     gen_time: list[float] = []
     gen_flow: list[int] = []
     for f, _ in enumerate(result.flows):
@@ -863,24 +892,7 @@ def run_ugvnet(args: argparse.Namespace, nodes: int, seed: int, workdir: Path) -
     params = AodvParams(**config.protocol.params)
     fates = ugvnet_fates(result) if args.fates else None
     return {
-        "metrics": {
-            "pdr": m["pdr"],
-            "reachable_frac": m["reachable_frac"],
-            "reachable_instant_frac": m["reachable_instant_frac"],
-            "delay_ms_mean": m["delay_ms_mean"],
-            "rreq": r.get("rreq_sent", 0) + r.get("rreq_forwarded", 0),
-            # every RREP put on the air, as ns-3 counts them: gratuitous ones included
-            "rrep": r.get("rrep_sent", 0)
-            + r.get("rrep_forwarded", 0)
-            + r.get("rrep_gratuitous_sent", 0),
-            "rerr": r.get("rerr_sent", 0),
-            "rrep_ack": r.get("rrep_ack_sent", 0),
-            "hello": r.get("hello_sent", 0),
-            "cpu_s": cpu_s,
-            "sent": m["sent"],
-            "received": m["received"],
-            "fates": fates,
-        },
+        "metrics": _ugvnet_metrics(result.metrics, cpu_s) | {"fates": fates},
         "spec": {
             "nodes": nodes,
             "seed": seed,
@@ -897,6 +909,47 @@ def run_ugvnet(args: argparse.Namespace, nodes: int, seed: int, workdir: Path) -
         },
         "positions_m": positions,
     }
+
+
+def _ugvnet_metrics(m: dict[str, Any], cpu_s: float) -> dict[str, Any]:
+    """The table's quantities from one run's metrics, messages counted as ns-3 counts them."""
+    r = m["router"]
+    return {
+        "pdr": m["pdr"],
+        "reachable_frac": m["reachable_frac"],
+        "reachable_instant_frac": m["reachable_instant_frac"],
+        "delay_ms_mean": m["delay_ms_mean"],
+        "rreq": r.get("rreq_sent", 0) + r.get("rreq_forwarded", 0),
+        # every RREP put on the air, as ns-3 counts them: gratuitous ones included
+        "rrep": r.get("rrep_sent", 0)
+        + r.get("rrep_forwarded", 0)
+        + r.get("rrep_gratuitous_sent", 0),
+        "rerr": r.get("rerr_sent", 0),
+        "rrep_ack": r.get("rrep_ack_sent", 0),
+        "hello": r.get("hello_sent", 0),
+        "cpu_s": cpu_s,
+        "sent": m["sent"],
+        "received": m["received"],
+    }
+
+
+def replicate_seed(seed: int, k: int) -> int:
+    """Seed of replicate ``k`` of a run (0: the run itself): ugvnet's seed, and ns-3's
+    ``RngRun``, of the k-th replay of the same trace and flows."""
+    return seed + REPLICATE_SEED_STRIDE * k
+
+
+def run_ugvnet_replicate(args: argparse.Namespace, base: dict[str, Any], k: int) -> dict[str, Any]:
+    """Replicate ``k`` of ``base`` (a :func:`run_ugvnet` result) on ugvnet: the same trace
+    and flows, the other random draws from :func:`replicate_seed`."""
+    from ugvnet.netsim.simulation import simulate
+
+    spec = base["spec"]
+    replay = (Path(spec["trace"]), [tuple(f) for f in spec["flows"]])
+    config = ugvnet_config(args, spec["nodes"], replicate_seed(spec["seed"], k), replay)
+    cpu0 = time.process_time()
+    result = simulate(config)
+    return _ugvnet_metrics(result.metrics, time.process_time() - cpu0)
 
 
 # ----------------------------------------------------------------------------- fates
@@ -1294,6 +1347,77 @@ def format_table(rows: list[dict[str, Any]], arps: list[str], mac: str) -> str:
     return "\n".join(lines)
 
 
+def _mean_se(values: list[float]) -> tuple[float, float]:
+    """Mean and its standard error (sample SD / sqrt(n); 0 for one value)."""
+    a = np.asarray(values, dtype=float)
+    se = float(a.std(ddof=1) / np.sqrt(a.size)) if a.size > 1 else 0.0
+    return float(a.mean()), se
+
+
+def _replicate_values(run: dict[str, Any], side: str, key: str) -> list[float]:
+    """``key`` of every replicate of one run on one side (``ugvnet`` or ``ns3_<arp>``),
+    replicate 0 first; None (a delay without deliveries) is left out."""
+    values = [run[side][key]] + [rep[key] for rep in run.get(f"{side}_replicates", [])]
+    return [v for v in values if v is not None]
+
+
+def summarize_replicates(runs: list[dict[str, Any]], arp: str) -> list[dict[str, Any]]:
+    """Per N, from runs with at least two replicates on both sides: each simulator against
+    itself (replicate 1 minus replicate 0 of the same trace and flows) beside ugvnet against
+    ns-3, as paired means over the seeds with standard errors; the spread of one
+    simulator's PDR over the replicates of one trace; and the control counts of the
+    replicate means. The gaps of single runs against themselves are the noise any
+    single-run comparison carries."""
+    side = f"ns3_{arp}"
+    rows = []
+    for n in sorted({r["nodes"] for r in runs}):
+        sel = [r for r in runs if r["nodes"] == n]
+        u = [_replicate_values(r, "ugvnet", "pdr") for r in sel]
+        m = [_replicate_values(r, side, "pdr") for r in sel]
+        row: dict[str, Any] = {"nodes": n, "seeds": len(sel), "replicates": min(map(len, u + m))}
+        row["gap_single"] = _mean_se([a[0] - b[0] for a, b in zip(u, m, strict=True)])
+        row["gap_means"] = _mean_se([np.mean(a) - np.mean(b) for a, b in zip(u, m, strict=True)])
+        row["ns3_self"] = _mean_se([b[1] - b[0] for b in m])
+        row["ugvnet_self"] = _mean_se([a[1] - a[0] for a in u])
+        row["ns3_sd"] = float(np.sqrt(np.mean([np.var(b, ddof=1) for b in m])))
+        row["ugvnet_sd"] = float(np.sqrt(np.mean([np.var(a, ddof=1) for a in u])))
+        for key in ("delay_ms_mean", *COUNTS):
+            mine = [np.mean(_replicate_values(r, "ugvnet", key) or [np.nan]) for r in sel]
+            theirs = [np.mean(_replicate_values(r, side, key) or [np.nan]) for r in sel]
+            first = [r[side][key] for r in sel]
+            second = [r[f"{side}_replicates"][0][key] for r in sel]
+            keep = [i for i, v in enumerate(first) if v is not None and second[i] is not None]
+            row[key] = float(np.nanmean(mine) / np.nanmean(theirs) - 1)
+            row[f"{key}_ns3_self"] = float(
+                np.mean([second[i] for i in keep]) / np.mean([first[i] for i in keep]) - 1
+            )
+        rows.append(row)
+    return rows
+
+
+def format_replicates(rows: list[dict[str, Any]]) -> str:
+    """The replicate table as GitHub Markdown (:func:`summarize_replicates`)."""
+
+    def gap(v: tuple[float, float]) -> str:
+        return f"{v[0]:+.3f} ({v[1]:.3f})"
+
+    head = ["N", "seeds", "replicates", "PDR gap ugvnet − ns-3, single runs (SE)"]
+    head += ["ns-3 − ns-3 (SE)", "ugvnet − ugvnet (SE)", "gap of replicate means (SE)"]
+    head += ["PDR SD over replicates ugvnet / ns-3", "delay"]
+    head += [f"{c.upper()}" for c in COUNTS]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        cells = [str(r["nodes"]), str(r["seeds"]), str(r["replicates"]), gap(r["gap_single"])]
+        cells += [gap(r["ns3_self"]), gap(r["ugvnet_self"]), gap(r["gap_means"])]
+        cells.append(f"{r['ugvnet_sd']:.3f} / {r['ns3_sd']:.3f}")
+        cells += [
+            f"{r[k]:+.0%} (ns-3 − ns-3 {r[f'{k}_ns3_self']:+.0%})"
+            for k in ("delay_ms_mean", *COUNTS)
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def format_fates(runs: list[dict[str, Any]], arp: str) -> str:
     """Per run: the data packets' fates and the RREPs by kind, ugvnet / ns-3."""
     head = ["N", "seed", *(f.replace("_", " ") for f in FATES)]
@@ -1463,6 +1587,22 @@ def main(argv: list[str] | None = None) -> int:
         help="ugvnet link.phy.preamble_window_s (--mac dcf only; default 0, or "
         f"{NS3_PREAMBLE_WINDOW_S} with --ns3-aodv, ns-3's PreambleDetectionDuration)",
     )
+    parser.add_argument(
+        "--ns3-queue",
+        choices=("on", "off"),
+        default=None,
+        help="ugvnet with ns-3's Wi-Fi MAC queue: 499 + 1 frames, 0.5 s lifetime, expired "
+        "unicasts reported as link failures (--mac dcf only; default off, or on with "
+        "--ns3-aodv)",
+    )
+    parser.add_argument(
+        "--replicates",
+        type=int,
+        default=1,
+        metavar="K",
+        help="replay every trace and flow K times on each side, with other random draws "
+        "(ugvnet's seed, ns-3's RngRun), and print each simulator against itself (1 .. 10)",
+    )
     parser.add_argument("--ns3-worker", nargs=3, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.ns3_worker:
@@ -1484,8 +1624,16 @@ def main(argv: list[str] | None = None) -> int:
         )
     elif args.preamble_window_s and args.mac != "dcf":
         parser.error("--preamble-window-s needs --mac dcf (the other MACs have no option)")
+    if args.ns3_queue is None:
+        args.ns3_queue = "on" if args.ns3_aodv and args.mac == "dcf" else "off"
+    elif args.ns3_queue == "on" and args.mac != "dcf":
+        parser.error("--ns3-queue on needs --mac dcf (the other MACs have no queue lifetime)")
     if not 0 <= args.preamble_window_s <= 144e-6:  # PhyConfig's bound
         parser.error(f"--preamble-window-s {args.preamble_window_s}: expected 0 .. 144e-6 s")
+    if not 1 <= args.replicates <= 10:
+        parser.error(f"--replicates {args.replicates}: expected 1 .. 10")
+    if args.replicates > 1 and args.fates:
+        parser.error("--replicates with --fates: the event logs are of replicate 0 only")
     arps = [a for a in args.arp.split(",") if a]
     if not arps or any(a not in ARP_MODES for a in arps):
         parser.error(f"--arp takes a comma list of {', '.join(ARP_MODES)}")
@@ -1504,24 +1652,37 @@ def main(argv: list[str] | None = None) -> int:
             for s in seeds:
                 progress.say(f"ugvnet N={n} seed {s} mac {args.mac}")
                 ugv[n, s] = run_ugvnet(args, n, s, workdir)
-        jobs = [(n, s, a) for a in arps for n in nodes for s in seeds]
-        done: dict[tuple[int, int, str], dict[str, Any]] = {}
+                ugv[n, s]["replicates"] = []
+                for k in range(1, args.replicates):
+                    progress.say(f"ugvnet N={n} seed {s} replicate {k}")
+                    ugv[n, s]["replicates"].append(run_ugvnet_replicate(args, ugv[n, s], k))
+        reps = range(args.replicates)
+        jobs = [(n, s, a, k) for k in reps for a in arps for n in nodes for s in seeds]
+        done: dict[tuple[int, int, str, int], dict[str, Any]] = {}
 
-        def one(job: tuple[int, int, str]) -> None:
-            n, s, a = job
-            progress.say(f"ns-3 N={n} seed {s} {a} ARP ({len(done)}/{len(jobs)} done)")
+        def one(job: tuple[int, int, str, int]) -> None:
+            n, s, a, k = job
+            what = f"ns-3 N={n} seed {s} {a} ARP" + (f" replicate {k}" if k else "")
+            progress.say(f"{what} ({len(done)}/{len(jobs)} done)")
+            spec = ugv[n, s]["spec"] | ({"replicate": k} if k else {})
             if fates_dir is None:
-                done[job] = run_ns3(ugv[n, s]["spec"], a, cache, workdir, library)
+                done[job] = run_ns3(spec, a, cache, workdir, library)
             else:
-                done[job] = run_ns3_events(ugv[n, s]["spec"], a, cache, fates_dir, library)
+                done[job] = run_ns3_events(spec, a, cache, fates_dir, library)
 
         with ThreadPoolExecutor(max(1, args.jobs)) as pool:
             list(pool.map(one, jobs))
         for n in nodes:
             for s in seeds:
                 run = {"nodes": n, "seed": s, "ugvnet": ugv[n, s]["metrics"]}
+                if args.replicates > 1:
+                    run["ugvnet_replicates"] = ugv[n, s]["replicates"]
                 for a in arps:
-                    run[f"ns3_{a}"] = compare(ugv[n, s], done[n, s, a])
+                    run[f"ns3_{a}"] = compare(ugv[n, s], done[n, s, a, 0])
+                    if args.replicates > 1:
+                        run[f"ns3_{a}_replicates"] = [
+                            compare(ugv[n, s], done[n, s, a, k]) for k in reps[1:]
+                        ]
                 runs.append(run)
     progress.close()
     rows = summarize(runs, arps)
@@ -1529,9 +1690,15 @@ def main(argv: list[str] | None = None) -> int:
     label += f", jitter_step_s={args.jitter_step_s}" if args.jitter_step_s else ""
     label += ", propagation_delay" if args.propagation_delay == "on" else ""
     label += f", preamble_window_s={args.preamble_window_s}" if args.preamble_window_s else ""
+    label += ", ns-3 MAC queue" if args.ns3_queue == "on" else ""
     label += "".join(f", {k}={v}" for k, v in args.aodv_param.items())
     table = format_table(rows, arps, label)
     print(table)
+    replicate_rows = summarize_replicates(runs, arps[0]) if args.replicates > 1 else []
+    if replicate_rows:
+        print()
+        print(f"each simulator against itself, {args.replicates} replicates per trace:")
+        print(format_replicates(replicate_rows))
     if fates_dir is not None:
         print()
         print(format_fates(runs, arps[0]))
@@ -1539,7 +1706,10 @@ def main(argv: list[str] | None = None) -> int:
         print(format_stuck(runs, arps[0]))
     if args.json:
         Path(args.json).write_text(
-            json.dumps({"args": vars(args), "rows": rows, "runs": runs}, indent=1)
+            json.dumps(
+                {"args": vars(args), "rows": rows, "replicates": replicate_rows, "runs": runs},
+                indent=1,
+            )
         )
     return 0
 
