@@ -3,24 +3,11 @@ each side with other random draws, and each simulator compared with itself
 (docs/ns3-validation.md, "Each simulator against itself")."""
 
 import argparse
-import importlib.util
 import math
-import sys
-from pathlib import Path
 
 import pytest
 
-SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "validate_ns3.py"
 KEYS = ("pdr", "rreq", "rrep", "rerr", "hello", "sent", "received")
-
-
-@pytest.fixture(scope="module")
-def v():
-    spec = importlib.util.spec_from_file_location("validate_ns3_replicates_under_test", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    return module
 
 
 def _args(**over) -> argparse.Namespace:

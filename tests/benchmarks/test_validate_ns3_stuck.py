@@ -2,22 +2,7 @@
 item 11 (a source is stuck during 20 or more consecutive MAC drops of its own data
 packets, each drop at most 0.3 s after the previous one)."""
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import pytest
-
-SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "validate_ns3.py"
-
-
-@pytest.fixture(scope="module")
-def v():
-    spec = importlib.util.spec_from_file_location("validate_ns3_under_test", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    return module
 
 
 def drops(first_gen_s: float, count: int, lag_s: float = 0.05, every_s: float = 0.25):
