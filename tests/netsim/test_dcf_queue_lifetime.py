@@ -6,7 +6,6 @@ limit (ns-3 never expires in-flight MPDUs); with ``queue_expiry_feedback`` a dis
 unicast reaches the router as a link failure (ns-3 3.44's AODV ignores the drop reason)."""
 
 import pytest
-
 from tests.netsim.dcfharness import DIFS, SLOT, Harness, data_air
 
 from ugvnet.errors import InputError
@@ -46,11 +45,11 @@ def test_the_first_fresh_frame_behind_expired_ones_goes_in_the_same_access() -> 
     h = _harness()
     h.send_at(0.0, 0, BROADCAST, 100)
     stale = h.send_at(0.0, 0, BROADCAST, 100)
-    fresh = h.send_at(1.2e-3, 0, BROADCAST, 100)  # queued 1.2 ms: fresh until 2.2 ms
+    h.send_at(1.2e-3, 0, BROADCAST, 100)  # queued 1.2 ms: fresh until 2.2 ms
     h.run(0.1)
     first, second = h.frames(0)
     ((t_expired, expired),) = h.sinks[0].expired
-    assert expired is stale
+    assert expired is stale and h.metrics.control_tx == 2
     assert second.t_start == t_expired  # no new backoff: sent at the access it won
     assert t_expired < 1.2e-3 + LIFETIME
     assert first.t_end < t_expired
