@@ -13,7 +13,8 @@ Definitions (docs/netsim.md has the full list):
   MAC retries do not) and their IP bytes; ``overhead_per_delivered`` their ratio to
   delivered data packets.
 - ``drops``: data-packet drops by :class:`~ugvnet.routing.base.DropReason` (every reason
-  is present, zero if none).
+  is present, zero if none), plus any other reason a protocol or the link layer counted
+  (``queue_expired``: the ``dcf`` queue lifetime).
 - ``reachable_frac``: the reachability bound, the fraction of generated packets for which
   a journey from source to destination exists within the packet's lifetime
   (:mod:`ugvnet.netsim.reachability`); no protocol's PDR exceeds it.
