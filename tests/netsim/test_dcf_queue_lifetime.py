@@ -61,7 +61,7 @@ def test_retransmissions_are_never_cut_short() -> None:
     frame = h.send_at(0.0, 0, 1)
     h.run(1.0)
     assert len(h.frames(0, "DATA")) == 7
-    assert h.sinks[0].failed == [(pytest.approx(h.sinks[0].failed[0][0]), frame)]
+    assert [f for _, f in h.sinks[0].failed] == [frame]  # one link failure, at the limit
     assert h.sinks[0].expired == []
 
 
