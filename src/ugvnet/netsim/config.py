@@ -9,7 +9,7 @@ Waypoint, CBR/UDP 4 packets/s x 512 bytes, 802.11b-like 11 Mb/s link.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from pydantic import Field, field_validator, model_validator
 
@@ -123,7 +123,16 @@ class DcfConfig(StrictModel):
     """IEEE 802.11-2016 §10.3 DCF for 802.11b (the ``dcf`` MAC, :mod:`ugvnet.netsim.mac.dcf`).
 
     Times in seconds, rates in bit/s, sizes in bytes. Unicast data at ``data_rate_bps``;
-    broadcasts, ACK, RTS and CTS at ``basic_rate_bps``. ``rts_threshold_bytes`` None: no
+    broadcasts and RTS at ``basic_rate_bps``; ACK and CTS at ``basic_rate_bps`` too, or with
+    ``response_rate_bps`` set at the highest rate not above it nor above the rate of the
+    frame they answer (IEEE 802.11-2016 §10.6.6.5 with that rate as the highest of the basic
+    rate set; ns-3 3.44's 802.11b: 11 Mb/s, its basic set holding all four DSSS rates).
+    ``arrival_access``: what a frame does that reaches a node with no backoff pending while
+    its medium is idle: ``"immediate"`` (default) goes at once if the medium has been idle
+    for DIFS (EIFS) already and draws a backoff otherwise; ``"defer"`` (ns-3 3.44's
+    ``ChannelAccessManager``) goes DIFS after its arrival (after the EIFS, if later), without
+    a backoff even if the medium turns busy meanwhile (then DIFS after it turns idle). A
+    frame that finds the medium busy draws a backoff either way. ``rts_threshold_bytes`` None: no
     RTS/CTS (ns-3's default); else MPDUs longer than it are preceded by RTS/CTS.
     ``propagation_delay`` True: every receiver sees a frame from its start + d/c to its
     end + d/c (d the distance at the frame's start, c ``channel.propagation_speed_mps``),
@@ -149,11 +158,13 @@ class DcfConfig(StrictModel):
     #: A discarded unicast reaches the router as LinkFailure, as in ns-3 3.44's AODV, whose
     #: NotifyTxError ignores why the MAC dropped a frame; False: it is only counted.
     queue_expiry_feedback: bool = False
+    response_rate_bps: float | None = None
+    arrival_access: Literal["immediate", "defer"] = "immediate"
 
-    @field_validator("data_rate_bps", "basic_rate_bps")
+    @field_validator("data_rate_bps", "basic_rate_bps", "response_rate_bps")
     @classmethod
-    def _known_rate(cls, v: float) -> float:
-        if v not in DSSS_RATES_BPS:
+    def _known_rate(cls, v: float | None) -> float | None:
+        if v is not None and v not in DSSS_RATES_BPS:
             raise ValueError(
                 f"an 802.11b rate: {', '.join(f'{r:g}' for r in DSSS_RATES_BPS)} bit/s"
             )

@@ -11,7 +11,12 @@ plus 36 bytes (MAC header 24, LLC/SNAP 8, FCS 4); ACK and CTS are 14 bytes, RTS 
 Channel access
     A node that gets a frame while it has no backoff pending and its medium (CCA, own
     transmission and NAV) has been idle for at least DIFS (EIFS) sends it at once;
-    otherwise it draws a backoff of ``U{0..CW}`` slots. The backoff counts down one slot per
+    otherwise it draws a backoff of ``U{0..CW}`` slots. With ``arrival_access = "defer"``
+    (ns-3 3.44's ``ChannelAccessManager``) a frame that finds the medium idle instead waits
+    DIFS from its arrival (or the EIFS, if that ends later) and goes with no backoff, also
+    when the medium turns busy meanwhile (then DIFS after it turns idle): a relay forwards
+    DIFS after its own ACK; only a frame that finds the medium busy draws a backoff. The
+    backoff counts down one slot per
     slot of idle medium starting DIFS (EIFS) after the medium turns idle, and freezes
     (keeping the slots not yet counted) whenever the medium turns busy. The frame goes on
     the air when the count reaches zero; a node whose count ends in the slot in which
@@ -21,8 +26,10 @@ Channel access
 
 Unicast
     DATA at ``data_rate_bps`` with Duration = SIFS + ACK; the receiver answers SIFS after
-    the DATA with an ACK at ``basic_rate_bps``, a real frame that can be lost or collide,
-    whatever its own medium state. The sender waits ACKTimeout = SIFS + slot + 192 us
+    the DATA with an ACK at ``basic_rate_bps`` (with ``response_rate_bps``: at the highest
+    rate not above it nor above the DATA's, §10.6.6.5; ns-3 3.44's 802.11b answers 11 Mb/s
+    DATA at 11 Mb/s), a real frame that can be lost or collide, whatever its own medium
+    state. The sender waits ACKTimeout = SIFS + slot + 192 us
     (aRxPHYStartDelay) for the ACK to start, then until its end; a missing or corrupted ACK
     doubles CW (``CW <- min(2 CW + 1, cw_max)``) and counts a retry. A frame is dropped,
     and the router gets :class:`~ugvnet.routing.base.LinkFailure`, when its retry count
@@ -38,7 +45,8 @@ NAV and RTS/CTS
     A node that decodes a frame addressed to another node sets its NAV to the frame's end
     plus its Duration and treats the medium as busy until then. With
     ``rts_threshold_bytes`` set, an MPDU longer than it is preceded by RTS (Duration
-    covering CTS, DATA, ACK and 3 SIFS); the receiver answers CTS after SIFS if its NAV is
+    covering CTS, DATA, ACK and 3 SIFS); the receiver answers CTS (at the ACK's rule, capped
+    by the RTS's basic rate) after SIFS if its NAV is
     idle; the sender sends the DATA SIFS after the CTS. A missing CTS counts against the
     short retry limit, a missing ACK after CTS against the long one.
 
@@ -179,8 +187,15 @@ class DcfMac:
         self.data_rate = cfg.data_rate_bps
         self.basic_rate = cfg.basic_rate_bps
         self.header_bytes = cfg.mac_header_bytes
-        self.ack_s = dsss_airtime_s(ACK_BYTES, cfg.basic_rate_bps, cfg.plcp_s)
-        self.cts_s = dsss_airtime_s(CTS_BYTES, cfg.basic_rate_bps, cfg.plcp_s)
+        # ACK and CTS: the highest rate not above the response cap nor above the rate of
+        # the frame answered (DATA at the data rate, RTS at the basic rate)
+        if cfg.response_rate_bps is None:
+            self.ack_rate = self.cts_rate = cfg.basic_rate_bps
+        else:
+            self.ack_rate = min(cfg.response_rate_bps, cfg.data_rate_bps)
+            self.cts_rate = min(cfg.response_rate_bps, cfg.basic_rate_bps)
+        self.ack_s = dsss_airtime_s(ACK_BYTES, self.ack_rate, cfg.plcp_s)
+        self.cts_s = dsss_airtime_s(CTS_BYTES, self.cts_rate, cfg.plcp_s)
         self.rts_s = dsss_airtime_s(RTS_BYTES, cfg.basic_rate_bps, cfg.plcp_s)
         # EIFS uses the ACK at the lowest mandatory rate (1 Mb/s), whatever the basic rate
         lowest_ack_s = dsss_airtime_s(ACK_BYTES, 1e6, cfg.plcp_s)
@@ -193,6 +208,7 @@ class DcfMac:
         self.long_limit = cfg.long_retry_limit
         self.rts_threshold = cfg.rts_threshold_bytes
         self.queue_lifetime_s = cfg.queue_lifetime_s
+        self.defer_on_arrival = cfg.arrival_access == "defer"
         self.queue_expiry_feedback = cfg.queue_expiry_feedback
         # True while an expired frame's node hands over its next frame (_expire_and_pull):
         # _accept then only takes it, and _expire_and_pull decides
@@ -271,7 +287,12 @@ class DcfMac:
         if self.timer[i] is not None or self._pulling:
             return  # a (post-)backoff is counting or waiting: the frame goes when it ends
         now = self.kernel.now
-        if now + _EPS_S >= self._idle_from(i) + self._ifs(i):
+        idle = self._idle_from(i)
+        if self.defer_on_arrival:
+            if idle <= now + _EPS_S:  # idle medium: DIFS from now (or the EIFS), no backoff
+                self._count_down(i, max(idle + self._ifs(i), now + self.difs_s))
+                return
+        elif now + _EPS_S >= idle + self._ifs(i):
             self._send(i)
             return
         self._draw_backoff(i)
@@ -311,6 +332,11 @@ class DcfMac:
         start = idle + (self.eifs_s if self.eifs[i] else self.difs_s)
         if start < now:
             start = now
+        self._count_down(i, start)
+
+    def _count_down(self, i: int, start: float) -> None:
+        """Count node ``i``'s remaining backoff slots from ``start`` (s) on an idle medium;
+        the frame (if any) goes when they are counted, unless the medium turns busy first."""
         self.count_start[i] = start
         tx_at = start + self.slots[i] * self.slot_s
         self.tx_at[i] = tx_at
@@ -617,7 +643,8 @@ class DcfMac:
         else:
             self.counters["cts_sent"] += 1
             air = self.cts_s
-        sig = self._on_air(i, now + air, self.basic_rate, Mpdu(kind, None, i, to, duration, 0))
+        rate = self.ack_rate if kind == MPDU_ACK else self.cts_rate
+        sig = self._on_air(i, now + air, rate, Mpdu(kind, None, i, to, duration, 0))
         self.response[to] = sig
 
     # ------------------------------------------------------------------ end of a frame
