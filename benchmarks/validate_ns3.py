@@ -25,11 +25,13 @@ For every network size N and seed, this script
    ns-3's positions.
 
 It prints one table per link layer, per N and averaged over the seeds: PDR (ugvnet, ns-3
-static ARP, ns-3 default ARP), the reachability bound, mean delay from generation, RREQ /
-RREP / RERR / Hello transmissions, and the CPU time (``time.process_time``) of ugvnet's
-``simulate()`` (set-up, run and reachability bound; not the trace export for ns-3, as
-ns-3's reading of it is not in its column either) and of ns-3's ``Simulator::Run()`` with
-their ratio.
+static ARP, ns-3 default ARP), the reachability bound, mean and median delay from
+generation (the median of each run's packets, averaged over the runs), RREQ / RREP / RERR /
+Hello transmissions, and the CPU time (``time.process_time``) of ugvnet's ``simulate()``
+(set-up, run and reachability bound; not the trace export for ns-3, as ns-3's reading of
+it is not in its column either) and of ns-3's ``Simulator::Run()`` with their ratio, per
+run and per datagram handed to the link layer (:data:`DATAGRAMS`: the cost of the same
+unit of work where the two simulators' routers send different amounts of traffic).
 
 ns-3 results do not depend on ugvnet's link layer; they are cached per trace, flow and
 settings under ``--cache`` so that ``--mac csma`` after ``--mac ideal`` only reruns ugvnet.
@@ -90,6 +92,11 @@ NS3_PREAMBLE_WINDOW_S = 4e-6
 #: (ugvnet's MAC holds that one outside ``link.queue_frames``), and MaxDelay 500 ms, with
 #: every MAC drop reported to AODV (``NotifyTxError`` ignores the reason); ``--ns3-queue``.
 NS3_QUEUE = {"queue_frames": 499, "queue_lifetime_s": 0.5, "queue_expiry_feedback": True}
+#: ns-3 3.44's 802.11b channel access (item 18, ``--ns3-access``): ACK and CTS at the highest
+#: basic rate not above the frame answered (its basic set holds all four DSSS rates: an
+#: ACK to 11 Mb/s DATA goes at 11 Mb/s), and a frame that finds the medium idle goes DIFS
+#: after it arrives without a backoff (``ChannelAccessManager``).
+NS3_ACCESS = {"response_rate_bps": 11e6, "arrival_access": "defer"}
 #: Seeds of a run's replicates (``--replicates``) are the run's seed plus multiples of this,
 #: far from every seed a table uses.
 REPLICATE_SEED_STRIDE = 1_000_000
@@ -678,6 +685,14 @@ def ns3_root() -> Path:
 
 def build_replay_library(cache: Path, progress: Progress | None = None) -> Path:
     """Compile :data:`_NS3_CPP` into a shared library (once per source and ns-3 version)."""
+    return compile_ns3(_NS3_CPP, cache, "ugvval-replay", shared=True, progress=progress)
+
+
+def compile_ns3(
+    code: str, cache: Path, stem: str, *, shared: bool, progress: Progress | None = None
+) -> Path:
+    """Compile C++ ``code`` against the ``ns3`` wheel into ``cache`` (a shared library or
+    a program), once per source and ns-3 version; returns its path."""
     root = ns3_root()
     libs = []
     for module in _NS3_LIBS:
@@ -685,21 +700,20 @@ def build_replay_library(cache: Path, progress: Progress | None = None) -> Path:
         if not found:
             raise SystemExit(f"ns-3 library {module} not found under {root / 'lib64'}")
         libs.append(found[0])
-    tag = hashlib.sha256((_NS3_CPP + "".join(map(str, libs))).encode()).hexdigest()[:16]
-    target = cache / f"ugvval-replay-{tag}.so"
+    tag = hashlib.sha256((code + "".join(map(str, libs))).encode()).hexdigest()[:16]
+    target = cache / (f"{stem}-{tag}.so" if shared else f"{stem}-{tag}")
     if target.exists():
         return target
     cache.mkdir(parents=True, exist_ok=True)
-    source = cache / f"ugvval-replay-{tag}.cc"
-    source.write_text(_NS3_CPP)
+    source = cache / f"{stem}-{tag}.cc"
+    source.write_text(code)
     if progress:
-        progress.say("compiling the ns-3 replay library (once; about a minute)")
+        progress.say(f"compiling {stem} against ns-3 (once; about a minute)")
     cmd = [
         os.environ.get("CXX", "g++"),
         "-std=c++20",
         "-O2",
-        "-shared",
-        "-fPIC",
+        *(["-shared", "-fPIC"] if shared else []),
         f"-I{root / 'include'}",
         str(source),
         *[str(lib) for lib in libs],
@@ -709,7 +723,7 @@ def build_replay_library(cache: Path, progress: Progress | None = None) -> Path:
     ]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
-        raise SystemExit(f"compiling the ns-3 replay failed:\n{proc.stderr[-4000:]}")
+        raise SystemExit(f"compiling {stem} against ns-3 failed:\n{proc.stderr[-4000:]}")
     os.replace(str(target) + ".tmp", target)
     return target
 
@@ -831,6 +845,8 @@ def ugvnet_config(
         link["dcf"] = {"propagation_delay": True}
     if args.preamble_window_s:
         link["phy"] = {"preamble_window_s": args.preamble_window_s}
+    if args.ns3_access == "on":
+        link["dcf"] = link.get("dcf", {}) | NS3_ACCESS
     if args.ns3_queue == "on":
         link["queue_frames"] = NS3_QUEUE["queue_frames"]
         link["dcf"] = link.get("dcf", {}) | {
@@ -919,6 +935,7 @@ def _ugvnet_metrics(m: dict[str, Any], cpu_s: float) -> dict[str, Any]:
         "reachable_frac": m["reachable_frac"],
         "reachable_instant_frac": m["reachable_instant_frac"],
         "delay_ms_mean": m["delay_ms_mean"],
+        "delay_ms_p50": m["delay_ms_p50"],
         "rreq": r.get("rreq_sent", 0) + r.get("rreq_forwarded", 0),
         # every RREP put on the air, as ns-3 counts them: gratuitous ones included
         "rrep": r.get("rrep_sent", 0)
@@ -927,6 +944,8 @@ def _ugvnet_metrics(m: dict[str, Any], cpu_s: float) -> dict[str, Any]:
         "rerr": r.get("rerr_sent", 0),
         "rrep_ack": r.get("rrep_ack_sent", 0),
         "hello": r.get("hello_sent", 0),
+        # each hop's first transmission of a data packet (ns-3: handed to the device)
+        "data_tx": m["data_transmissions"],
         "cpu_s": cpu_s,
         "sent": m["sent"],
         "received": m["received"],
@@ -1264,11 +1283,13 @@ def compare(ug: dict[str, Any], ns3: dict[str, Any]) -> dict[str, Any]:
     return {
         "pdr": received / sent if sent else 0.0,
         "delay_ms_mean": float(np.mean(ns3["delay_s"]) * 1e3) if received else None,
+        "delay_ms_p50": float(np.median(ns3["delay_s"]) * 1e3) if received else None,
         "rreq": ns3["rreq"],
         "rrep": ns3["rrep"],
         "rerr": ns3["rerr"],
         "rrep_ack": ns3["rrep_ack"],
         "hello": ns3["hello"],
+        "data_tx": ns3["data_tx"],
         "cpu_s": ns3["cpu_s"],
         "reachable_frac_ns3_positions": float(bound.mean()) if sent else None,
         "max_position_error_m": err,
@@ -1278,6 +1299,9 @@ def compare(ug: dict[str, Any], ns3: dict[str, Any]) -> dict[str, Any]:
 
 # ----------------------------------------------------------------------------- table
 COUNTS = ("rreq", "rrep", "rerr", "hello")
+#: Every datagram a router hands to its link layer, counted alike on both sides (ns-3: at
+#: ``Ipv4L3Protocol``'s Tx trace): the work that CPU per datagram divides by.
+DATAGRAMS = ("rreq", "rrep", "rerr", "rrep_ack", "hello", "data_tx")
 
 
 def _mean(values: list[float | None]) -> float | None:
@@ -1291,13 +1315,15 @@ def summarize(runs: list[dict[str, Any]], arps: list[str]) -> list[dict[str, Any
     for n in sorted({r["nodes"] for r in runs}):
         sel = [r for r in runs if r["nodes"] == n]
         row: dict[str, Any] = {"nodes": n, "seeds": [r["seed"] for r in sel]}
-        for key in ("pdr", "reachable_frac", "reachable_instant_frac", "delay_ms_mean", "cpu_s"):
+        for key in ("pdr", "reachable_frac", "reachable_instant_frac", *PER_RUN, *COUNTS):
             row[f"ugvnet_{key}"] = _mean([r["ugvnet"][key] for r in sel])
-        for key in COUNTS:
-            row[f"ugvnet_{key}"] = _mean([r["ugvnet"][key] for r in sel])
+        row["ugvnet_cpu_us_per_datagram"] = _cpu_per_datagram_us([r["ugvnet"] for r in sel])
         for arp in arps:
-            for key in ("pdr", "delay_ms_mean", "cpu_s", *COUNTS):
+            for key in ("pdr", *PER_RUN, *COUNTS):
                 row[f"ns3_{arp}_{key}"] = _mean([r[f"ns3_{arp}"][key] for r in sel])
+            row[f"ns3_{arp}_cpu_us_per_datagram"] = _cpu_per_datagram_us(
+                [r[f"ns3_{arp}"] for r in sel]
+            )
         first = arps[0]
         row["ns3_bound"] = _mean([r[f"ns3_{first}"]["reachable_frac_ns3_positions"] for r in sel])
         row["max_position_error_m"] = max(
@@ -1306,12 +1332,34 @@ def summarize(runs: list[dict[str, Any]], arps: list[str]) -> list[dict[str, Any
         row["cpu_ratio"] = (
             row[f"ns3_{first}_cpu_s"] / row["ugvnet_cpu_s"] if row["ugvnet_cpu_s"] else None
         )
+        mine, theirs = row["ugvnet_cpu_us_per_datagram"], row[f"ns3_{first}_cpu_us_per_datagram"]
+        row["cpu_ratio_per_datagram"] = theirs / mine if mine and theirs is not None else None
         rows.append(row)
     return rows
 
 
+#: Per-run quantities averaged over the seeds beside the PDR and the counts.
+PER_RUN = ("delay_ms_mean", "delay_ms_p50", "cpu_s")
+
+
+def _cpu_per_datagram_us(metrics: list[dict[str, Any]]) -> float | None:
+    """CPU time per datagram handed to the link layer (us), over all the runs: their CPU
+    seconds summed over their datagrams summed. The two simulators do different amounts
+    of work on the same trace when their routers send different amounts of traffic; this
+    is the cost of the same unit of work (None: no datagram, or an old cache without
+    ``data_tx``)."""
+    if any(key not in m for m in metrics for key in DATAGRAMS):
+        return None
+    datagrams = sum(m[key] for m in metrics for key in DATAGRAMS)
+    return 1e6 * sum(m["cpu_s"] for m in metrics) / datagrams if datagrams else None
+
+
 def _f(v: Any, spec: str) -> str:
     return "-" if v is None else format(v, spec)
+
+
+def _times(ratio: float | None) -> str:
+    return "-" if ratio is None else f"{ratio:.1f}x"
 
 
 def format_table(rows: list[dict[str, Any]], arps: list[str], mac: str) -> str:
@@ -1319,8 +1367,11 @@ def format_table(rows: list[dict[str, Any]], arps: list[str], mac: str) -> str:
     ref = arps[0]
     head = ["N", "seeds", "PDR ugvnet"] + [f"PDR ns-3 {a} ARP" for a in arps]
     head += ["instant bound (ugvnet / ns-3 pos.)", "journey bound", "delay ms ugvnet / ns-3"]
+    head += ["median delay ms ugvnet / ns-3"]
     head += [f"{c.upper()} ugvnet / ns-3" for c in COUNTS]
-    head += ["CPU s ugvnet / ns-3 Run()", "ratio", "max pos. err m"]
+    head += ["CPU s ugvnet / ns-3 Run()", "ratio", "CPU us per datagram ugvnet / ns-3"]
+    head += ["ratio per datagram"]
+    head += ["max pos. err m"]
     lines = [
         f"link layer `{mac}`; ns-3 columns after the slash: {ref} ARP",
         "",
@@ -1337,11 +1388,19 @@ def format_table(rows: list[dict[str, Any]], arps: list[str], mac: str) -> str:
         cells.append(
             f"{_f(r['ugvnet_delay_ms_mean'], '.1f')} / {_f(r[f'ns3_{ref}_delay_ms_mean'], '.1f')}"
         )
+        cells.append(
+            f"{_f(r['ugvnet_delay_ms_p50'], '.1f')} / {_f(r[f'ns3_{ref}_delay_ms_p50'], '.1f')}"
+        )
         cells += [
             f"{_f(r[f'ugvnet_{c}'], '.0f')} / {_f(r[f'ns3_{ref}_{c}'], '.0f')}" for c in COUNTS
         ]
         cells.append(f"{_f(r['ugvnet_cpu_s'], '.2f')} / {_f(r[f'ns3_{ref}_cpu_s'], '.1f')}")
-        cells.append(_f(r["cpu_ratio"], ".0f") + "x")
+        cells.append(_times(r["cpu_ratio"]))
+        cells.append(
+            f"{_f(r['ugvnet_cpu_us_per_datagram'], '.0f')}"
+            f" / {_f(r[f'ns3_{ref}_cpu_us_per_datagram'], '.0f')}"
+        )
+        cells.append(_times(r["cpu_ratio_per_datagram"]))
         cells.append(_f(r["max_position_error_m"], ".1e"))
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
@@ -1381,7 +1440,7 @@ def summarize_replicates(runs: list[dict[str, Any]], arp: str) -> list[dict[str,
         row["ugvnet_self"] = _mean_se([a[1] - a[0] for a in u])
         row["ns3_sd"] = float(np.sqrt(np.mean([np.var(b, ddof=1) for b in m])))
         row["ugvnet_sd"] = float(np.sqrt(np.mean([np.var(a, ddof=1) for a in u])))
-        for key in ("delay_ms_mean", *COUNTS):
+        for key in ("delay_ms_mean", "delay_ms_p50", *COUNTS):
             mine = [np.mean(_replicate_values(r, "ugvnet", key) or [np.nan]) for r in sel]
             theirs = [np.mean(_replicate_values(r, side, key) or [np.nan]) for r in sel]
             first = [r[side][key] for r in sel]
@@ -1403,7 +1462,7 @@ def format_replicates(rows: list[dict[str, Any]]) -> str:
 
     head = ["N", "seeds", "replicates", "PDR gap ugvnet − ns-3, single runs (SE)"]
     head += ["ns-3 − ns-3 (SE)", "ugvnet − ugvnet (SE)", "gap of replicate means (SE)"]
-    head += ["PDR SD over replicates ugvnet / ns-3", "delay"]
+    head += ["PDR SD over replicates ugvnet / ns-3", "delay", "median delay"]
     head += [f"{c.upper()}" for c in COUNTS]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
@@ -1412,7 +1471,7 @@ def format_replicates(rows: list[dict[str, Any]]) -> str:
         cells.append(f"{r['ugvnet_sd']:.3f} / {r['ns3_sd']:.3f}")
         cells += [
             f"{r[k]:+.0%} (ns-3 − ns-3 {r[f'{k}_ns3_self']:+.0%})"
-            for k in ("delay_ms_mean", *COUNTS)
+            for k in ("delay_ms_mean", "delay_ms_p50", *COUNTS)
         ]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
@@ -1596,6 +1655,14 @@ def main(argv: list[str] | None = None) -> int:
         "--ns3-aodv)",
     )
     parser.add_argument(
+        "--ns3-access",
+        choices=("on", "off"),
+        default=None,
+        help="ugvnet with ns-3's 802.11b channel access: ACKs at the DATA's 11 Mb/s, and a "
+        "frame that finds the medium idle sent DIFS after it arrives, without a backoff "
+        "(--mac dcf only; default off, or on with --ns3-aodv)",
+    )
+    parser.add_argument(
         "--replicates",
         type=int,
         default=1,
@@ -1628,6 +1695,10 @@ def main(argv: list[str] | None = None) -> int:
         args.ns3_queue = "on" if args.ns3_aodv and args.mac == "dcf" else "off"
     elif args.ns3_queue == "on" and args.mac != "dcf":
         parser.error("--ns3-queue on needs --mac dcf (the other MACs have no queue lifetime)")
+    if args.ns3_access is None:
+        args.ns3_access = "on" if args.ns3_aodv and args.mac == "dcf" else "off"
+    elif args.ns3_access == "on" and args.mac != "dcf":
+        parser.error("--ns3-access on needs --mac dcf (the other MACs have no option)")
     if not 0 <= args.preamble_window_s <= 144e-6:  # PhyConfig's bound
         parser.error(f"--preamble-window-s {args.preamble_window_s}: expected 0 .. 144e-6 s")
     if not 1 <= args.replicates <= 10:
@@ -1691,6 +1762,7 @@ def main(argv: list[str] | None = None) -> int:
     label += ", propagation_delay" if args.propagation_delay == "on" else ""
     label += f", preamble_window_s={args.preamble_window_s}" if args.preamble_window_s else ""
     label += ", ns-3 MAC queue" if args.ns3_queue == "on" else ""
+    label += ", ns-3 channel access" if args.ns3_access == "on" else ""
     label += "".join(f", {k}={v}" for k, v in args.aodv_param.items())
     table = format_table(rows, arps, label)
     print(table)

@@ -18,6 +18,7 @@ def _args(**over) -> argparse.Namespace:
         propagation_delay="off",
         preamble_window_s=0.0,
         ns3_queue="off",
+        ns3_access="off",
         duration=20.0,
         range=250.0,
         pairs=2,
@@ -68,6 +69,7 @@ def _run(nodes, seed, ugvnet_pdrs, ns3_pdrs, counts=(100, 100)):
         return {
             "pdr": pdr,
             "delay_ms_mean": 10.0,
+            "delay_ms_p50": 5.0,
             **dict.fromkeys(("rreq", "rrep", "rerr", "hello"), count),
         }
 

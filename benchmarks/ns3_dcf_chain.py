@@ -1,0 +1,137 @@
+"""ns-3 3.44's 802.11b channel access on a three-node chain: the timeline behind
+``link.dcf.response_rate_bps`` and ``link.dcf.arrival_access = "defer"`` (item 18 of
+docs/ns3-validation.md; tests/netsim/test_dcf_ns3_access.py checks ugvnet against it).
+
+Nodes 0, 1, 2 on a line ``--hop`` metres apart (neighbours only, 250 m range), 802.11b ad
+hoc with the settings of ``validate_ns3.py`` (``ConstantRateWifiManager`` DsssRate11Mbps /
+DsssRate1Mbps, ``RangePropagationLossModel``, ``ConstantSpeedPropagationDelayModel``),
+static routes 0 -> 1 -> 2 and static ARP, so that nothing but the packets below is on the
+air. Node 0 gets a 512-byte UDP packet at 1 s and, after ``--gap`` ms, three more; then two
+at once at 2 s. Every PSDU put on the air is printed (``PhyTxPsduBegin``): time, node,
+mode, size, type, and the gaps the models differ in::
+
+    pip install -e '.[ns3]'
+    python benchmarks/ns3_dcf_chain.py
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+from pathlib import Path
+
+from validate_ns3 import compile_ns3
+
+_CHAIN_CPP = r"""
+#include "ns3/core-module.h"
+#include "ns3/internet-module.h"
+#include "ns3/mobility-module.h"
+#include "ns3/network-module.h"
+#include "ns3/propagation-module.h"
+#include "ns3/wifi-module.h"
+#include <iostream>
+using namespace ns3;
+
+static void PsduBegin(std::string context, WifiConstPsduMap psdus, WifiTxVector tx, double)
+{
+    // context: /NodeList/<i>/DeviceList/...
+    std::string node = context.substr(10, context.find('/', 10) - 10);
+    for (auto& [id, psdu] : psdus)
+    {
+        std::cout << Simulator::Now().GetNanoSeconds() << " " << node << " "
+                  << tx.GetMode().GetUniqueName() << " " << psdu->GetSize() << " "
+                  << psdu->GetHeader(0).GetTypeString() << "\n";
+    }
+}
+
+static void Send(Ptr<Socket> socket) { socket->Send(Create<Packet>(512)); }
+
+int main(int argc, char** argv)
+{
+    double hop = 200, range = 250;
+    int gap_ms = 100;
+    CommandLine cmd;
+    cmd.AddValue("hop", "m between neighbours", hop);
+    cmd.AddValue("gap", "ms between the first packets", gap_ms);
+    cmd.Parse(argc, argv);
+    NodeContainer nodes;
+    nodes.Create(3);
+    Ptr<ListPositionAllocator> positions = CreateObject<ListPositionAllocator>();
+    for (int i = 0; i < 3; ++i) positions->Add(Vector(hop * i, 0, 0));
+    MobilityHelper mobility;
+    mobility.SetPositionAllocator(positions);
+    mobility.SetMobilityModel("ns3::ConstantPositionMobilityModel");
+    mobility.Install(nodes);
+    WifiHelper wifi;
+    wifi.SetStandard(WIFI_STANDARD_80211b);
+    wifi.SetRemoteStationManager("ns3::ConstantRateWifiManager", "DataMode",
+                                 StringValue("DsssRate11Mbps"), "ControlMode",
+                                 StringValue("DsssRate1Mbps"));
+    YansWifiChannelHelper channel;
+    channel.SetPropagationDelay("ns3::ConstantSpeedPropagationDelayModel");
+    channel.AddPropagationLoss("ns3::RangePropagationLossModel", "MaxRange", DoubleValue(range));
+    YansWifiPhyHelper phy;
+    phy.SetChannel(channel.Create());
+    WifiMacHelper mac;
+    mac.SetType("ns3::AdhocWifiMac");
+    NetDeviceContainer devices = wifi.Install(phy, mac, nodes);
+    InternetStackHelper stack;
+    stack.Install(nodes);
+    Ipv4AddressHelper address;
+    address.SetBase("10.0.0.0", "255.255.0.0");
+    Ipv4InterfaceContainer ifs = address.Assign(devices);
+    Ipv4StaticRoutingHelper routing;
+    routing.GetStaticRouting(nodes.Get(0)->GetObject<Ipv4>())
+        ->AddHostRouteTo(ifs.GetAddress(2), ifs.GetAddress(1), 1);
+    routing.GetStaticRouting(nodes.Get(2)->GetObject<Ipv4>())
+        ->AddHostRouteTo(ifs.GetAddress(0), ifs.GetAddress(1), 1);
+    NeighborCacheHelper().PopulateNeighborCache();
+    Ptr<Socket> sink = Socket::CreateSocket(nodes.Get(2), UdpSocketFactory::GetTypeId());
+    sink->Bind(InetSocketAddress(Ipv4Address::GetAny(), 9));
+    Ptr<Socket> source = Socket::CreateSocket(nodes.Get(0), UdpSocketFactory::GetTypeId());
+    source->Connect(InetSocketAddress(ifs.GetAddress(2), 9));
+    for (int k = 0; k < 4; ++k)
+        Simulator::Schedule(Seconds(1.0) + MilliSeconds(gap_ms * k), &Send, source);
+    Simulator::Schedule(Seconds(2.0), &Send, source);  // two at once: the second queues
+    Simulator::Schedule(Seconds(2.0), &Send, source);
+    Config::Connect("/NodeList/*/DeviceList/*/$ns3::WifiNetDevice/Phy/PhyTxPsduBegin",
+                    MakeCallback(&PsduBegin));
+    Simulator::Stop(Seconds(3));
+    Simulator::Run();
+    Simulator::Destroy();
+    return 0;
+}
+"""
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--hop", type=float, default=200.0, help="m between neighbours")
+    parser.add_argument("--gap", type=int, default=100, help="ms between the first packets")
+    parser.add_argument("--cache", default=".ns3-cache", help="where the program is built")
+    args = parser.parse_args(argv)
+    if not 0 < args.hop <= 250:
+        parser.error(f"--hop {args.hop}: expected 0 < m <= 250 (neighbours in range)")
+    if not 1 <= args.gap <= 200:
+        parser.error(f"--gap {args.gap}: expected 1 .. 200 ms")
+    program = compile_ns3(_CHAIN_CPP, Path(args.cache), "ns3-dcf-chain", shared=False)
+    out = subprocess.run(
+        [str(program), f"--hop={args.hop}", f"--gap={args.gap}"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    rows = [line.split() for line in out.splitlines() if line.strip()]
+    print("| t (ns) | node | mode | bytes | type | since the previous PSDU's start (us) |")
+    print("|---|---|---|---|---|---|")
+    previous = None
+    for t, node, mode, size, kind in rows:
+        since = "-" if previous is None else f"{(int(t) - previous) / 1e3:.3f}"
+        print(f"| {t} | {node} | {mode} | {size} | {kind} | {since} |")
+        previous = int(t)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
