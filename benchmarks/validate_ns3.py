@@ -26,7 +26,7 @@ For every network size N and seed, this script
 
 It prints one table per link layer, per N and averaged over the seeds: PDR (ugvnet, ns-3
 static ARP, ns-3 default ARP), the reachability bound, mean and median delay from
-generation (the median of each run's packets, averaged over the runs), RREQ / RREP / RERR /
+generation (the median over the runs of each run's median packet delay), RREQ / RREP / RERR /
 Hello transmissions, and the CPU time (``time.process_time``) of ugvnet's ``simulate()``
 (set-up, run and reachability bound; not the trace export for ns-3, as ns-3's reading of
 it is not in its column either) and of ns-3's ``Simulator::Run()`` with their ratio, per
@@ -1309,18 +1309,34 @@ def _mean(values: list[float | None]) -> float | None:
     return float(np.mean(vals)) if vals else None
 
 
+#: Per-run quantities summarised over the runs by their median, not their mean: a run's
+#: median packet delay is in seconds when its median packet waited for a route, and one
+#: such run would carry a mean over twenty.
+MEDIAN_OVER_RUNS = ("delay_ms_p50",)
+
+
+def _over_runs(key: str, values: list[float | None]) -> float | None:
+    """``key``'s values of several runs summarised (mean, or median for
+    :data:`MEDIAN_OVER_RUNS`); None and NaN (no delivery) are left out."""
+    vals = [v for v in values if v is not None and not np.isnan(v)]
+    if not vals:
+        return None
+    return float(np.median(vals) if key in MEDIAN_OVER_RUNS else np.mean(vals))
+
+
 def summarize(runs: list[dict[str, Any]], arps: list[str]) -> list[dict[str, Any]]:
-    """Per N: the mean over seeds of every reported quantity."""
+    """Per N: the mean over seeds of every reported quantity (the median for
+    :data:`MEDIAN_OVER_RUNS`)."""
     rows = []
     for n in sorted({r["nodes"] for r in runs}):
         sel = [r for r in runs if r["nodes"] == n]
         row: dict[str, Any] = {"nodes": n, "seeds": [r["seed"] for r in sel]}
         for key in ("pdr", "reachable_frac", "reachable_instant_frac", *PER_RUN, *COUNTS):
-            row[f"ugvnet_{key}"] = _mean([r["ugvnet"][key] for r in sel])
+            row[f"ugvnet_{key}"] = _over_runs(key, [r["ugvnet"][key] for r in sel])
         row["ugvnet_cpu_us_per_datagram"] = _cpu_per_datagram_us([r["ugvnet"] for r in sel])
         for arp in arps:
             for key in ("pdr", *PER_RUN, *COUNTS):
-                row[f"ns3_{arp}_{key}"] = _mean([r[f"ns3_{arp}"][key] for r in sel])
+                row[f"ns3_{arp}_{key}"] = _over_runs(key, [r[f"ns3_{arp}"][key] for r in sel])
             row[f"ns3_{arp}_cpu_us_per_datagram"] = _cpu_per_datagram_us(
                 [r[f"ns3_{arp}"] for r in sel]
             )
@@ -1338,7 +1354,7 @@ def summarize(runs: list[dict[str, Any]], arps: list[str]) -> list[dict[str, Any
     return rows
 
 
-#: Per-run quantities averaged over the seeds beside the PDR and the counts.
+#: Per-run quantities summarised over the seeds beside the PDR and the counts.
 PER_RUN = ("delay_ms_mean", "delay_ms_p50", "cpu_s")
 
 
@@ -1446,12 +1462,18 @@ def summarize_replicates(runs: list[dict[str, Any]], arp: str) -> list[dict[str,
             first = [r[side][key] for r in sel]
             second = [r[f"{side}_replicates"][0][key] for r in sel]
             keep = [i for i, v in enumerate(first) if v is not None and second[i] is not None]
-            row[key] = float(np.nanmean(mine) / np.nanmean(theirs) - 1)
-            row[f"{key}_ns3_self"] = float(
-                np.mean([second[i] for i in keep]) / np.mean([first[i] for i in keep]) - 1
+            row[key] = _ratio(_over_runs(key, mine), _over_runs(key, theirs))
+            row[f"{key}_ns3_self"] = _ratio(
+                _over_runs(key, [second[i] for i in keep]),
+                _over_runs(key, [first[i] for i in keep]),
             )
         rows.append(row)
     return rows
+
+
+def _ratio(mine: float | None, theirs: float | None) -> float:
+    """``mine / theirs - 1`` (NaN where either is missing)."""
+    return mine / theirs - 1 if mine is not None and theirs else float("nan")
 
 
 def format_replicates(rows: list[dict[str, Any]]) -> str:

@@ -43,6 +43,26 @@ def test_cpu_per_datagram_divides_summed_cpu_by_summed_datagrams(v) -> None:
     assert "| 6.0 / 8.0 |" in table and "| 10.0x |" in table and "| 2.5x |" in table
 
 
+def test_median_delay_is_the_median_over_the_runs(v) -> None:
+    # a run whose median packet waited seconds for a route does not carry the column
+    runs = [
+        _run(
+            s,
+            _metrics(
+                1.0,
+                100,
+                50.0,
+                d,
+            ),
+            _metrics(10.0, 400, 70.0, 3.0, ns3=True),
+        )
+        for s, d in ((1, 2.0), (2, 3.0), (3, 4000.0))
+    ]
+    (row,) = v.summarize(runs, ["static"])
+    assert row["ugvnet_delay_ms_p50"] == pytest.approx(3.0)
+    assert row["ugvnet_delay_ms_mean"] == pytest.approx(50.0)  # means stay means
+
+
 def test_a_cache_without_data_counts_leaves_the_per_datagram_column_empty(v) -> None:
     old = _metrics(10.0, 400, 70.0, 6.0, ns3=True)
     del old["data_tx"]
