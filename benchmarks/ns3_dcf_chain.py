@@ -21,15 +21,13 @@ import subprocess
 import sys
 from pathlib import Path
 
-from validate_ns3 import compile_ns3
+from validate_ns3 import NS3_WIFI_CPP, compile_ns3
 
-_CHAIN_CPP = r"""
-#include "ns3/core-module.h"
+_CHAIN_CPP = (
+    NS3_WIFI_CPP
+    + r"""
 #include "ns3/internet-module.h"
 #include "ns3/mobility-module.h"
-#include "ns3/network-module.h"
-#include "ns3/propagation-module.h"
-#include "ns3/wifi-module.h"
 #include <iostream>
 using namespace ns3;
 
@@ -63,19 +61,7 @@ int main(int argc, char** argv)
     mobility.SetPositionAllocator(positions);
     mobility.SetMobilityModel("ns3::ConstantPositionMobilityModel");
     mobility.Install(nodes);
-    WifiHelper wifi;
-    wifi.SetStandard(WIFI_STANDARD_80211b);
-    wifi.SetRemoteStationManager("ns3::ConstantRateWifiManager", "DataMode",
-                                 StringValue("DsssRate11Mbps"), "ControlMode",
-                                 StringValue("DsssRate1Mbps"));
-    YansWifiChannelHelper channel;
-    channel.SetPropagationDelay("ns3::ConstantSpeedPropagationDelayModel");
-    channel.AddPropagationLoss("ns3::RangePropagationLossModel", "MaxRange", DoubleValue(range));
-    YansWifiPhyHelper phy;
-    phy.SetChannel(channel.Create());
-    WifiMacHelper mac;
-    mac.SetType("ns3::AdhocWifiMac");
-    NetDeviceContainer devices = wifi.Install(phy, mac, nodes);
+    NetDeviceContainer devices = ugvval::InstallAdhocWifi(nodes, range);
     InternetStackHelper stack;
     stack.Install(nodes);
     Ipv4AddressHelper address;
@@ -103,6 +89,7 @@ int main(int argc, char** argv)
     return 0;
 }
 """
+)
 
 
 def main(argv: list[str] | None = None) -> int:

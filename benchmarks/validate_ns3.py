@@ -116,7 +116,42 @@ _ARP_CACHE_TAG = {"default": "default", "static": "static-permanent", "helper": 
 # wheel (cached by source hash) and loaded with ctypes in a child process per run. Counting
 # and the CBR endpoints live in C++ so that ns-3's Run() is not slowed down by Python
 # callbacks, and no cling interpreter has to parse ns-3's headers in every run.
-_NS3_CPP = r"""
+#: The 802.11b ad hoc devices of every ns-3 program here (the replay, and
+#: ``ns3_dcf_chain.py``'s chain): 11 Mb/s data, 1 Mb/s control and non-unicast mode,
+#: ``RangePropagationLossModel`` and ``ConstantSpeedPropagationDelayModel``.
+NS3_WIFI_CPP = r"""
+#include "ns3/core-module.h"
+#include "ns3/network-module.h"
+#include "ns3/propagation-module.h"
+#include "ns3/wifi-module.h"
+
+namespace ugvval
+{
+ns3::NetDeviceContainer
+InstallAdhocWifi(ns3::NodeContainer nodes, double range_m)
+{
+    using namespace ns3;
+    WifiHelper wifi;
+    wifi.SetStandard(WIFI_STANDARD_80211b);
+    wifi.SetRemoteStationManager("ns3::ConstantRateWifiManager",
+                                 "DataMode", StringValue("DsssRate11Mbps"),
+                                 "ControlMode", StringValue("DsssRate1Mbps"));
+    YansWifiChannelHelper channel;
+    channel.SetPropagationDelay("ns3::ConstantSpeedPropagationDelayModel");
+    channel.AddPropagationLoss("ns3::RangePropagationLossModel",
+                               "MaxRange", DoubleValue(range_m));
+    YansWifiPhyHelper phy;
+    phy.SetChannel(channel.Create());
+    WifiMacHelper mac;
+    mac.SetType("ns3::AdhocWifiMac");
+    return wifi.Install(phy, mac, nodes);
+}
+} // namespace ugvval
+"""
+
+_NS3_CPP = (
+    NS3_WIFI_CPP
+    + r"""
 #include "ns3/aodv-module.h"
 #include "ns3/arp-cache.h"
 #include "ns3/core-module.h"
@@ -541,20 +576,7 @@ Setup(const char* spec_path)
     g_nodes.Create(n);
     Ns2MobilityHelper(trace).Install();
 
-    WifiHelper wifi;
-    wifi.SetStandard(WIFI_STANDARD_80211b);
-    wifi.SetRemoteStationManager("ns3::ConstantRateWifiManager",
-                                 "DataMode", StringValue("DsssRate11Mbps"),
-                                 "ControlMode", StringValue("DsssRate1Mbps"));
-    YansWifiChannelHelper channel;
-    channel.SetPropagationDelay("ns3::ConstantSpeedPropagationDelayModel");
-    channel.AddPropagationLoss("ns3::RangePropagationLossModel",
-                               "MaxRange", DoubleValue(range_m));
-    YansWifiPhyHelper phy;
-    phy.SetChannel(channel.Create());
-    WifiMacHelper mac;
-    mac.SetType("ns3::AdhocWifiMac");
-    NetDeviceContainer devices = wifi.Install(phy, mac, g_nodes);
+    NetDeviceContainer devices = ugvval::InstallAdhocWifi(g_nodes, range_m);
 
     AodvHelper aodv;
     for (const auto& [name, value] : aodv_attrs)
@@ -659,6 +681,7 @@ extern "C" int ugvval_setup(const char* spec) { return ugvval::Setup(spec); }
 extern "C" void ugvval_run() { ns3::Simulator::Run(); }
 extern "C" int ugvval_write(const char* out) { return ugvval::Write(out); }
 """
+)
 
 #: ns-3 modules the replay links against.
 _NS3_LIBS = (
