@@ -8,7 +8,12 @@ DsssRate1Mbps, ``RangePropagationLossModel``, ``ConstantSpeedPropagationDelayMod
 static routes 0 -> 1 -> 2 and static ARP, so that nothing but the packets below is on the
 air. Node 0 gets a 512-byte UDP packet at 1 s and, after ``--gap`` ms, three more; then two
 at once at 2 s. Every PSDU put on the air is printed (``PhyTxPsduBegin``): time, node,
-mode, size, type, and the gaps the models differ in::
+mode, size, type, and the gap since the previous one. Then the same chain in ugvnet
+(``dcf`` with propagation delay, AODV without Hellos, one CBR flow 0 -> 2 at 10 packets/s
+from 1 s, the motion from a setdest trace of the three fixed positions), by default and
+with ns-3's channel access (``response_rate_bps = 11e6``, ``arrival_access = "defer"``),
+and one hop's time on each side: from the source's DATA to the relay's, which is DATA +
+d/c + SIFS + ACK + DIFS and, by default, the relay's backoff::
 
     pip install -e '.[ns3]'
     python benchmarks/ns3_dcf_chain.py
@@ -19,7 +24,10 @@ from __future__ import annotations
 import argparse
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
+
+import numpy as np
 
 from validate_ns3 import NS3_WIFI_CPP, compile_ns3
 
@@ -110,6 +118,8 @@ def main(argv: list[str] | None = None) -> int:
         check=True,
     ).stdout
     rows = [line.split() for line in out.splitlines() if line.strip()]
+    print("ns-3 3.44:")
+    print()
     print("| t (ns) | node | mode | bytes | type | since the previous PSDU's start (us) |")
     print("|---|---|---|---|---|---|")
     previous = None
@@ -117,7 +127,70 @@ def main(argv: list[str] | None = None) -> int:
         since = "-" if previous is None else f"{(int(t) - previous) / 1e3:.3f}"
         print(f"| {t} | {node} | {mode} | {size} | {kind} | {since} |")
         previous = int(t)
+    data = [(int(t), node) for t, node, _, _, kind in rows if kind == "DATA"]
+    pairs = zip(data[:-1], data[1:], strict=True)
+    ns3_hops = [(b - a) / 1e3 for (a, x), (b, y) in pairs if (x, y) == ("0", "1")]
+    print()
+    print("one hop (us), source's DATA to the relay's:")
+    print()
+    print("| simulator | packets | min | median | max |")
+    print("|---|---|---|---|---|")
+    print(_hop_row("ns-3 3.44", ns3_hops))
+    for label, dcf in (("ugvnet `dcf` defaults", {}), ("ugvnet with ns-3's access", NS3_ACCESS)):
+        print(_hop_row(label, ugvnet_hops(args.hop, dcf)))
     return 0
+
+
+#: ``link.dcf`` of ns-3's channel access (as ``validate_ns3.py --ns3-access on``).
+NS3_ACCESS = {"response_rate_bps": 11e6, "arrival_access": "defer"}
+
+
+def ugvnet_hops(hop_m: float, dcf: dict) -> list[float]:
+    """One hop's time (us) of every packet relayed 0 -> 1 -> 2 in a ugvnet run of the
+    chain: the relay's transmission start minus the source's (``RunResult.paths``)."""
+    from ugvnet.netsim.config import config_from_dict
+    from ugvnet.netsim.simulation import simulate
+
+    with tempfile.TemporaryDirectory(prefix="ns3-dcf-chain-") as tmp:
+        trace = Path(tmp) / "chain.ns_movements"
+        trace.write_text(
+            "".join(
+                f"$node_({i}) set X_ {hop_m * i:.9f}\n$node_({i}) set Y_ 0.000000000\n"
+                for i in range(3)
+            )
+        )
+        config = config_from_dict(
+            {
+                "nodes": 3,
+                "area": {"width_m": 3 * hop_m, "height_m": 100.0},
+                "duration_s": 3.0,
+                "seed": 1,
+                "mobility": {"model": "trace", "params": {"path": str(trace)}},
+                "channel": {"model": "unit-disk", "range_m": 250.0},
+                "link": {"mac": "dcf", "dcf": {"propagation_delay": True, **dcf}},
+                "traffic": {
+                    "flows": [{"src": 0, "dst": 2}],
+                    "rate_pps": 10.0,
+                    "size_bytes": 512,
+                    "start_s": 1.0,
+                },
+                "protocol": {"name": "aodv", "params": {"hello_mode": "off"}},
+            }
+        )
+        result = simulate(config)
+    hops = []
+    for path in result.paths.values():
+        starts = {(a, b): t for t, a, b in path}
+        if (0, 1) in starts and (1, 2) in starts:
+            hops.append((starts[1, 2] - starts[0, 1]) * 1e6)
+    return hops
+
+
+def _hop_row(label: str, hops: list[float]) -> str:
+    if not hops:
+        return f"| {label} | 0 | - | - | - |"
+    a = np.asarray(hops)
+    return f"| {label} | {a.size} | {a.min():.3f} | {np.median(a):.3f} | {a.max():.3f} |"
 
 
 if __name__ == "__main__":
