@@ -7,13 +7,14 @@ hoc with the settings of ``validate_ns3.py`` (``ConstantRateWifiManager`` DsssRa
 DsssRate1Mbps, ``RangePropagationLossModel``, ``ConstantSpeedPropagationDelayModel``),
 static routes 0 -> 1 -> 2 and static ARP, so that nothing but the packets below is on the
 air. Node 0 gets a 512-byte UDP packet at 1 s and, after ``--gap`` ms, three more; then two
-at once at 2 s. Every PSDU put on the air is printed (``PhyTxPsduBegin``): time, node,
-mode, size, type, and the gap since the previous one. Then the same chain in ugvnet
-(``dcf`` with propagation delay, AODV without Hellos, one CBR flow 0 -> 2 at 10 packets/s
-from 1 s, the motion from a setdest trace of the three fixed positions), by default and
-with ns-3's channel access (``response_rate_bps = 11e6``, ``arrival_access = "defer"``),
-and one hop's time on each side: from the source's DATA to the relay's, which is DATA +
-d/c + SIFS + ACK + DIFS and, by default, the relay's backoff::
+at once at 2 s; node 1 broadcasts one at 2.5 s. Every PSDU put on the air is printed
+(``PhyTxPsduBegin``): time, node, mode, size, type, and the gap since the previous one.
+Then the same chain in ugvnet (``dcf`` with propagation delay, AODV without Hellos, one
+CBR flow 0 -> 2 at 10 packets/s from 1 s, the motion from a setdest trace of the three
+fixed positions), by default and with ns-3's channel access (``response_rate_bps =
+11e6``, ``arrival_access = "defer"``), and one hop's time on each side: from the source's
+DATA to the relay's, which is DATA + d/c + SIFS + ACK + DIFS and, by default, the relay's
+backoff::
 
     pip install -e '.[ns3]'
     python benchmarks/ns3_dcf_chain.py
@@ -89,6 +90,10 @@ int main(int argc, char** argv)
         Simulator::Schedule(Seconds(1.0) + MilliSeconds(gap_ms * k), &Send, source);
     Simulator::Schedule(Seconds(2.0), &Send, source);  // two at once: the second queues
     Simulator::Schedule(Seconds(2.0), &Send, source);
+    Ptr<Socket> flood = Socket::CreateSocket(nodes.Get(1), UdpSocketFactory::GetTypeId());
+    flood->SetAllowBroadcast(true);
+    flood->Connect(InetSocketAddress(Ipv4Address("10.0.255.255"), 9));
+    Simulator::Schedule(Seconds(2.5), &Send, flood);  // a broadcast on an idle medium
     Config::Connect("/NodeList/*/DeviceList/*/$ns3::WifiNetDevice/Phy/PhyTxPsduBegin",
                     MakeCallback(&PsduBegin));
     Simulator::Stop(Seconds(3));

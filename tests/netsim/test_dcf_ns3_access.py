@@ -79,6 +79,16 @@ def test_by_default_the_relay_draws_a_backoff_and_acks_at_1_mbps() -> None:
     assert relayed.t_start == pytest.approx(ack.t_end + DIFS + k * SLOT, abs=1e-12)
 
 
+def test_with_defer_a_broadcast_on_an_idle_medium_goes_difs_after_its_arrival() -> None:
+    # ns-3 3.44 on the chain: a UDP broadcast handed to node 1 at 2.5 s goes at 2.500050 s
+    h = Harness([[0, 0], [HOP, 0]], link={"dcf": NS3})
+    h.send_at(2.5, 1, BROADCAST, 100)
+    h.run(3.0)
+    (bcast,) = h.frames(1)
+    assert bcast.t_start == pytest.approx(2.5 + DIFS, abs=1e-12)
+    assert bcast.t_start == pytest.approx(2_500_050_000 * 1e-9, abs=1e-12)
+
+
 def test_with_defer_a_frame_that_finds_the_medium_busy_still_draws_a_backoff() -> None:
     h = Harness([[0, 0], [100, 0], [100, 100]], link={"dcf": {"arrival_access": "defer"}})
     h.send_at(0.0, 0, BROADCAST, 100)
