@@ -58,10 +58,14 @@ int main(int argc, char** argv)
 {
     double hop = 200, range = 250;
     int gap_ms = 100;
+    uint32_t rts_threshold = 65535;  // ns-3's default: no RTS/CTS
     CommandLine cmd;
     cmd.AddValue("hop", "m between neighbours", hop);
     cmd.AddValue("gap", "ms between the first packets", gap_ms);
+    cmd.AddValue("rts", "RTS/CTS above this many bytes", rts_threshold);
     cmd.Parse(argc, argv);
+    Config::SetDefault("ns3::WifiRemoteStationManager::RtsCtsThreshold",
+                       UintegerValue(rts_threshold));
     NodeContainer nodes;
     nodes.Create(3);
     Ptr<ListPositionAllocator> positions = CreateObject<ListPositionAllocator>();
@@ -109,15 +113,25 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--hop", type=float, default=200.0, help="m between neighbours")
     parser.add_argument("--gap", type=int, default=100, help="ms between the first packets")
+    parser.add_argument(
+        "--rts-threshold",
+        type=int,
+        default=None,
+        metavar="BYTES",
+        help="RTS/CTS before MPDUs longer than this, on both sides (default: none)",
+    )
     parser.add_argument("--cache", default=".ns3-cache", help="where the program is built")
     args = parser.parse_args(argv)
     if not 0 < args.hop <= 250:
         parser.error(f"--hop {args.hop}: expected 0 < m <= 250 (neighbours in range)")
     if not 1 <= args.gap <= 200:
         parser.error(f"--gap {args.gap}: expected 1 .. 200 ms")
+    if args.rts_threshold is not None and not 0 <= args.rts_threshold < 65535:
+        parser.error(f"--rts-threshold {args.rts_threshold}: expected 0 .. 65534 bytes")
+    rts = [] if args.rts_threshold is None else [f"--rts={args.rts_threshold}"]
     program = compile_ns3(_CHAIN_CPP, Path(args.cache), "ns3-dcf-chain", shared=False)
     out = subprocess.run(
-        [str(program), f"--hop={args.hop}", f"--gap={args.gap}"],
+        [str(program), f"--hop={args.hop}", f"--gap={args.gap}", *rts],
         capture_output=True,
         text=True,
         check=True,
@@ -141,8 +155,9 @@ def main(argv: list[str] | None = None) -> int:
     print("| simulator | packets | min | median | max |")
     print("|---|---|---|---|---|")
     print(_hop_row("ns-3 3.44", ns3_hops))
+    extra = {} if args.rts_threshold is None else {"rts_threshold_bytes": args.rts_threshold}
     for label, dcf in (("ugvnet `dcf` defaults", {}), ("ugvnet with ns-3's access", NS3_ACCESS)):
-        print(_hop_row(label, ugvnet_hops(args.hop, dcf)))
+        print(_hop_row(label, ugvnet_hops(args.hop, dcf | extra)))
     return 0
 
 

@@ -26,6 +26,9 @@ ACK_11 = PLCP + 14 * 8 / 11e6  # 202.18 us
 NS3 = {"response_rate_bps": 11e6, "arrival_access": "defer", "propagation_delay": True}
 #: ns-3 3.44's PhyTxPsduBegin instants (ns) on the chain: 0's DATA, 1's ACK, 1's DATA
 NS3_TIMELINE_NS = (1_000_050_000, 1_000_671_667, 1_000_924_667)
+#: ... and with RTS/CTS above 100 bytes (``ns3_dcf_chain.py --rts-threshold 100``): 0's RTS,
+#: 1's CTS, 0's DATA, 1's ACK, 1's RTS
+NS3_RTS_TIMELINE_NS = (1_000_050_000, 1_000_412_667, 1_000_727_334, 1_001_349_001, 1_001_602_001)
 
 
 class RelaySink(Sink):
@@ -62,6 +65,21 @@ def test_with_ns3_access_the_relay_forwards_difs_after_its_ack_without_a_backoff
     ours = (first.t_start, ack.t_start, relayed.t_start)
     assert ours == pytest.approx([t * 1e-9 for t in NS3_TIMELINE_NS], abs=1.5e-6)
     assert (2, relayed.serial) in h.decoded
+
+
+def test_with_ns3_access_rts_cts_follows_ns3s_timeline() -> None:
+    h = _chain(NS3 | {"rts_threshold_bytes": 100})
+    rts, relay_rts = h.frames(0, "RTS")[0], h.frames(1, "RTS")[0]
+    (cts,) = h.frames(1, "CTS")
+    (data,) = h.frames(0, "DATA")
+    (ack,) = h.frames(1, "ACK")
+    # RTS and CTS at 1 Mb/s (the CTS answers a 1 Mb/s frame), the ACK at the DATA's 11 Mb/s
+    assert cts.t_end - cts.t_start == pytest.approx(PLCP + 14 * 8 / 1e6, abs=1e-12)
+    assert ack.t_end - ack.t_start == pytest.approx(ACK_11, abs=1e-12)
+    assert data.t_start == pytest.approx(cts.t_end + HOP / C + SIFS, abs=1e-12)
+    assert relay_rts.t_start == pytest.approx(ack.t_end + DIFS, abs=1e-12)  # no backoff
+    ours = (rts.t_start, cts.t_start, data.t_start, ack.t_start, relay_rts.t_start)
+    assert ours == pytest.approx([t * 1e-9 for t in NS3_RTS_TIMELINE_NS], abs=1.5e-6)
 
 
 def test_by_default_the_relay_draws_a_backoff_and_acks_at_1_mbps() -> None:
