@@ -18,6 +18,13 @@ backoff::
 
     pip install -e '.[ns3]'
     python benchmarks/ns3_dcf_chain.py
+
+``--eifs-arrival-us US`` runs another layout in ns-3 only: nodes 0 and 2 hidden from each
+other, node 1 between them hearing both, node 3 beside node 1 hearing only it; 0 and 2
+broadcast 100 bytes at 11 Mb/s, 2 starting 20 us after 0 (outside ns-3's 4 us preamble
+window), so that node 1 decodes 0's frame until it ends in error (``RX_ERROR``); node 1
+is handed a unicast to 3 US microseconds after 1 s. It shows where ns-3 counts the EIFS
+from (``link.dcf.eifs_start``); tests/netsim/test_dcf_ns3_access.py holds ugvnet to it.
 """
 
 from __future__ import annotations
@@ -52,20 +59,85 @@ static void PsduBegin(std::string context, WifiConstPsduMap psdus, WifiTxVector 
     }
 }
 
-static void Send(Ptr<Socket> socket) { socket->Send(Create<Packet>(512)); }
+static void RxError(std::string context, Ptr<const Packet>, double)
+{
+    std::string node = context.substr(10, context.find('/', 10) - 10);
+    std::cout << Simulator::Now().GetNanoSeconds() << " " << node << " - 0 RX_ERROR\n";
+}
+
+static uint32_t g_payload = 512;
+static void Send(Ptr<Socket> socket) { socket->Send(Create<Packet>(g_payload)); }
+
+static Ptr<Socket> Broadcaster(Ptr<Node> node)
+{
+    Ptr<Socket> socket = Socket::CreateSocket(node, UdpSocketFactory::GetTypeId());
+    socket->SetAllowBroadcast(true);
+    socket->Connect(InetSocketAddress(Ipv4Address("10.0.255.255"), 9));
+    return socket;
+}
+
+// EIFS: 0 and 2 hidden from each other, 1 between them hears both, 3 beside 1 hears only 1.
+// 0 and 2 broadcast 100 bytes at 11 Mb/s, 2 starting 20 us after 0 (outside ns-3's 4 us
+// preamble window), so 1 decodes 0's frame until it ends in error; 1 is handed a unicast
+// to 3 at 1 s + arrive_us.
+static void EifsScenario(double hop, double range, int arrive_us)
+{
+    g_payload = 100;
+    Config::SetDefault("ns3::WifiRemoteStationManager::NonUnicastMode",
+                       StringValue("DsssRate11Mbps"));
+    NodeContainer nodes;
+    nodes.Create(4);
+    Ptr<ListPositionAllocator> positions = CreateObject<ListPositionAllocator>();
+    positions->Add(Vector(0, 0, 0));
+    positions->Add(Vector(hop, 0, 0));
+    positions->Add(Vector(2 * hop, 0, 0));
+    positions->Add(Vector(hop, hop, 0));
+    MobilityHelper mobility;
+    mobility.SetPositionAllocator(positions);
+    mobility.SetMobilityModel("ns3::ConstantPositionMobilityModel");
+    mobility.Install(nodes);
+    NetDeviceContainer devices = ugvval::InstallAdhocWifi(nodes, range);
+    InternetStackHelper stack;
+    stack.Install(nodes);
+    Ipv4AddressHelper address;
+    address.SetBase("10.0.0.0", "255.255.0.0");
+    Ipv4InterfaceContainer ifs = address.Assign(devices);
+    NeighborCacheHelper().PopulateNeighborCache();
+    Ptr<Socket> sink = Socket::CreateSocket(nodes.Get(3), UdpSocketFactory::GetTypeId());
+    sink->Bind(InetSocketAddress(Ipv4Address::GetAny(), 9));
+    Simulator::Schedule(Seconds(1.0), &Send, Broadcaster(nodes.Get(0)));
+    Simulator::Schedule(Seconds(1.0) + MicroSeconds(20), &Send, Broadcaster(nodes.Get(2)));
+    Ptr<Socket> unicast = Socket::CreateSocket(nodes.Get(1), UdpSocketFactory::GetTypeId());
+    unicast->Connect(InetSocketAddress(ifs.GetAddress(3), 9));
+    Simulator::Schedule(Seconds(1.0) + MicroSeconds(arrive_us), &Send, unicast);
+    Config::Connect("/NodeList/*/DeviceList/*/$ns3::WifiNetDevice/Phy/State/RxError",
+                    MakeCallback(&RxError));
+}
 
 int main(int argc, char** argv)
 {
     double hop = 200, range = 250;
-    int gap_ms = 100;
+    int gap_ms = 100, eifs = 0, arrive_us = 400;
     uint32_t rts_threshold = 65535;  // ns-3's default: no RTS/CTS
     CommandLine cmd;
     cmd.AddValue("hop", "m between neighbours", hop);
     cmd.AddValue("gap", "ms between the first packets", gap_ms);
     cmd.AddValue("rts", "RTS/CTS above this many bytes", rts_threshold);
+    cmd.AddValue("eifs", "1: the EIFS layout instead of the chain", eifs);
+    cmd.AddValue("arrive", "EIFS layout: us after 1 s that node 1 gets its frame", arrive_us);
     cmd.Parse(argc, argv);
     Config::SetDefault("ns3::WifiRemoteStationManager::RtsCtsThreshold",
                        UintegerValue(rts_threshold));
+    if (eifs)
+    {
+        EifsScenario(hop, range, arrive_us);
+        Config::Connect("/NodeList/*/DeviceList/*/$ns3::WifiNetDevice/Phy/PhyTxPsduBegin",
+                        MakeCallback(&PsduBegin));
+        Simulator::Stop(Seconds(2));
+        Simulator::Run();
+        Simulator::Destroy();
+        return 0;
+    }
     NodeContainer nodes;
     nodes.Create(3);
     Ptr<ListPositionAllocator> positions = CreateObject<ListPositionAllocator>();
@@ -94,10 +166,7 @@ int main(int argc, char** argv)
         Simulator::Schedule(Seconds(1.0) + MilliSeconds(gap_ms * k), &Send, source);
     Simulator::Schedule(Seconds(2.0), &Send, source);  // two at once: the second queues
     Simulator::Schedule(Seconds(2.0), &Send, source);
-    Ptr<Socket> flood = Socket::CreateSocket(nodes.Get(1), UdpSocketFactory::GetTypeId());
-    flood->SetAllowBroadcast(true);
-    flood->Connect(InetSocketAddress(Ipv4Address("10.0.255.255"), 9));
-    Simulator::Schedule(Seconds(2.5), &Send, flood);  // a broadcast on an idle medium
+    Simulator::Schedule(Seconds(2.5), &Send, Broadcaster(nodes.Get(1)));  // on an idle medium
     Config::Connect("/NodeList/*/DeviceList/*/$ns3::WifiNetDevice/Phy/PhyTxPsduBegin",
                     MakeCallback(&PsduBegin));
     Simulator::Stop(Seconds(3));
@@ -120,6 +189,14 @@ def main(argv: list[str] | None = None) -> int:
         metavar="BYTES",
         help="RTS/CTS before MPDUs longer than this, on both sides (default: none)",
     )
+    parser.add_argument(
+        "--eifs-arrival-us",
+        type=int,
+        default=None,
+        metavar="US",
+        help="instead of the chain, the EIFS layout (module docstring) with node 1's frame "
+        "handed over US microseconds after 1 s; prints ns-3's side only",
+    )
     parser.add_argument("--cache", default=".ns3-cache", help="where the program is built")
     args = parser.parse_args(argv)
     if not 0 < args.hop <= 250:
@@ -128,7 +205,11 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--gap {args.gap}: expected 1 .. 200 ms")
     if args.rts_threshold is not None and not 0 <= args.rts_threshold < 65535:
         parser.error(f"--rts-threshold {args.rts_threshold}: expected 0 .. 65534 bytes")
+    if args.eifs_arrival_us is not None and not 0 <= args.eifs_arrival_us <= 100_000:
+        parser.error(f"--eifs-arrival-us {args.eifs_arrival_us}: expected 0 .. 100000 us")
     rts = [] if args.rts_threshold is None else [f"--rts={args.rts_threshold}"]
+    if args.eifs_arrival_us is not None:
+        rts += ["--eifs=1", f"--arrive={args.eifs_arrival_us}"]
     program = compile_ns3(_CHAIN_CPP, Path(args.cache), "ns3-dcf-chain", shared=False)
     out = subprocess.run(
         [str(program), f"--hop={args.hop}", f"--gap={args.gap}", *rts],
@@ -146,6 +227,8 @@ def main(argv: list[str] | None = None) -> int:
         since = "-" if previous is None else f"{(int(t) - previous) / 1e3:.3f}"
         print(f"| {t} | {node} | {mode} | {size} | {kind} | {since} |")
         previous = int(t)
+    if args.eifs_arrival_us is not None:
+        return 0
     data = [(int(t), node) for t, node, _, _, kind in rows if kind == "DATA"]
     pairs = zip(data[:-1], data[1:], strict=True)
     ns3_hops = [(b - a) / 1e3 for (a, x), (b, y) in pairs if (x, y) == ("0", "1")]
@@ -162,7 +245,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 #: ``link.dcf`` of ns-3's channel access (as ``validate_ns3.py --ns3-access on``).
-NS3_ACCESS = {"response_rate_bps": 11e6, "arrival_access": "defer"}
+NS3_ACCESS = {"response_rate_bps": 11e6, "arrival_access": "defer", "eifs_start": "error-end"}
 
 
 def ugvnet_hops(hop_m: float, dcf: dict) -> list[float]:

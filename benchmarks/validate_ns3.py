@@ -94,9 +94,10 @@ NS3_PREAMBLE_WINDOW_S = 4e-6
 NS3_QUEUE = {"queue_frames": 499, "queue_lifetime_s": 0.5, "queue_expiry_feedback": True}
 #: ns-3 3.44's 802.11b channel access (item 18, ``--ns3-access``): ACK and CTS at the highest
 #: basic rate not above the frame answered (its basic set holds all four DSSS rates: an
-#: ACK to 11 Mb/s DATA goes at 11 Mb/s), and a frame that finds the medium idle goes DIFS
-#: after it arrives without a backoff (``ChannelAccessManager``).
-NS3_ACCESS = {"response_rate_bps": 11e6, "arrival_access": "defer"}
+#: ACK to 11 Mb/s DATA goes at 11 Mb/s), a frame that finds the medium idle goes DIFS
+#: after it arrives without a backoff, and an EIFS runs from the end of the frame received
+#: in error (``ChannelAccessManager``).
+NS3_ACCESS = {"response_rate_bps": 11e6, "arrival_access": "defer", "eifs_start": "error-end"}
 #: Seeds of a run's replicates (``--replicates``) are the run's seed plus multiples of this,
 #: far from every seed a table uses.
 REPLICATE_SEED_STRIDE = 1_000_000
@@ -1703,9 +1704,10 @@ def main(argv: list[str] | None = None) -> int:
         "--ns3-access",
         choices=("on", "off"),
         default=None,
-        help="ugvnet with ns-3's 802.11b channel access: ACKs at the DATA's 11 Mb/s, and a "
-        "frame that finds the medium idle sent DIFS after it arrives, without a backoff "
-        "(--mac dcf only; default off, or on with --ns3-aodv)",
+        help="ugvnet with ns-3's 802.11b channel access: ACKs at the DATA's 11 Mb/s, a "
+        "frame that finds the medium idle sent DIFS after it arrives, without a backoff, and "
+        "EIFS from an erroneous frame's end (--mac dcf only; default off, or on with "
+        "--ns3-aodv)",
     )
     parser.add_argument(
         "--replicates",

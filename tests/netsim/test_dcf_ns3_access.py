@@ -17,7 +17,7 @@ from ugvnet.netsim.config import config_from_dict
 from ugvnet.netsim.frame import DATA, IP_UDP_HEADER_BYTES, Frame
 from ugvnet.routing.base import BROADCAST, DataPacket
 
-from .dcfharness import ACK_AIR, DIFS, PLCP, SIFS, SLOT, Harness, Sink, data_air
+from .dcfharness import ACK_AIR, DIFS, EIFS, PLCP, SIFS, SLOT, Harness, Sink, data_air
 
 C = 3e8
 HOP = 200.0  # m: 0 - 1 - 2 on a line, neighbours only (250 m unit disk)
@@ -80,6 +80,50 @@ def test_with_ns3_access_rts_cts_follows_ns3s_timeline() -> None:
     assert relay_rts.t_start == pytest.approx(ack.t_end + DIFS, abs=1e-12)  # no backoff
     ours = (rts.t_start, cts.t_start, data.t_start, ack.t_start, relay_rts.t_start)
     assert ours == pytest.approx([t * 1e-9 for t in NS3_RTS_TIMELINE_NS], abs=1.5e-6)
+
+
+def _eifs_run(eifs_start: str, handed_s: float) -> tuple[Harness, float]:
+    # 0 and 2 are hidden from each other, 1 hears both equally (SINR 0 dB: corrupted at
+    # 11 Mb/s, so broadcasts go at 11 Mb/s here); 2 starts 20 us after 0, outside the 4 us
+    # preamble window, so 1 decodes 0's frame until it ends in error; 1 then gets a frame
+    # for 3 (hidden from 0 and 2) at ``handed_s``. Returns the run and when 0's frame
+    # ended at 1 (in error).
+    dcf = NS3 | {"basic_rate_bps": 11e6, "eifs_start": eifs_start}
+    h = Harness(
+        [[0, 0], [HOP, 0], [2 * HOP, 0], [HOP, HOP]],
+        link={"dcf": dcf, "phy": {"preamble_window_s": 4e-6}},
+    )
+    h.send_at(1.0, 0, BROADCAST, 100)
+    h.send_at(1.0 + 20e-6, 2, BROADCAST, 100)
+    h.send_at(handed_s, 1, 3)
+    h.run(1.1)
+    first = h.frames(0)[0]
+    assert (1, first.serial) in h.errored
+    return h, first.t_end + HOP / C
+
+
+#: ns-3 3.44 on that layout (``RxError`` at node 1, then node 1's DATA), ns
+NS3_EIFS_NS = {"rx_error": 1_000_362_667, "data_handed_400us": 1_000_726_667}
+
+
+def test_with_error_end_the_eifs_runs_from_the_erroneous_frames_end_as_in_ns3() -> None:
+    h, error_end = _eifs_run("error-end", 1.0004)
+    (data,) = h.frames(1, "DATA")
+    later = h.frames(2)[0].t_end + HOP / C  # 2's frame keeps 1's medium busy 20 us longer
+    assert later == pytest.approx(error_end + 20e-6, abs=1e-12)
+    assert data.t_start == pytest.approx(error_end + EIFS, abs=1e-12)
+    assert error_end == pytest.approx(NS3_EIFS_NS["rx_error"] * 1e-9, abs=1.5e-6)
+    assert data.t_start == pytest.approx(NS3_EIFS_NS["data_handed_400us"] * 1e-9, abs=1.5e-6)
+    # by default (the standard) the EIFS runs from the medium's idle instant: 20 us later
+    h, _ = _eifs_run("idle", 1.0004)
+    assert h.frames(1, "DATA")[0].t_start == pytest.approx(later + EIFS, abs=1e-12)
+
+
+def test_an_eifs_long_past_leaves_difs_after_the_arrival() -> None:
+    # ns-3: the frame handed at 1.0009 s goes at 1.000950 s
+    for eifs_start in ("error-end", "idle"):
+        h, _ = _eifs_run(eifs_start, 1.0009)
+        assert h.frames(1, "DATA")[0].t_start == pytest.approx(1.0009 + DIFS, abs=1e-12)
 
 
 def test_by_default_the_relay_draws_a_backoff_and_acks_at_1_mbps() -> None:
@@ -147,7 +191,7 @@ def test_a_cts_answers_an_rts_at_the_rts_rate() -> None:
 
 @pytest.mark.parametrize(
     ("field", "value"),
-    [("response_rate_bps", 3e6), ("arrival_access", "later")],
+    [("response_rate_bps", 3e6), ("arrival_access", "later"), ("eifs_start", "now")],
 )
 def test_bad_values_name_the_field(field: str, value) -> None:
     with pytest.raises(InputError) as err:

@@ -132,7 +132,11 @@ class DcfConfig(StrictModel):
     for DIFS (EIFS) already and draws a backoff otherwise; ``"defer"`` (ns-3 3.44's
     ``ChannelAccessManager``) goes DIFS after its arrival (after the EIFS, if later), without
     a backoff even if the medium turns busy meanwhile (then DIFS after it turns idle). A
-    frame that finds the medium busy draws a backoff either way. ``rts_threshold_bytes`` None: no
+    frame that finds the medium busy draws a backoff either way. ``eifs_start``: the EIFS
+    after a frame received in error runs from the instant the medium turns idle
+    (``"idle"``, default, the standard's §10.3.2.3.7) or from that frame's end, no earlier
+    than DIFS after the medium turns idle (``"error-end"``, ns-3 3.44's
+    ``ChannelAccessManager``). ``rts_threshold_bytes`` None: no
     RTS/CTS (ns-3's default); else MPDUs longer than it are preceded by RTS/CTS.
     ``propagation_delay`` True: every receiver sees a frame from its start + d/c to its
     end + d/c (d the distance at the frame's start, c ``channel.propagation_speed_mps``),
@@ -160,6 +164,7 @@ class DcfConfig(StrictModel):
     queue_expiry_feedback: bool = False
     response_rate_bps: float | None = None
     arrival_access: Literal["immediate", "defer"] = "immediate"
+    eifs_start: Literal["idle", "error-end"] = "idle"
 
     @field_validator("data_rate_bps", "basic_rate_bps", "response_rate_bps")
     @classmethod

@@ -4,9 +4,13 @@ over the interference PHY (:class:`~ugvnet.netsim.phy.sinr.SinrPhy`).
 Timing (:class:`~ugvnet.netsim.config.DcfConfig`, defaults of 802.11b, §16.4.4):
 slot 20 us, SIFS 10 us, DIFS = SIFS + 2 slots = 50 us, and EIFS = SIFS + ACK airtime at
 1 Mb/s (the lowest mandatory rate) + DIFS = 364 us instead of DIFS after a frame the node
-received in error (until it next receives a frame correctly). Every PPDU is the long PLCP
-preamble and header (192 us) followed by the MPDU at its rate; an MPDU is the IP datagram
-plus 36 bytes (MAC header 24, LLC/SNAP 8, FCS 4); ACK and CTS are 14 bytes, RTS 20.
+received in error (until it next receives a frame correctly), counted from the instant the
+medium turns idle (``eifs_start = "idle"``) or, as ns-3 3.44 does, from the end of the
+erroneous frame while the medium also has to have been idle for DIFS (``"error-end"``: a
+collision's later frame that outlasts the first no longer delays the EIFS). Every PPDU is
+the long PLCP preamble and header (192 us) followed by the MPDU at its rate; an MPDU is the
+IP datagram plus 36 bytes (MAC header 24, LLC/SNAP 8, FCS 4); ACK and CTS are 14 bytes,
+RTS 20.
 
 Channel access
     A node that gets a frame while it has no backoff pending and its medium (CCA, own
@@ -209,6 +213,7 @@ class DcfMac:
         self.rts_threshold = cfg.rts_threshold_bytes
         self.queue_lifetime_s = cfg.queue_lifetime_s
         self.defer_on_arrival = cfg.arrival_access == "defer"
+        self.eifs_from_error_end = cfg.eifs_start == "error-end"
         self.queue_expiry_feedback = cfg.queue_expiry_feedback
         # True while an expired frame's node hands over its next frame (_expire_and_pull):
         # _accept then only takes it, and _expire_and_pull decides
@@ -223,6 +228,7 @@ class DcfMac:
         self.tx_at = [0.0] * n
         self.nav_until = [-math.inf] * n
         self.eifs = [False] * n
+        self.eifs_end = [0.0] * n  # the last erroneous reception's end + EIFS
         self.short_retries = [0] * n
         self.long_retries = [0] * n
         self.use_rts = [False] * n
@@ -290,9 +296,9 @@ class DcfMac:
         idle = self._idle_from(i)
         if self.defer_on_arrival:
             if idle <= now + _EPS_S:  # idle medium: DIFS from now (or the EIFS), no backoff
-                self._count_down(i, max(idle + self._ifs(i), now + self.difs_s))
+                self._count_down(i, max(self._ifs_end(i, idle), now + self.difs_s))
                 return
-        elif now + _EPS_S >= idle + self._ifs(i):
+        elif now + _EPS_S >= self._ifs_end(i, idle):
             self._send(i)
             return
         self._draw_backoff(i)
@@ -305,8 +311,16 @@ class DcfMac:
         nav = self.nav_until[i]
         return t if t > nav else nav
 
-    def _ifs(self, i: int) -> float:
-        return self.eifs_s if self.eifs[i] else self.difs_s
+    def _ifs_end(self, i: int, idle: float) -> float:
+        """When node ``i``'s IFS ends if its medium turns idle at ``idle``: DIFS later, or
+        EIFS later after a frame it received in error; with ``eifs_start = "error-end"``
+        (ns-3) the EIFS runs from that frame's end instead, and never ends before DIFS."""
+        if not self.eifs[i]:
+            return idle + self.difs_s
+        if self.eifs_from_error_end:
+            end, difs_end = self.eifs_end[i], idle + self.difs_s
+            return end if end > difs_end else difs_end
+        return idle + self.eifs_s
 
     def _draw_backoff(self, i: int) -> None:
         self.slots[i] = self.backoff.draw(self.cw[i])
@@ -329,7 +343,7 @@ class DcfMac:
             # try again when it turns idle (this method replaces the timer either way)
             self.timer[i] = self.kernel.schedule(idle, self._access, i)
             return
-        start = idle + (self.eifs_s if self.eifs[i] else self.difs_s)
+        start = self._ifs_end(i, idle) if self.eifs[i] else idle + self.difs_s
         if start < now:
             start = now
         self._count_down(i, start)
@@ -583,6 +597,7 @@ class DcfMac:
             self.counters["receptions_errored"] += 1
             self.metrics.collisions += 1
             self.eifs[r] = True
+            self.eifs_end[r] = now + self.eifs_s
             if self.counting[r]:
                 self._freeze(r, now)  # the IFS changed
         elif decoded:
@@ -658,8 +673,10 @@ class DcfMac:
         if errored:
             self.counters["receptions_errored"] += len(errored)
             self.metrics.collisions += len(errored)
+            eifs_end = now + self.eifs_s
             for r in errored:
                 eifs[r] = True
+                self.eifs_end[r] = eifs_end
                 if counting[r]:
                     # the IFS changed: count again from the current medium state
                     self._freeze(r, now)
