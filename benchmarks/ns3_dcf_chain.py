@@ -45,6 +45,7 @@ _CHAIN_CPP = (
 #include "ns3/internet-module.h"
 #include "ns3/mobility-module.h"
 #include <iostream>
+#include <vector>
 using namespace ns3;
 
 static void PsduBegin(std::string context, WifiConstPsduMap psdus, WifiTxVector tx, double)
@@ -63,6 +64,25 @@ static void RxError(std::string context, Ptr<const Packet>, double)
 {
     std::string node = context.substr(10, context.find('/', 10) - 10);
     std::cout << Simulator::Now().GetNanoSeconds() << " " << node << " - 0 RX_ERROR\n";
+}
+
+// Fixed nodes at ``where`` with the 802.11b devices, IPv4 10.0.0.(i+1)/16 in node order.
+static Ipv4InterfaceContainer
+Install(NodeContainer& nodes, const std::vector<Vector>& where, double range)
+{
+    nodes.Create(where.size());
+    Ptr<ListPositionAllocator> positions = CreateObject<ListPositionAllocator>();
+    for (const Vector& v : where) positions->Add(v);
+    MobilityHelper mobility;
+    mobility.SetPositionAllocator(positions);
+    mobility.SetMobilityModel("ns3::ConstantPositionMobilityModel");
+    mobility.Install(nodes);
+    NetDeviceContainer devices = ugvval::InstallAdhocWifi(nodes, range);
+    InternetStackHelper stack;
+    stack.Install(nodes);
+    Ipv4AddressHelper address;
+    address.SetBase("10.0.0.0", "255.255.0.0");
+    return address.Assign(devices);
 }
 
 static uint32_t g_payload = 512;
@@ -86,22 +106,10 @@ static void EifsScenario(double hop, double range, int arrive_us)
     Config::SetDefault("ns3::WifiRemoteStationManager::NonUnicastMode",
                        StringValue("DsssRate11Mbps"));
     NodeContainer nodes;
-    nodes.Create(4);
-    Ptr<ListPositionAllocator> positions = CreateObject<ListPositionAllocator>();
-    positions->Add(Vector(0, 0, 0));
-    positions->Add(Vector(hop, 0, 0));
-    positions->Add(Vector(2 * hop, 0, 0));
-    positions->Add(Vector(hop, hop, 0));
-    MobilityHelper mobility;
-    mobility.SetPositionAllocator(positions);
-    mobility.SetMobilityModel("ns3::ConstantPositionMobilityModel");
-    mobility.Install(nodes);
-    NetDeviceContainer devices = ugvval::InstallAdhocWifi(nodes, range);
-    InternetStackHelper stack;
-    stack.Install(nodes);
-    Ipv4AddressHelper address;
-    address.SetBase("10.0.0.0", "255.255.0.0");
-    Ipv4InterfaceContainer ifs = address.Assign(devices);
+    Ipv4InterfaceContainer ifs = Install(
+        nodes,
+        {Vector(0, 0, 0), Vector(hop, 0, 0), Vector(2 * hop, 0, 0), Vector(hop, hop, 0)},
+        range);
     NeighborCacheHelper().PopulateNeighborCache();
     Ptr<Socket> sink = Socket::CreateSocket(nodes.Get(3), UdpSocketFactory::GetTypeId());
     sink->Bind(InetSocketAddress(Ipv4Address::GetAny(), 9));
@@ -112,6 +120,17 @@ static void EifsScenario(double hop, double range, int arrive_us)
     Simulator::Schedule(Seconds(1.0) + MicroSeconds(arrive_us), &Send, unicast);
     Config::Connect("/NodeList/*/DeviceList/*/$ns3::WifiNetDevice/Phy/State/RxError",
                     MakeCallback(&RxError));
+}
+
+// Print every PSDU put on the air and run until ``stop_s``.
+static int TraceAndRun(double stop_s)
+{
+    Config::Connect("/NodeList/*/DeviceList/*/$ns3::WifiNetDevice/Phy/PhyTxPsduBegin",
+                    MakeCallback(&PsduBegin));
+    Simulator::Stop(Seconds(stop_s));
+    Simulator::Run();
+    Simulator::Destroy();
+    return 0;
 }
 
 int main(int argc, char** argv)
@@ -131,27 +150,11 @@ int main(int argc, char** argv)
     if (eifs)
     {
         EifsScenario(hop, range, arrive_us);
-        Config::Connect("/NodeList/*/DeviceList/*/$ns3::WifiNetDevice/Phy/PhyTxPsduBegin",
-                        MakeCallback(&PsduBegin));
-        Simulator::Stop(Seconds(2));
-        Simulator::Run();
-        Simulator::Destroy();
-        return 0;
+        return TraceAndRun(2.0);
     }
     NodeContainer nodes;
-    nodes.Create(3);
-    Ptr<ListPositionAllocator> positions = CreateObject<ListPositionAllocator>();
-    for (int i = 0; i < 3; ++i) positions->Add(Vector(hop * i, 0, 0));
-    MobilityHelper mobility;
-    mobility.SetPositionAllocator(positions);
-    mobility.SetMobilityModel("ns3::ConstantPositionMobilityModel");
-    mobility.Install(nodes);
-    NetDeviceContainer devices = ugvval::InstallAdhocWifi(nodes, range);
-    InternetStackHelper stack;
-    stack.Install(nodes);
-    Ipv4AddressHelper address;
-    address.SetBase("10.0.0.0", "255.255.0.0");
-    Ipv4InterfaceContainer ifs = address.Assign(devices);
+    Ipv4InterfaceContainer ifs =
+        Install(nodes, {Vector(0, 0, 0), Vector(hop, 0, 0), Vector(2 * hop, 0, 0)}, range);
     Ipv4StaticRoutingHelper routing;
     routing.GetStaticRouting(nodes.Get(0)->GetObject<Ipv4>())
         ->AddHostRouteTo(ifs.GetAddress(2), ifs.GetAddress(1), 1);
@@ -167,12 +170,7 @@ int main(int argc, char** argv)
     Simulator::Schedule(Seconds(2.0), &Send, source);  // two at once: the second queues
     Simulator::Schedule(Seconds(2.0), &Send, source);
     Simulator::Schedule(Seconds(2.5), &Send, Broadcaster(nodes.Get(1)));  // on an idle medium
-    Config::Connect("/NodeList/*/DeviceList/*/$ns3::WifiNetDevice/Phy/PhyTxPsduBegin",
-                    MakeCallback(&PsduBegin));
-    Simulator::Stop(Seconds(3));
-    Simulator::Run();
-    Simulator::Destroy();
-    return 0;
+    return TraceAndRun(3.0);
 }
 """
 )
