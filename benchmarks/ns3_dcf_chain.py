@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from validate_ns3 import NS3_WIFI_CPP, compile_ns3
+from validate_ns3 import NS3_ACCESS, NS3_WIFI_CPP, compile_ns3
 
 _CHAIN_CPP = (
     NS3_WIFI_CPP
@@ -240,10 +240,6 @@ def main(argv: list[str] | None = None) -> int:
     for label, dcf in (("ugvnet `dcf` defaults", {}), ("ugvnet with ns-3's access", NS3_ACCESS)):
         print(_hop_row(label, ugvnet_hops(args.hop, dcf | extra)))
     return 0
-
-
-#: ``link.dcf`` of ns-3's channel access (as ``validate_ns3.py --ns3-access on``).
-NS3_ACCESS = {"response_rate_bps": 11e6, "arrival_access": "defer", "eifs_start": "error-end"}
 
 
 def ugvnet_hops(hop_m: float, dcf: dict) -> list[float]:

@@ -1343,9 +1343,9 @@ def _over_runs(key: str, values: list[float | None]) -> float | None:
     """``key``'s values of several runs summarised (mean, or median for
     :data:`MEDIAN_OVER_RUNS`); None and NaN (no delivery) are left out."""
     vals = [v for v in values if v is not None and not np.isnan(v)]
-    if not vals:
-        return None
-    return float(np.median(vals) if key in MEDIAN_OVER_RUNS else np.mean(vals))
+    if key in MEDIAN_OVER_RUNS:
+        return float(np.median(vals)) if vals else None
+    return _mean(vals)
 
 
 def summarize(runs: list[dict[str, Any]], arps: list[str]) -> list[dict[str, Any]]:
